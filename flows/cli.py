@@ -1,0 +1,207 @@
+"""The ``aeroplace`` command line (DESIGN.md section 6). Exit 0 ok, 1 task failed, 2 bad input/usage."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import traceback
+from pathlib import Path
+
+from flows.prefect_env import PROJECT_ROOT, configure_prefect
+
+__all__ = ["main", "build_parser"]
+
+STAGES_HELP = "load_task, foresight, register_goal, segment, estimate_depth, align_depth, lift_clouds, " \
+              "footprint, place_object, seed_path, refine_flow, execute"
+
+
+class UsageError(Exception):
+    """Bad command-line input (exit 2)."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="aeroplace", description="Language-conditioned aerial object placement: "
+                                "visual foresight -> metric 3-D grounding -> object flow -> execution.")
+    p.add_argument("--debug", action="store_true", help="show tracebacks and Prefect's logs")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+
+    d = sub.add_parser("demo", help="one synthetic task end to end")
+    d.add_argument("--out", type=Path, default=PROJECT_ROOT / "demo_out", help="folder for the task and its run")
+
+    b = sub.add_parser("bench", help="benchmark tools: generate")
+    bsub = b.add_subparsers(dest="bench_command", metavar="BENCH_COMMAND")
+    g = bsub.add_parser("generate", help="write the synthetic benchmark's task folders")
+    g.add_argument("--out", type=Path, required=True)
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--tasks", type=int, default=100)
+    g.add_argument("--noise", choices=["clean", "realistic", "hard"], default="realistic")
+    g.add_argument("--width", type=int, default=640)
+    g.add_argument("--height", type=int, default=480)
+
+    r = sub.add_parser("run", help="run the pipeline on one task folder")
+    r.add_argument("task_dir", type=Path)
+    r.add_argument("--runs", type=Path, default=Path("runs"), help="runs root (run folder: RUNS/<task>)")
+    r.add_argument("--until", metavar="STAGE", help=f"stop after this stage ({STAGES_HELP})")
+    r.add_argument("--config", type=Path, help="partial YAML merged over configs/pipeline.yaml")
+    r.add_argument("--execute", choices=["none", "sim"], default="none")
+
+    s = sub.add_parser("sweep", help="run every task folder under a dataset folder")
+    s.add_argument("dataset_dir", type=Path)
+    s.add_argument("--summary", type=Path, required=True, help="summary JSON to write")
+    s.add_argument("--runs", type=Path, default=Path("runs"))
+    s.add_argument("--workers", type=int, default=2)
+    s.add_argument("--runner", choices=["thread", "process", "dask"], default="thread")
+    s.add_argument("--execute", choices=["none", "sim"], default="none")
+    s.add_argument("--config", type=Path)
+    s.add_argument("--until", metavar="STAGE")
+    s.add_argument("--retry-failed", action="store_true", help="rerun only tasks whose last run failed")
+
+    rr = sub.add_parser("rerun", help="recompute one stage of a run and everything downstream")
+    rr.add_argument("run_dir", type=Path)
+    rr.add_argument("--stage", required=True)
+    return p
+
+
+def _pipeline_config(path: Path | None) -> dict:
+    from tasks.config import load_config
+
+    return load_config(path).model_dump(mode="json")
+
+
+def _check_stage(name: str | None) -> None:
+    from flows.pipeline import DEFAULT, STAGE_ORDER
+
+    if name is None:
+        return
+    if name not in STAGE_ORDER:
+        raise UsageError(f"unknown stage '{name}' (stages: {STAGES_HELP})")
+    if name not in DEFAULT.names():
+        raise UsageError(f"stage '{name}' is not implemented yet (implemented: {', '.join(DEFAULT.names())})")
+
+
+def _print_result(result: dict, run_dir: Path) -> int:
+    for name, st in result["stages"].items():
+        if st["status"] != "not_run":
+            print(f"  {name:<15} {st['status']:<10} {st['seconds']:.2f} s")
+    if result.get("failed_stage"):
+        print(f"error: {result['failed_stage']}: {result['error']}", file=sys.stderr)
+    else:
+        print(f"run folder: {run_dir}")
+    return int(result["exit_code"])
+
+
+def cmd_run(args) -> int:
+    from flows.place import place_flow
+
+    _check_stage(args.until)
+    if args.execute != "none":
+        raise UsageError("--execute sim needs the execute stage, which is not implemented yet")
+    if not (args.task_dir / "task.yaml").is_file():
+        raise UsageError(f"{args.task_dir}: not a task folder (no task.yaml)")
+    config = _pipeline_config(args.config)
+    run_dir = (args.runs / args.task_dir.resolve().name).resolve()
+    result = place_flow(str(args.task_dir), str(run_dir), config, until=args.until)
+    return _print_result(result, run_dir)
+
+
+def cmd_rerun(args) -> int:
+    from flows.place import place_flow
+
+    _check_stage(args.stage)
+    result_path = args.run_dir / "result.json"
+    if not result_path.is_file():
+        raise UsageError(f"{result_path}: missing (not a run folder)")
+    prev = json.loads(result_path.read_text())
+    config_path = args.run_dir / "config.json"
+    config = json.loads(config_path.read_text()) if config_path.is_file() else _pipeline_config(None)
+    ran = [n for n, st in prev["stages"].items() if st["status"] != "not_run"]
+    until = ran[-1] if ran and args.stage in ran else args.stage
+    result = place_flow(prev["task_dir"], str(args.run_dir.resolve()), config, until=until, refresh_from=args.stage)
+    return _print_result(result, args.run_dir)
+
+
+def cmd_sweep(args) -> int:
+    from flows.sweep import sweep
+
+    _check_stage(args.until)
+    if args.execute != "none":
+        raise UsageError("--execute sim needs the execute stage, which is not implemented yet")
+    if not args.dataset_dir.is_dir():
+        raise UsageError(f"{args.dataset_dir}: no such dataset folder")
+    if args.workers < 1:
+        raise UsageError("--workers must be at least 1")
+    config = _pipeline_config(args.config)
+    summary = sweep(args.dataset_dir, args.summary, args.runs, config, workers=args.workers, runner=args.runner,
+                    until=args.until, retry_failed=args.retry_failed)
+    o = summary["overall"]
+    print(f"{summary['n_tasks']} tasks, failures by stage: {o['failures'] or 'none'}; "
+          f"wall {summary['timing_s']['wall']:.1f} s; summary: {args.summary}")
+    return 0
+
+
+def cmd_bench_generate(args) -> int:
+    from tasks.bench.generate import generate_benchmark
+
+    t0 = time.perf_counter()
+    info = generate_benchmark(args.out, seed=args.seed, n_tasks=args.tasks, noise=args.noise,
+                              width=args.width, height=args.height)
+    n = info.get("n_tasks", args.tasks) if isinstance(info, dict) else args.tasks
+    print(f"wrote {n} tasks to {args.out} in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from flows.place import place_flow
+
+    out = args.out.resolve()
+    task_dir = _demo_task(out)
+    run_dir = out / "runs" / task_dir.name
+    print(f"task folder: {task_dir}")
+    result = place_flow(str(task_dir), str(run_dir), _pipeline_config(None))
+    code = _print_result(result, run_dir)
+    if code == 0:
+        print("previews: " + ", ".join(str(p.relative_to(out)) for p in sorted(run_dir.glob("*/preview_*.png"))))
+    return code
+
+
+def _demo_task(out: Path) -> Path:
+    """A benchmark task when the generator is available, else the toy task."""
+    try:
+        from tasks.bench.generate import generate_benchmark
+    except ImportError:
+        from tasks.bench.toy import write_toy_task
+
+        return write_toy_task(out / "toy_task", seed=0, width=640, height=480)
+    bench = out / "bench"
+    if not (bench / "dataset.json").is_file():
+        generate_benchmark(bench, seed=0, n_tasks=4, noise="realistic")
+    index = json.loads((bench / "dataset.json").read_text())
+    return bench / index["tasks"][0]["id"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None or (args.command == "bench" and args.bench_command is None):
+        parser.print_help()
+        return 2
+    configure_prefect(debug=args.debug)
+    handlers = {"run": cmd_run, "rerun": cmd_rerun, "sweep": cmd_sweep, "demo": cmd_demo}
+    handler = cmd_bench_generate if args.command == "bench" else handlers[args.command]
+    from tasks.errors import ConfigError, TaskFormatError
+
+    try:
+        return handler(args)
+    except (UsageError, ConfigError, TaskFormatError) as e:
+        if args.debug:
+            traceback.print_exc()
+        print(f"error: {args.command}: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

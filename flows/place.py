@@ -1,0 +1,91 @@
+"""The placement flow of one task: run the stage graph, record ``result.json``. Wiring only."""
+
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+from prefect import flow
+
+import flows.pipeline  # noqa: F401  (registers the default pipeline)
+from artifacts.store import RunStore, atomic_write_json
+from flows.pipeline import STAGE_ORDER
+from flows.score import score_run
+from flows.stages import PIPELINES, SOURCE, ref_from_result, run_stage_task
+from tasks.errors import ConfigError, TaskFormatError
+from tasks.load_task import task_folder_hash
+
+__all__ = ["place_flow", "run_stages", "BAD_INPUT_ERRORS"]
+
+BAD_INPUT_ERRORS = (TaskFormatError, ConfigError)
+
+
+def _error_text(exc: BaseException | Any) -> str:
+    if isinstance(exc, BaseException):
+        return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    return str(exc)
+
+
+def run_stages(task_dir: str | Path, run_dir: str | Path, config: dict, until: str | None = None,
+               refresh_from: str | None = None, pipeline: str = "default") -> dict:
+    """Run (or take from cache) every stage up to ``until``; ``refresh_from`` recomputes that stage and
+    everything downstream of it. Writes and returns the run's ``result.json`` content. Must be called
+    inside a Prefect flow or task."""
+    task_dir, run_dir = Path(task_dir).resolve(), Path(run_dir).resolve()
+    pipe = PIPELINES[pipeline]
+    stages = pipe.upto(until)
+    refresh = pipe.downstream(refresh_from) if refresh_from else set()
+    names = [n for n in STAGE_ORDER if n in pipe.names()] + [n for n in pipe.names() if n not in STAGE_ORDER]
+    status: dict[str, dict[str, Any]] = {n: {"status": "not_run", "seconds": 0.0} for n in names}
+    existed = run_dir.exists()
+    store = RunStore(run_dir)
+    source_hash = task_folder_hash(task_dir)
+    refs: dict[str, dict] = {}
+    failed_stage = error = None
+    bad_input = False
+    for st in stages:
+        inputs = [str(task_dir) if i == SOURCE else refs[i] for i in st.inputs]
+        t0 = time.perf_counter()
+        state, _ = run_stage_task(pipeline, st, run_dir, inputs, config, source_hash,
+                                  refresh=st.name in refresh, retry=config["retry"])
+        if state.is_completed():
+            try:
+                ref = store.adopt(ref_from_result(state.result()))
+            except FileNotFoundError:
+                # The cache names an artifact that was deleted or changed since: recompute it.
+                state, _ = run_stage_task(pipeline, st, run_dir, inputs, config, source_hash,
+                                          refresh=True, retry=config["retry"])
+                ref = store.adopt(ref_from_result(state.result())) if state.is_completed() else None
+        if state.is_completed():
+            refs[st.name] = ref.to_json()
+            status[st.name] = {"status": "cached" if state.name == "Cached" else "completed",
+                               "seconds": round(time.perf_counter() - t0, 4)}
+            continue
+        exc = state.result(raise_on_failure=False)
+        status[st.name] = {"status": "failed", "seconds": round(time.perf_counter() - t0, 4)}
+        failed_stage, error = st.name, _error_text(exc)
+        bad_input = isinstance(exc, BAD_INPUT_ERRORS)
+        break
+    result: dict[str, Any] = {"task_id": task_dir.name, "task_dir": str(task_dir), "stages": status}
+    if bad_input and not existed:
+        # Bad input: leave nothing half-written behind.
+        shutil.rmtree(run_dir, ignore_errors=True)
+    else:
+        result.update(score_run(task_dir, store, refs))
+    if failed_stage is not None:
+        result.update(failed_stage=failed_stage, error=error, exit_code=2 if bad_input else 1)
+    else:
+        result["exit_code"] = 0
+    if not (bad_input and not existed):
+        atomic_write_json(run_dir / "config.json", config)  # what `rerun` reuses
+        store.write_result(result)
+    return result
+
+
+@flow(name="aeroplace-place", persist_result=False, validate_parameters=False)
+def place_flow(task_dir: str, run_dir: str, config: dict, until: str | None = None,
+               refresh_from: str | None = None, pipeline: str = "default") -> dict:
+    """One task through the stage graph (see ``run_stages``)."""
+    return run_stages(task_dir, run_dir, config, until=until, refresh_from=refresh_from, pipeline=pipeline)

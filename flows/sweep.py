@@ -1,0 +1,143 @@
+"""Sweep every task folder under a dataset folder and write the summary JSON (DESIGN.md section 6)."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from prefect import flow, task
+from prefect.task_runners import ProcessPoolTaskRunner, ThreadPoolTaskRunner
+
+from artifacts.store import atomic_write_json
+from flows.place import run_stages
+
+__all__ = ["sweep", "summarise", "find_tasks", "CLASSES"]
+
+CLASSES = ("tabletop", "relative", "stacking", "shelf")
+
+
+def find_tasks(dataset_dir: Path) -> list[Path]:
+    """Task folders (holding task.yaml) under ``dataset_dir``, sorted by path."""
+    return sorted(p.parent for p in Path(dataset_dir).rglob("task.yaml"))
+
+
+@task(name="place-task", persist_result=False)
+def place_one(task_dir: str, run_dir: str, config: dict, until: str | None, pipeline: str = "default") -> dict:
+    """One task of the sweep; its stages run as nested, cached tasks. A crash becomes a failed result
+    so that one task never stops the sweep."""
+    try:
+        return run_stages(task_dir, run_dir, config, until=until, pipeline=pipeline)
+    except Exception as e:  # noqa: BLE001 - recorded, not swallowed: it lands in the summary
+        return {"task_id": Path(task_dir).name, "task_dir": task_dir, "stages": {}, "failed_stage": "orchestration",
+                "error": f"{type(e).__name__}: {e}", "exit_code": 1}
+
+
+@flow(name="aeroplace-sweep", persist_result=False, validate_parameters=False)
+def sweep_flow(task_dirs: list[str], run_dirs: list[str], config: dict, until: str | None,
+               pipeline: str = "default") -> list[dict]:
+    futures = [place_one.submit(t, r, config, until, pipeline) for t, r in zip(task_dirs, run_dirs)]
+    return [f.result() for f in futures]
+
+
+def _runner(kind: str, workers: int):
+    if kind == "thread":
+        return ThreadPoolTaskRunner(max_workers=workers)
+    if kind == "process":
+        return ProcessPoolTaskRunner(max_workers=workers)
+    try:
+        from prefect_dask import DaskTaskRunner
+    except ImportError:
+        raise RuntimeError("--runner dask needs the 'dask' extra: pip install 'aeroplace-flow[dask]'") from None
+    return DaskTaskRunner(cluster_kwargs={"n_workers": workers, "threads_per_worker": 1})
+
+
+def _stats(values: list[float]) -> dict[str, float | None]:
+    if not values:
+        return {"mean": None, "median": None, "p95": None}
+    a = np.asarray(values, dtype=float)
+    return {"mean": float(a.mean()), "median": float(np.median(a)), "p95": float(np.percentile(a, 95))}
+
+
+def _block(results: list[dict]) -> dict[str, Any]:
+    """Counts and CPE statistics over ``results`` (DESIGN.md section 7)."""
+    def count(key: str, value: Any = True) -> int:
+        return sum(1 for r in results if r.get(key) == value)
+
+    outcome = [r.get("foresight_outcome") for r in results]
+    cpe = [r["cpe_cm"] for r in results if r.get("cpe_cm") is not None]
+    grounding = [r["grounding_error_cm"] for r in results if r.get("grounding_error_cm") is not None]
+    failures: dict[str, int] = {}
+    for r in results:
+        if r.get("failed_stage"):
+            failures[r["failed_stage"]] = failures.get(r["failed_stage"], 0) + 1
+    s = _stats(cpe)
+    placement = [r.get("placement_success") for r in results if r.get("placement_success") is not None]
+    return {
+        "foresight_success": outcome.count("success"),
+        "incorrect_placement": outcome.count("incorrect_placement"),
+        "hallucination": outcome.count("hallucination"),
+        "placed_in_goal_region": count("placed_in_goal_region"),
+        "flow_success": count("flow_success"),
+        "cpe_cm_mean": s["mean"], "cpe_cm_median": s["median"], "cpe_cm_p95": s["p95"],
+        "grounding_error_cm_mean": _stats(grounding)["mean"],
+        "placement_success": sum(placement) if placement else None,
+        "failures": failures,
+    }
+
+
+def summarise(results: list[dict], wall_s: float) -> dict[str, Any]:
+    """The sweep summary of DESIGN.md section 6 from per-task ``result.json`` contents."""
+    timing: dict[str, Any] = {}
+    stage_names = {n for r in results for n in r.get("stages", {})}
+    for name in sorted(stage_names):
+        secs = [r["stages"][name]["seconds"] for r in results
+                if r.get("stages", {}).get(name, {}).get("status") in ("completed", "cached")]
+        if secs:
+            timing[name] = {"p50": float(np.percentile(secs, 50)), "p95": float(np.percentile(secs, 95))}
+    timing["wall"] = wall_s
+    classes = {}
+    for c in CLASSES:
+        sub = [r for r in results if r.get("class") == c]
+        if sub:
+            classes[c] = {**_block(sub), "n": len(sub)}
+    return {"n_tasks": len(results), "overall": _block(results), "classes": classes, "timing_s": timing}
+
+
+def sweep(dataset_dir: Path, summary_path: Path, runs_root: Path, config: dict, workers: int = 2,
+          runner: str = "thread", until: str | None = None, retry_failed: bool = False,
+          pipeline: str = "default") -> dict:
+    """Run every task under ``dataset_dir``; write and return the summary. ``retry_failed`` reuses the
+    result of each task whose last run succeeded and reruns the others."""
+    tasks = find_tasks(dataset_dir)
+    runs_root = Path(runs_root).resolve()
+    run_dirs = [runs_root / t.name for t in tasks]
+    kept: dict[int, dict] = {}
+    if retry_failed:
+        for i, rd in enumerate(run_dirs):
+            p = rd / "result.json"
+            if p.is_file() and json.loads(p.read_text()).get("exit_code") == 0:
+                kept[i] = json.loads(p.read_text())
+    todo = [i for i in range(len(tasks)) if i not in kept]
+    t0 = time.perf_counter()
+    flow_fn = sweep_flow.with_options(task_runner=_runner(runner, workers))
+    out = flow_fn([str(tasks[i]) for i in todo], [str(run_dirs[i]) for i in todo], config, until, pipeline) \
+        if todo else []
+    wall = time.perf_counter() - t0
+    results = [kept[i] if i in kept else out[todo.index(i)] for i in range(len(tasks))]
+    summary = summarise(results, wall)
+    atomic_write_json(Path(summary_path), summary)
+    return summary
+
+
+@flow(name="aeroplace-sweep-dataset", persist_result=False)
+def sweep_dataset(dataset_dir: str, summary: str, runs: str = "runs", config_file: str | None = None,
+                  workers: int = 2, until: str | None = None, retry_failed: bool = False) -> dict:
+    """Deployable sweep (``deployments/prefect.yaml``): every task under ``dataset_dir``, summary JSON out."""
+    from tasks.config import load_config
+
+    config = load_config(Path(config_file) if config_file else None).model_dump(mode="json")
+    return sweep(Path(dataset_dir), Path(summary), Path(runs), config, workers=workers, until=until,
+                 retry_failed=retry_failed)

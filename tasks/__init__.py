@@ -1,0 +1,1 @@
+"""Stage logic: pure functions ``stage(inputs..., cfg) -> Artifact``."""

@@ -1,0 +1,1 @@
+"""The synthetic benchmark: MuJoCo world, task generation, simulated editor and depth models."""

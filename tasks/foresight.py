@@ -1,0 +1,81 @@
+"""``foresight``: get the goal image (visual foresight, paper section III-B) and check it.
+
+Backends: ``file`` (a goal image made elsewhere, from the task folder) and ``sim`` (the benchmark's
+simulated editor, whose candidates were rendered at generation time). Model/API backends plug in
+here with the same contract. A QA check rejects unusable images; ``sim`` then regenerates (takes
+the next candidate), up to ``max_attempts``.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from artifacts.grounding import GoalImage
+from artifacts.inputs import TaskInputs
+from tasks.config import ForesightConfig
+from tasks.errors import AeroplaceError
+
+__all__ = ["foresight", "build_prompt", "qa_check", "choose_backend", "ForesightFailed"]
+
+
+class ForesightFailed(AeroplaceError):
+    """No acceptable goal image could be obtained."""
+
+
+def choose_backend(task: TaskInputs, cfg: ForesightConfig) -> str:
+    """The backend to use: the configured one, or for ``auto`` file > sim."""
+    if cfg.backend != "auto":
+        return cfg.backend
+    if task.goal_image is not None:
+        return "file"
+    if task.sim_candidates:
+        return "sim"
+    raise ForesightFailed("no goal_image in the task and no sim/ candidates; set foresight.backend to a model backend")
+
+
+def build_prompt(task: TaskInputs, cfg: ForesightConfig) -> str:
+    """Fill the prompt template (paper section IV-A) from the instruction."""
+    # "place the red mug on the top shelf" -> tail "on the top shelf"
+    tail = re.sub(rf"^.*?\b{re.escape(task.object_name)}\b", "", task.instruction, count=1, flags=re.I).strip()
+    return cfg.prompt_template.format(object=task.object_name, instruction=task.instruction,
+                                      instruction_tail=tail or task.instruction)
+
+
+def qa_check(image: np.ndarray, task: TaskInputs, cfg: ForesightConfig) -> tuple[bool, str]:
+    """Reject goal images that cannot show the scene from the same camera: wrong aspect, too small, blank."""
+    h, w = image.shape[:2]
+    aspect, scene_aspect = w / h, task.width / task.height
+    change = abs(aspect / scene_aspect - 1.0)
+    if change > cfg.qa_max_aspect_change:
+        return False, f"aspect {w}x{h} differs from the scene's {task.width}x{task.height} by {100 * change:.0f}%"
+    if w < cfg.qa_min_size_fraction * task.width:
+        return False, f"width {w} px is below {cfg.qa_min_size_fraction:.0%} of the scene's {task.width} px"
+    if float(image.std()) < 2.0:
+        return False, "image is blank"
+    return True, f"ok ({w}x{h}, aspect change {100 * change:.1f}%)"
+
+
+def foresight(task: TaskInputs, cfg: ForesightConfig) -> GoalImage:
+    """Produce the goal image for ``task``; raise ``ForesightFailed`` when every attempt is rejected."""
+    backend = choose_backend(task, cfg)
+    prompt = build_prompt(task, cfg)
+    if backend == "file":
+        if task.goal_image is None:
+            raise ForesightFailed("foresight.backend is 'file' but the task has no goal_image")
+        candidates = [task.goal_image]
+        prompt = ""
+    elif backend == "sim":
+        if not task.sim_candidates:
+            raise ForesightFailed("foresight.backend is 'sim' but the task has no sim/candidates.json")
+        candidates = [c.image for c in task.sim_candidates]
+    else:  # pragma: no cover - Literal validation makes this unreachable
+        raise ForesightFailed(f"unknown backend {backend}")
+    reasons = []
+    for attempt, image in enumerate(candidates[: cfg.max_attempts]):
+        ok, why = qa_check(image, task, cfg)
+        if ok:
+            return GoalImage(rgb=image, backend=backend, prompt=prompt, attempt=attempt, qa_passed=True, qa_reason=why)
+        reasons.append(f"attempt {attempt}: {why}")
+    raise ForesightFailed("QA rejected every goal image: " + "; ".join(reasons))

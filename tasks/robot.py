@@ -1,0 +1,125 @@
+"""Robot configs (``configs/robot/<name>.yaml``) and the arm's forward kinematics."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from artifacts.geometry import make_T, rotation_about_axis
+from tasks.config import CONFIG_DIR, read_yaml
+from tasks.errors import ConfigError
+
+__all__ = ["RobotConfig", "list_robots", "load_robot", "T_world_ee_from_joints"]
+
+
+class _M(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
+
+
+class BaseParams(_M):
+    mass_kg: float = Field(gt=0)
+    """Take-off mass without the object, kg."""
+    inertia_kgm2: tuple[float, float, float]
+    """Principal inertia about body x, y, z, kg m^2."""
+    rotor_arm_m: float = Field(gt=0)
+    """Distance from the centre to each rotor axis, metres."""
+    rotor_radius_m: float = Field(gt=0)
+    """Propeller radius, metres (the rotor disc of the collision envelope)."""
+    rotor_height_m: float
+    """Height of the rotor plane above the base origin, metres."""
+    body_radius_m: float = Field(gt=0)
+    """Radius of the central body, metres."""
+    body_height_m: float = Field(gt=0)
+    """Height of the central body, metres."""
+    max_thrust_per_rotor_n: float = Field(gt=0)
+    """Largest thrust of one rotor, newtons."""
+    yaw_torque_per_thrust_m: float = Field(gt=0)
+    """Rotor drag torque per newton of thrust, metres."""
+
+
+class JointParams(_M):
+    name: str
+    """Joint name."""
+    axis: tuple[float, float, float]
+    """Rotation axis in the previous link's frame."""
+    origin_xyz: tuple[float, float, float]
+    """Joint position in the previous link's frame, metres."""
+    limits_rad: tuple[float, float]
+    """Lower and upper joint limit, radians."""
+
+
+class ArmParams(_M):
+    T_base_mount_xyz: tuple[float, float, float]
+    """Position of the arm mount (first joint frame) in the base frame, metres (no rotation)."""
+    joints: list[JointParams]
+    """Joints from base to wrist."""
+    T_last_ee_xyz: tuple[float, float, float]
+    """End-effector (gripper centre) position in the last link's frame, metres."""
+    nominal_joint_angles: list[float]
+    """Configuration used for the AM-body collision envelope and base/arm coordination, radians."""
+
+
+class GripperParams(_M):
+    max_opening_m: float = Field(gt=0)
+    """Largest finger opening, metres."""
+    finger_length_m: float = Field(gt=0)
+    """Finger length, metres."""
+
+
+class LimitParams(_M):
+    max_speed_mps: float = Field(gt=0)
+    """Largest end-effector speed, m/s."""
+    max_accel_mps2: float = Field(gt=0)
+    """Largest end-effector acceleration, m/s^2."""
+    max_yaw_rate_radps: float = Field(gt=0)
+    """Largest yaw rate, rad/s."""
+
+
+class RobotConfig(_M):
+    name: str
+    """Config name (the file's stem)."""
+    description: str = ""
+    """One line about the vehicle."""
+    base: BaseParams
+    """Quadrotor parameters."""
+    arm: ArmParams
+    """Arm kinematics."""
+    gripper: GripperParams
+    """Gripper geometry."""
+    limits: LimitParams
+    """Motion limits of the end effector."""
+
+
+def list_robots(config_dir: Path = CONFIG_DIR) -> list[str]:
+    """Names of the robot configs available."""
+    return sorted(p.stem for p in (Path(config_dir) / "robot").glob("*.yaml"))
+
+
+@lru_cache(maxsize=16)
+def load_robot(name: str, config_dir: Path = CONFIG_DIR) -> RobotConfig:
+    """Load and validate ``configs/robot/<name>.yaml``; unknown names raise ``ConfigError``."""
+    path = Path(config_dir) / "robot" / f"{name}.yaml"
+    if not path.is_file():
+        raise ConfigError(f"unknown robot '{name}' (available: {', '.join(list_robots(config_dir)) or 'none'})")
+    try:
+        robot = RobotConfig.model_validate(read_yaml(path))
+    except ValidationError as e:
+        err = e.errors()[0]
+        raise ConfigError(f"{path}: field '{'.'.join(map(str, err['loc']))}': {err['msg']}") from None
+    if len(robot.arm.nominal_joint_angles) != len(robot.arm.joints):
+        raise ConfigError(f"{path}: field 'arm.nominal_joint_angles': needs {len(robot.arm.joints)} values")
+    return robot
+
+
+def T_world_ee_from_joints(T_world_base: np.ndarray, joint_angles: np.ndarray, robot: RobotConfig) -> np.ndarray:
+    """End-effector pose (4, 4) in the world from the base pose (4, 4) and joint angles (J,) radians."""
+    q = np.asarray(joint_angles, dtype=np.float64).reshape(-1)
+    if q.shape[0] != len(robot.arm.joints):
+        raise ValueError(f"joint_angles has {q.shape[0]} values, robot '{robot.name}' has {len(robot.arm.joints)} joints")
+    T = np.asarray(T_world_base, dtype=np.float64) @ make_T(t=robot.arm.T_base_mount_xyz)
+    for qi, joint in zip(q, robot.arm.joints):
+        T = T @ make_T(t=joint.origin_xyz) @ make_T(R=rotation_about_axis(np.array(joint.axis), qi))
+    return T @ make_T(t=robot.arm.T_last_ee_xyz)

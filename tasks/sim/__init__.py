@@ -1,0 +1,1 @@
+"""MuJoCo worlds: benchmark objects and scenes, and (later) the aerial manipulator."""

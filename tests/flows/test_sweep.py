@@ -1,0 +1,56 @@
+"""Sweeps: every task runs, one failure does not stop the rest, the summary has the contract's keys."""
+
+import json
+from pathlib import Path
+
+import yaml
+
+from flows.cli import main
+from flows.sweep import summarise
+from tasks.bench.toy import write_toy_task
+
+OVERALL_KEYS = {"foresight_success", "incorrect_placement", "hallucination", "placed_in_goal_region", "flow_success",
+                "cpe_cm_mean", "cpe_cm_median", "cpe_cm_p95", "grounding_error_cm_mean", "placement_success",
+                "failures"}
+
+
+def test_sweep_survives_a_bad_task_and_writes_summary(tmp_path, prefect_harness, capsys):
+    ds = tmp_path / "ds"
+    for i in range(3):
+        write_toy_task(ds / f"t{i}", seed=10 + i)
+    spec = ds / "t1" / "task.yaml"
+    spec.write_text(spec.read_text().replace("instruction: place the red box on the table", "instruction: ''"))
+    out = tmp_path / "summary.json"
+    assert main(["sweep", str(ds), "--summary", str(out), "--runs", str(tmp_path / "runs"), "--workers", "2"]) == 0
+    s = json.loads(out.read_text())
+    assert s["n_tasks"] == 3 and set(s["overall"]) == OVERALL_KEYS
+    assert s["overall"]["failures"] == {"load_task": 1}
+    assert s["classes"]["tabletop"]["n"] == 2
+    assert {"p50", "p95"} <= set(s["timing_s"]["register_goal"]) and s["timing_s"]["wall"] > 0
+    assert json.loads((tmp_path / "runs" / "t2" / "result.json").read_text())["exit_code"] == 0
+    # --retry-failed reruns only the failed task.
+    spec.write_text(spec.read_text().replace("instruction: ''", "instruction: place the red box on the table"))
+    assert main(["sweep", str(ds), "--summary", str(out), "--runs", str(tmp_path / "runs"), "--retry-failed"]) == 0
+    assert json.loads(out.read_text())["overall"]["failures"] == {}
+
+
+def test_summary_counts_failures_apart_from_cpe():
+    results = [
+        {"class": "shelf", "foresight_outcome": "success", "cpe_cm": 1.0, "stages": {}},
+        {"class": "shelf", "foresight_outcome": "success", "cpe_cm": 3.0, "stages": {}},
+        {"class": "shelf", "foresight_outcome": "hallucination", "failed_stage": "footprint", "stages": {}},
+    ]
+    s = summarise(results, 1.0)
+    assert s["overall"]["cpe_cm_mean"] == 2.0 and s["overall"]["failures"] == {"footprint": 1}
+    assert s["overall"]["foresight_success"] == 2 and s["overall"]["hallucination"] == 1
+    assert s["classes"]["shelf"]["n"] == 3 and "tabletop" not in s["classes"]
+
+
+def test_deployment_file_points_at_a_real_flow():
+    import importlib
+
+    spec = yaml.safe_load((Path(__file__).parents[2] / "deployments" / "prefect.yaml").read_text())
+    for d in spec["deployments"]:
+        module, name = d["entrypoint"].split(":")
+        fl = getattr(importlib.import_module(module.replace("/", ".").removesuffix(".py")), name)
+        assert set(d["parameters"]) <= set(fl.parameters.properties)
