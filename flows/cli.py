@@ -30,7 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="one synthetic task end to end")
     d.add_argument("--out", type=Path, default=PROJECT_ROOT / "demo_out", help="folder for the task and its run")
 
-    b = sub.add_parser("bench", help="benchmark tools: generate")
+    b = sub.add_parser("bench", help="benchmark tools: generate, perf")
     bsub = b.add_subparsers(dest="bench_command", metavar="BENCH_COMMAND")
     g = bsub.add_parser("generate", help="write the synthetic benchmark's task folders")
     g.add_argument("--out", type=Path, required=True)
@@ -39,6 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--noise", choices=["clean", "realistic", "hard"], default="realistic")
     g.add_argument("--width", type=int, default=640)
     g.add_argument("--height", type=int, default=480)
+
+    pf = bsub.add_parser("perf", help="stage timings and orchestration overhead")
+    pf.add_argument("--repeats", type=int, default=3)
 
     r = sub.add_parser("run", help="run the pipeline on one task folder")
     r.add_argument("task_dir", type=Path)
@@ -152,6 +155,21 @@ def cmd_bench_generate(args) -> int:
     return 0
 
 
+def cmd_bench_perf(args) -> int:
+    from flows.perf import perf
+
+    r = perf(repeats=args.repeats)
+    print(f"prefect temporary server start: {r['prefect_server_start_s']:.2f} s")
+    print(f"{'stage':<15} {'plain s':>9} {'prefect s':>10} {'cached s':>9} {'overhead s':>11}")
+    for name, plain in r["plain_stage_s"].items():
+        first = r["prefect_first_run"]["stages"][name]["seconds"]
+        second = r["prefect_second_run"]["stages"][name]["seconds"]
+        print(f"{name:<15} {plain:>9.3f} {first:>10.3f} {second:>9.3f} {first - plain:>11.3f}")
+    print(f"flow wall: first {r['prefect_first_run']['wall_s']:.2f} s, second (cached) "
+          f"{r['prefect_second_run']['wall_s']:.2f} s")
+    return 0
+
+
 def cmd_demo(args) -> int:
     from flows.place import place_flow
 
@@ -189,7 +207,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     configure_prefect(debug=args.debug)
     handlers = {"run": cmd_run, "rerun": cmd_rerun, "sweep": cmd_sweep, "demo": cmd_demo}
-    handler = cmd_bench_generate if args.command == "bench" else handlers[args.command]
+    if args.command == "bench":
+        handler = cmd_bench_generate if args.bench_command == "generate" else cmd_bench_perf
+    else:
+        handler = handlers[args.command]
     from tasks.errors import ConfigError, TaskFormatError
 
     try:

@@ -1,0 +1,70 @@
+"""``aeroplace bench perf``: stage timings and orchestration overhead (a benchmark, not a test).
+
+Measures, on a toy task made on the fly: the temporary Prefect server's start time, each stage
+called as a plain function, the same stages through Prefect (first run: computed; second: cache
+hits), and so the orchestration overhead per stage.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+__all__ = ["perf"]
+
+
+def _plain_stage_times(task_dir: Path, config: dict, repeats: int) -> dict[str, float]:
+    """Median seconds of each stage function without Prefect."""
+    import numpy as np
+
+    from flows.pipeline import DEFAULT
+    from flows.stages import SOURCE
+    from tasks.config import PipelineConfig
+
+    cfg = PipelineConfig.model_validate(config)
+    times: dict[str, list[float]] = {s.name: [] for s in DEFAULT.stages}
+    for _ in range(repeats):
+        out: dict[str, object] = {}
+        for s in DEFAULT.stages:
+            args = [task_dir if i == SOURCE else out[i] for i in s.inputs]
+            t0 = time.perf_counter()
+            out[s.name] = s.fn(*args, getattr(cfg, s.config[0]), **{k: getattr(cfg, k) for k in s.config[1:]})
+            times[s.name].append(time.perf_counter() - t0)
+    return {k: float(np.median(v)) for k, v in times.items()}
+
+
+def perf(repeats: int = 3) -> dict:
+    """Run the measurements and return them (also printed by the command line)."""
+    from prefect.server.api.server import SubprocessASGIServer
+    from prefect.settings import PREFECT_API_URL, temporary_settings
+
+    from flows.place import place_flow
+    from tasks.bench.toy import write_toy_task
+    from tasks.config import load_config
+
+    config = load_config().model_dump(mode="json")
+    with tempfile.TemporaryDirectory(prefix="aeroplace-perf-") as tmp:
+        task_dir = write_toy_task(Path(tmp) / "toy", seed=0, width=640, height=480)
+        plain = _plain_stage_times(task_dir, config, repeats)
+        t0 = time.perf_counter()
+        server = SubprocessASGIServer()
+        server.start(timeout=120)
+        server_start = time.perf_counter() - t0
+        try:
+            with temporary_settings({PREFECT_API_URL: server.api_url}):
+                runs = []
+                for i in range(2):
+                    t0 = time.perf_counter()
+                    r = place_flow(str(task_dir), str(Path(tmp) / "runs" / "toy"), config)
+                    runs.append({"wall": time.perf_counter() - t0, "stages": r["stages"]})
+        finally:
+            server.stop()
+    ran = [n for n, st in runs[0]["stages"].items() if st["status"] != "not_run"]
+    return {
+        "prefect_server_start_s": server_start,
+        "plain_stage_s": plain,
+        "prefect_first_run": {"wall_s": runs[0]["wall"], "stages": {n: runs[0]["stages"][n] for n in ran}},
+        "prefect_second_run": {"wall_s": runs[1]["wall"], "stages": {n: runs[1]["stages"][n] for n in ran}},
+        "overhead_per_stage_s": {n: runs[0]["stages"][n]["seconds"] - plain[n] for n in ran},
+    }
