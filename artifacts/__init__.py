@@ -2,8 +2,16 @@
 
 from artifacts.execution import ExecutionReport
 from artifacts.flow import ObjectFlow, SeedPath
-from artifacts.grounding import (AlignedDepth, Clouds, ContactFootprint, EstimatedDepth, GoalImage,
-                                 GoalRegistration, Masks, Placement)
+from artifacts.grounding import (
+                                 AlignedDepth,
+                                 Clouds,
+                                 ContactFootprint,
+                                 EstimatedDepth,
+                                 GoalImage,
+                                 GoalRegistration,
+                                 Masks,
+                                 Placement,
+)
 from artifacts.inputs import CameraView, GripperState, SimCandidate, TaskInputs
 from artifacts.store import ARTIFACT_TYPES, ArtifactRef, RunStore, artifact_hash, load_artifact, save_artifact
 

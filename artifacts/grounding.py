@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from artifacts.previews import depth_preview, mask_overlay
+from artifacts.previews import depth_preview
 from artifacts.store import register_artifact
 
 __all__ = ["GoalImage", "GoalRegistration", "Masks", "EstimatedDepth", "AlignedDepth", "Clouds",

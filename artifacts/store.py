@@ -48,7 +48,7 @@ class ArtifactRef:
         return {"stage": self.stage, "type": self.type, "path": self.path, "hash": self.hash}
 
     @staticmethod
-    def from_json(d: dict[str, str]) -> "ArtifactRef":
+    def from_json(d: dict[str, str]) -> ArtifactRef:
         return ArtifactRef(stage=d["stage"], type=d["type"], path=d["path"], hash=d["hash"])
 
 
@@ -154,7 +154,7 @@ class RunStore:
         self.run_dir = Path(run_dir).resolve()
 
     @classmethod
-    def create(cls, runs_root: Path, run_id: str) -> "RunStore":
+    def create(cls, runs_root: Path, run_id: str) -> RunStore:
         return cls(Path(runs_root) / run_id)
 
     def stage_dir(self, stage: str) -> Path:

@@ -54,7 +54,7 @@ def perf(repeats: int = 3) -> dict:
         try:
             with temporary_settings({PREFECT_API_URL: server.api_url}):
                 runs = []
-                for i in range(2):
+                for _ in range(2):
                     t0 = time.perf_counter()
                     r = place_flow(str(task_dir), str(Path(tmp) / "runs" / "toy"), config)
                     runs.append({"wall": time.perf_counter() - t0, "stages": r["stages"]})

@@ -6,6 +6,7 @@ With no ``PREFECT_API_URL`` Prefect starts a temporary local server on SQLite; w
 
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 
@@ -22,3 +23,8 @@ def configure_prefect(debug: bool = False) -> None:
     # Our command line prints one line per failure; Prefect's own tracebacks only with --debug.
     os.environ.setdefault("PREFECT_LOGGING_LEVEL", "INFO" if debug else "CRITICAL")
     os.environ.setdefault("PREFECT_LOGGING_LOG_PRINTS", "false")
+    if not debug:
+        # Prefect's background services log under their class names (not "prefect.*"); at exit they
+        # warn while flushing events to the temporary server, which is noise for a command line.
+        for name in ("EventsWorker", "APILogWorker"):
+            logging.getLogger(name).setLevel(logging.ERROR)

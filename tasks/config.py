@@ -79,6 +79,117 @@ class RegisterGoalConfig(_Section):
     """Relative scale of the fitted map must be within 1 +- this."""
 
 
+class SegmentConfig(_Section):
+    plane_dist_m: float = Field(0.01, gt=0)
+    """RANSAC inlier distance of the object view's support plane (stand or floor), metres."""
+    plane_max_tilt_deg: float = Field(20.0, gt=0, le=90)
+    """The support plane's normal must lie within this angle of world +z, degrees."""
+    plane_iterations: int = Field(300, ge=10)
+    """RANSAC iterations of the support-plane fit."""
+    above_plane_m: float = Field(0.008, gt=0)
+    """Object-view pixels more than this above the support plane are object candidates, metres."""
+    max_object_height_m: float = Field(1.0, gt=0)
+    """Candidates higher than this above the support plane are background, metres."""
+    min_area_px: int = Field(30, ge=1)
+    """Connected components smaller than this (pixels) are ignored, in both images."""
+    grabcut_iterations: int = Field(3, ge=0)
+    """cv2.grabCut iterations refining the depth mask by colour (0 disables the refinement)."""
+    change_threshold: float = Field(25.0, gt=0)
+    """Lab colour distance between the registered goal and the scene above which a pixel has changed."""
+    hist_bins: tuple[int, int] = (30, 32)
+    """Hue and saturation bins of the object's appearance histogram."""
+    min_similarity: float = Field(0.35, ge=0, le=1)
+    """A changed region whose histogram similarity (1 - Bhattacharyya distance) to the object is below
+    this is not the object (e.g. another object's texture changed by the editor)."""
+    backproject_threshold: float = Field(0.05, ge=0, le=1)
+    """Within the chosen region, pixels whose normalised back-projection is below this are dropped."""
+
+
+class EstimateDepthConfig(_Section):
+    backend: Literal["auto", "file", "sim"] = "auto"
+    """Monocular depth of the goal image: ``file`` takes the task's goal_depth, ``sim`` the benchmark's
+    simulated depth of the chosen candidate, ``auto`` picks file when the task has a goal_depth, else sim."""
+
+
+class AlignDepthConfig(_Section):
+    space: Literal["auto", "inverse", "depth"] = "auto"
+    """Space of the affine fit ``s * D_est + b``: ``inverse`` (1/metres) or ``depth`` (metres); ``auto``
+    is inverse for relative_inverse estimates and depth for relative and metric ones."""
+    mask_dilate_px: int = Field(15, ge=0)
+    """The goal mask is dilated by this (pixels) before its complement is used for the fit."""
+    max_fit_pixels: int = Field(20000, ge=100)
+    """Fit pixels are subsampled to at most this many (seeded)."""
+    min_fit_pixels: int = Field(200, ge=2)
+    """Fewer usable fit pixels than this: DepthAlignmentFailed."""
+    ransac_iterations: int = Field(300, ge=1)
+    """RANSAC iterations, each fitting (s, b) to two pixels."""
+    inlier_m: float = Field(0.02, gt=0)
+    """Inlier threshold, metres, plus ``inlier_rel`` times the scene depth."""
+    inlier_rel: float = Field(0.02, ge=0)
+    """Depth-proportional part of the inlier threshold."""
+    irls_iterations: int = Field(10, ge=0)
+    """Huber IRLS iterations refining the RANSAC model."""
+    huber_k: float = Field(1.345, gt=0)
+    """Huber threshold in units of the robust (MAD) residual scale."""
+    max_depth_m: float = Field(30.0, gt=0)
+    """Aligned depths above this (or non-positive) are marked invalid, metres."""
+    seed: int = 0
+    """Seed of the subsampling and RANSAC."""
+
+
+class LiftCloudsConfig(_Section):
+    obj_voxel_m: float = Field(0.005, gt=0)
+    """Voxel size of P_obj and P_obj_gen, metres."""
+    world_voxel_m: float = Field(0.01, gt=0)
+    """Voxel size of P_world, metres."""
+    obj_erode_px: int = Field(1, ge=0)
+    """Object-view mask erosion, pixels (edge pixels mix object and background depth)."""
+    gen_erode_px: int = Field(2, ge=0)
+    """Goal mask erosion, pixels (monocular depth is blurred across the object's edges)."""
+    sor_neighbors: int = Field(20, ge=2)
+    """Statistical outlier removal: neighbours considered."""
+    sor_std_ratio: float = Field(2.0, gt=0)
+    """Statistical outlier removal: points beyond mean + this many std of neighbour distance go."""
+    radius_factor: float = Field(3.0, gt=0)
+    """Radius outlier removal of the object clouds: radius = this times the voxel size."""
+    radius_min_points: int = Field(3, ge=1)
+    """Radius outlier removal: neighbours needed within the radius."""
+    dbscan_factor: float = Field(3.0, gt=0)
+    """DBSCAN eps = this times the voxel size; the largest cluster of each object cloud is kept."""
+    normal_radius_factor: float = Field(3.0, gt=0)
+    """Normals of P_world from neighbours within this times the world voxel size."""
+    min_points: int = Field(20, ge=1)
+    """An object cloud with fewer points after filtering: SegmentationFailed."""
+
+
+class FootprintConfig(_Section):
+    contact_band_m: float = Field(0.015, gt=0)
+    """Points of P_obj_gen within this above its lowest point (1st percentile of z) are contact candidates."""
+    low_percentile: float = Field(1.0, ge=0, lt=50)
+    """Percentile of P_obj_gen's z taken as its lowest point (robust to stray points)."""
+    search_xy_m: float = Field(0.04, gt=0)
+    """Support points lie within this horizontal distance of a candidate, metres."""
+    search_dz_m: float = Field(0.04, gt=0)
+    """... and within this vertical distance of it, metres."""
+    normal_tol_deg: float = Field(25.0, gt=0, le=90)
+    """Support points' normals lie within this angle of world +z, degrees."""
+    plane_dist_m: float = Field(0.006, gt=0)
+    """Inlier distance of the support-plane fit, metres."""
+    hull_margin_m: float = Field(0.0, ge=0)
+    """The dense footprint is the support under P_obj_gen's xy hull grown by this, metres."""
+    min_support_points: int = Field(5, ge=3)
+    """Fewer matched support points than this: NoSupportFound."""
+
+
+class PlaceObjectConfig(_Section):
+    yaw: Literal["keep", "align_to_generated"] = "keep"
+    """Keep the gripper's orientation (orientation consistency), or add the yaw about the support normal
+    that matches the xy principal axis of P_obj_grip to that of P_obj_gen."""
+    anchor: Literal["rect_centre", "centroid"] = "rect_centre"
+    """Which xy point of the real object goes over the target: the centre of its minimum-area bounding
+    rectangle on the support plane (robust to the one-sided view) or its point centroid."""
+
+
 class PipelineConfig(_Section):
     """All pipeline settings; one section per stage (the section is part of the stage's cache key)."""
 
@@ -93,6 +204,18 @@ class PipelineConfig(_Section):
     """Visual foresight (goal image)."""
     register_goal: RegisterGoalConfig = RegisterGoalConfig()
     """Goal-to-scene registration."""
+    segment: SegmentConfig = SegmentConfig()
+    """Object masks in the object view and the registered goal image."""
+    estimate_depth: EstimateDepthConfig = EstimateDepthConfig()
+    """Monocular depth of the goal image."""
+    align_depth: AlignDepthConfig = AlignDepthConfig()
+    """Scale and shift of the goal depth against the scene depth."""
+    lift_clouds: LiftCloudsConfig = LiftCloudsConfig()
+    """The three world-frame point clouds."""
+    footprint: FootprintConfig = FootprintConfig()
+    """Contact footprint of the placed object on its support."""
+    place_object: PlaceObjectConfig = PlaceObjectConfig()
+    """The real object set on the footprint."""
 
 
 def deep_merge(base: dict, override: dict) -> dict:

@@ -162,7 +162,8 @@ def _intrinsics(ctx: _Ctx, spec: dict) -> tuple[np.ndarray, int | None, int | No
             data = json.loads(path.read_text())
             flat = np.asarray(data["intrinsic_matrix"], dtype=np.float64)
         except (ValueError, KeyError, TypeError):
-            raise ctx.fail("intrinsic_matrix", "Open3D intrinsics JSON needs 9 numbers in 'intrinsic_matrix'", path) from None
+            raise ctx.fail("intrinsic_matrix", "Open3D intrinsics JSON needs 9 numbers in 'intrinsic_matrix'",
+                           path) from None
         if flat.shape != (9,):
             raise ctx.fail("intrinsic_matrix", f"expected 9 numbers, got shape {flat.shape}", path)
         K = flat.reshape(3, 3).T  # Open3D stores the matrix column-major

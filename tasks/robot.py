@@ -118,7 +118,8 @@ def T_world_ee_from_joints(T_world_base: np.ndarray, joint_angles: np.ndarray, r
     """End-effector pose (4, 4) in the world from the base pose (4, 4) and joint angles (J,) radians."""
     q = np.asarray(joint_angles, dtype=np.float64).reshape(-1)
     if q.shape[0] != len(robot.arm.joints):
-        raise ValueError(f"joint_angles has {q.shape[0]} values, robot '{robot.name}' has {len(robot.arm.joints)} joints")
+        raise ValueError(f"joint_angles has {q.shape[0]} values, robot '{robot.name}' "
+                         f"has {len(robot.arm.joints)} joints")
     T = np.asarray(T_world_base, dtype=np.float64) @ make_T(t=robot.arm.T_base_mount_xyz)
     for qi, joint in zip(q, robot.arm.joints):
         T = T @ make_T(t=joint.origin_xyz) @ make_T(R=rotation_about_axis(np.array(joint.axis), qi))

@@ -1,9 +1,21 @@
 import numpy as np
 import pytest
 
-from artifacts.geometry import (T_cv_from_mjcam, T_ned_from_enu, check_rigid, enu_from_ned, inv_T, make_T,
-                                matrix_from_quat_wxyz, ned_from_enu, pixels_from_points, points_from_depth,
-                                quat_wxyz_from_matrix, rotation_about_axis, transform_points)
+from artifacts.geometry import (
+    T_cv_from_mjcam,
+    T_ned_from_enu,
+    check_rigid,
+    enu_from_ned,
+    inv_T,
+    make_T,
+    matrix_from_quat_wxyz,
+    ned_from_enu,
+    pixels_from_points,
+    points_from_depth,
+    quat_wxyz_from_matrix,
+    rotation_about_axis,
+    transform_points,
+)
 
 
 def _random_T(rng):

@@ -5,8 +5,6 @@ import os
 import subprocess
 import sys
 
-import pytest
-
 COMMANDS = ("demo", "bench", "run", "sweep", "rerun")
 
 
