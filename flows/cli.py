@@ -39,6 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--noise", choices=["clean", "realistic", "hard"], default="realistic")
     g.add_argument("--width", type=int, default=640)
     g.add_argument("--height", type=int, default=480)
+    g.add_argument("--workers", type=int, default=2, help="rendering processes")
 
     pf = bsub.add_parser("perf", help="stage timings and orchestration overhead")
     pf.add_argument("--repeats", type=int, default=3)
@@ -149,7 +150,7 @@ def cmd_bench_generate(args) -> int:
 
     t0 = time.perf_counter()
     info = generate_benchmark(args.out, seed=args.seed, n_tasks=args.tasks, noise=args.noise,
-                              width=args.width, height=args.height)
+                              width=args.width, height=args.height, workers=args.workers)
     n = info.get("n_tasks", args.tasks) if isinstance(info, dict) else args.tasks
     print(f"wrote {n} tasks to {args.out} in {time.perf_counter() - t0:.1f} s")
     return 0

@@ -6,9 +6,11 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
-from artifacts.store import RunStore
+from artifacts.geometry import inv_T
+from artifacts.store import RunStore, load_artifact
 
 __all__ = ["score_run", "read_ground_truth"]
 
@@ -30,11 +32,40 @@ def _field(store: RunStore, stage: str, name: str) -> Any:
         return None
 
 
+def _benchmark_scores(task_dir: Path, store: RunStore, refs: dict[str, dict]) -> dict[str, Any]:
+    """Foresight outcome, CPE, grounding error and goal-region check against the benchmark's truth."""
+    from tasks.bench import scoring
+
+    out: dict[str, Any] = {}
+    try:
+        gt = scoring.load_ground_truth(task_dir)
+        record = scoring.load_record(task_dir)
+    except (OSError, KeyError, ValueError):
+        return out  # not a full benchmark task (e.g. a toy or a user's task with a partial ground truth)
+    attempt = _field(store, "foresight", "attempt") if "foresight" in refs else None
+    if attempt is not None and _field(store, "foresight", "backend") == "sim":
+        out["foresight_outcome"] = record["candidates"][attempt]["outcome"]
+    if "place_object" in refs:
+        placement = load_artifact(store.stage_dir("place_object"))
+        T_world_motion = placement.T_world_obj_goal @ inv_T(placement.T_world_obj_grip)
+        out["cpe_cm"] = scoring.cpe_cm(T_world_motion, gt)
+        out["placed_in_goal_region"] = bool(scoring.in_goal_region(
+            T_world_motion @ scoring.T_world_obj_grip_true(gt), gt))
+        if attempt is not None:
+            out["grounding_error_cm"] = scoring.grounding_error_cm(T_world_motion, gt, record, attempt)
+        out["T_world_motion"] = np.round(T_world_motion, 6).tolist()
+    return out
+
+
 def score_run(task_dir: Path, store: RunStore, refs: dict[str, dict]) -> dict[str, Any]:
-    """The result.json scores for the stages that ran; null where a stage did not run or no truth exists."""
+    """The result.json scores for the stages that ran; null where a stage did not run or no truth exists.
+
+    DESIGN.md section 7: CPE counts only when the goal image succeeded and the placement was
+    reached; ``foresight_outcome`` lets the summary split the rest out."""
     gt = read_ground_truth(task_dir)
     out: dict[str, Any] = {
         "class": gt.get("class") if gt else None,
+        "foresight_outcome": None,
         "cpe_cm": None,
         "grounding_error_cm": None,
         "placed_in_goal_region": None,
@@ -43,4 +74,6 @@ def score_run(task_dir: Path, store: RunStore, refs: dict[str, dict]) -> dict[st
     }
     if "load_task" in refs:
         out["task_id"] = _field(store, "load_task", "task_id")
+    if gt is not None:
+        out.update(_benchmark_scores(task_dir, store, refs))
     return out

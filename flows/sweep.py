@@ -67,19 +67,24 @@ def _block(results: list[dict]) -> dict[str, Any]:
         return sum(1 for r in results if r.get(key) == value)
 
     outcome = [r.get("foresight_outcome") for r in results]
-    cpe = [r["cpe_cm"] for r in results if r.get("cpe_cm") is not None]
-    grounding = [r["grounding_error_cm"] for r in results if r.get("grounding_error_cm") is not None]
+    # CPE only over tasks whose goal image succeeded (or is not scored, outside the benchmark) and that
+    # reached the placement; a wrong goal image counts as a foresight failure, so it cannot help CPE.
+    ok = [r for r in results if r.get("foresight_outcome") in ("success", None) and not r.get("failed_stage")]
+    cpe = [r["cpe_cm"] for r in ok if r.get("cpe_cm") is not None]
+    grounding = [r["grounding_error_cm"] for r in ok if r.get("grounding_error_cm") is not None]
     failures: dict[str, int] = {}
     for r in results:
-        if r.get("failed_stage"):
-            failures[r["failed_stage"]] = failures.get(r["failed_stage"], 0) + 1
+        stage = r.get("failed_stage") or (
+            "foresight" if r.get("foresight_outcome") not in ("success", None) else None)
+        if stage:
+            failures[stage] = failures.get(stage, 0) + 1
     s = _stats(cpe)
     placement = [r.get("placement_success") for r in results if r.get("placement_success") is not None]
     return {
         "foresight_success": outcome.count("success"),
         "incorrect_placement": outcome.count("incorrect_placement"),
         "hallucination": outcome.count("hallucination"),
-        "placed_in_goal_region": count("placed_in_goal_region"),
+        "placed_in_goal_region": sum(1 for r in ok if r.get("placed_in_goal_region")),
         "flow_success": count("flow_success"),
         "cpe_cm_mean": s["mean"], "cpe_cm_median": s["median"], "cpe_cm_p95": s["p95"],
         "grounding_error_cm_mean": _stats(grounding)["mean"],

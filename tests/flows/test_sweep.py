@@ -44,6 +44,10 @@ def test_summary_counts_failures_apart_from_cpe():
     assert s["overall"]["cpe_cm_mean"] == 2.0 and s["overall"]["failures"] == {"footprint": 1}
     assert s["overall"]["foresight_success"] == 2 and s["overall"]["hallucination"] == 1
     assert s["classes"]["shelf"]["n"] == 3 and "tabletop" not in s["classes"]
+    # A wrong goal image is a foresight failure and its CPE is left out even when the pipeline ran.
+    s = summarise(results + [{"class": "shelf", "foresight_outcome": "incorrect_placement", "cpe_cm": 50.0,
+                              "stages": {}}], 1.0)
+    assert s["overall"]["cpe_cm_mean"] == 2.0 and s["overall"]["failures"] == {"footprint": 1, "foresight": 1}
 
 
 def test_deployment_file_points_at_a_real_flow():

@@ -1,0 +1,254 @@
+"""Task sampling: class, object, scene, instruction, goal pose, goal region, views and gripper state.
+
+Everything is drawn from ``np.random.default_rng([seed, 1, task_index])`` so tasks are independent and
+reproducible. Poses: ``T_world_obj`` with the object frame of tasks.sim.objects (origin bottom-centre,
+z up), so an upright rest on a support at height z is ``[Rz(yaw) | (x, y, z)]``; it is then verified
+collision-free in MuJoCo (``contacts_ok``) before it is accepted.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from artifacts.geometry import inv_T, make_T, rotation_about_axis
+from tasks.bench.regions import in_shape, make_region, relative_shape, sample_in_shape, tabletop_shape
+from tasks.robot import T_world_ee_from_joints, load_robot
+from tasks.sim.objects import get_object, object_ids
+from tasks.sim.render import look_at
+from tasks.sim.scenes import N_SCENES, N_TABLE_SCENES, footprints_on
+from tasks.sim.world import OBJECT_BODY, build_world
+
+__all__ = ["CLASSES", "plan_tasks", "sample_task", "contacts_ok", "FOVY_DEG", "object_radius"]
+
+CLASSES = ("tabletop", "relative", "stacking", "shelf")
+FOVY_DEG = 55.0
+"""Vertical field of view shared by the object and scene views (one K per task)."""
+
+_SPOT_WORDS = {"centre": ["centre", "middle"], "left_third": ["left third", "left side", "left-hand part"],
+               "right_third": ["right third", "right side", "right-hand part"],
+               "front_half": ["front half", "near half", "front part"], "back_half": ["back half", "far half", "rear part"],
+               "front_left": ["front-left corner", "near left corner"], "front_right": ["front-right corner", "near right corner"],
+               "back_left": ["back-left corner", "far left corner"], "back_right": ["back-right corner", "far right corner"]}
+_REL_WORDS = {"left_of": ["to the left of", "left of", "on the left side of"],
+              "right_of": ["to the right of", "right of", "on the right side of"],
+              "in_front_of": ["in front of", "just in front of"], "behind": ["behind", "just behind", "at the back of"],
+              "next_to": ["next to", "beside", "close to"]}
+_VERBS = ["Place", "Put", "Set"]
+
+
+def object_radius(obj) -> float:
+    """Largest horizontal distance (m) of the object's geometry from its origin (any yaw)."""
+    lo, hi = obj.bounds()
+    return float(np.hypot(np.maximum(-lo[:2], hi[:2])[0], np.maximum(-lo[:2], hi[:2])[1]))
+
+
+def plan_tasks(seed: int, n_tasks: int) -> list[dict]:
+    """Balanced class / object / scene pairings: ``[{"index", "class", "object", "scene"}]``."""
+    rng = np.random.default_rng([int(seed), 0])
+    classes = [CLASSES[i % 4] for i in range(n_tasks)]
+    classes = [classes[i] for i in rng.permutation(n_tasks)]
+    objs = np.concatenate([rng.permutation(object_ids()) for _ in range(n_tasks // 20 + 1)])[:n_tasks]
+    table = np.concatenate([rng.permutation(N_TABLE_SCENES) for _ in range(n_tasks // 6 + 1)])
+    shelf = np.concatenate([rng.permutation(np.arange(N_TABLE_SCENES, N_SCENES)) for _ in range(n_tasks // 4 + 1)])
+    it, ish, out = 0, 0, []
+    for i, (c, o) in enumerate(zip(classes, objs)):
+        if c == "shelf":
+            s, ish = int(shelf[ish]), ish + 1
+        else:
+            s, it = int(table[it]), it + 1
+        out.append({"index": i, "class": c, "object": str(o), "scene": s})
+    return out
+
+
+def contacts_ok(spec: dict, T_world_obj: np.ndarray, allow_touch: bool = True, tol: float = 1e-3) -> bool:
+    """Whether the object at ``T_world_obj`` penetrates nothing (contact distance > -tol, metres).
+
+    With ``allow_touch`` False any contact at all (within the default zero margin) fails.
+    """
+    import mujoco
+
+    m = build_world(spec, T_world_obj, free_object=True)
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    body = m.body(OBJECT_BODY).id
+    for c in d.contact[: d.ncon]:
+        if body in (m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]):
+            if c.dist < -tol or not allow_touch:
+                return False
+    return True
+
+
+def _region_variants(rng, cls: str, sc: dict, r_obj: float, obj_h: float) -> list[tuple]:
+    """Candidate (support, shape, description, instruction) tuples for a class, in random order."""
+    sup = sc["supports"]
+    out = []
+    if cls == "tabletop":
+        for spot in rng.permutation(list(_SPOT_WORDS)):
+            w = str(rng.choice(_SPOT_WORDS[spot]))
+            instr = str(rng.choice(["{v} the {o} on the {w} of the table.", "Move the {o} to the {w} of the table.",
+                                    "{v} the {o} on the table, in the {w}.", "Could you {vl} the {o} on the {w} of the table?"])).replace("{w}", w)
+            out.append(("table", tabletop_shape(sup["table"]["rect"], spot, r_obj), f"the {w} of the table", instr))
+        for name in ("mat", "tray"):
+            if name in sup and rng.random() < 0.6:
+                lab = sup[name]["label"]
+                instr = str(rng.choice([f"{{v}} the {{o}} on {lab}.", f"{{v}} the {{o}} onto {lab}.",
+                                        f"{{v}} the {{o}} {'inside' if name == 'tray' else 'on top of'} {lab}."]))
+                out.insert(0, (name, tabletop_shape(sup[name]["rect"], "whole", 0.01), lab, instr))
+    elif cls == "relative":
+        refs = list(sc["refs"].items())
+        rels = [(r, n) for r in _REL_WORDS for n, _ in refs]
+        if len(refs) >= 2:
+            rels += [("between", None)] * 3
+        for k in rng.permutation(len(rels)):
+            rel, name = rels[k]
+            if rel == "between":
+                (n1, a), (n2, b) = refs[0], refs[1]
+                both = "the two cans" if a["label"].endswith("can") and b["label"].endswith("can") else None
+                phrase = f"between {both}" if both and rng.random() < 0.5 else f"between {a['label']} and {b['label']}"
+                shape = relative_shape("between", a, r_obj, b)
+            else:
+                ref = sc["refs"][name]
+                phrase = f"{rng.choice(_REL_WORDS[rel])} {ref['label']}"
+                shape = relative_shape(rel, ref, r_obj)
+            instr = str(rng.choice(["{v} the {o} " + phrase + ".", "{v} the {o} on the table " + phrase + ".",
+                                    "Could you {vl} the {o} " + phrase + "?",
+                                    "Move the {o} so that it stands " + phrase + "."]))
+            out.append(("table", shape, phrase, instr))
+    elif cls == "stacking":
+        top = sup["stack_top"]
+        x0, x1, y0, y1 = top["rect"]
+        shape = {"type": "polygon", "xy": [[x0 + .01, y0 + .01], [x1 - .01, y0 + .01], [x1 - .01, y1 - .01], [x0 + .01, y1 - .01]]}
+        forms = [f"Stack the {{o}} on top of {top['label']}.", f"{{v}} the {{o}} on {top['label']}.",
+                 f"{{v}} the {{o}} on top of {top['label']}."]
+        if top["n_boxes"] > 1:
+            forms += ["Stack the {o} on top of the stack of boxes.", "{v} the {o} on the top box of the stack."]
+        out.append(("stack_top", shape, f"the top of {top['label']}", str(rng.choice(forms))))
+    else:
+        levels = [k for k, v in sup.items() if v["kind"] == "shelf" and v["clearance"] > obj_h + 0.04]
+        for name in rng.permutation(levels):
+            s = sup[name]
+            side = str(rng.choice(["whole", "whole", "left_third", "right_third"]))
+            where = {"whole": "", "left_third": ", on the left side", "right_third": ", on the right side"}[side]
+            instr = str(rng.choice([f"{{v}} the {{o}} on {s['label']}{where}.", f"Store the {{o}} on {s['label']}{where}.",
+                                    f"{{v}} the {{o}} onto {s['label']}{where}.", f"Move the {{o}} to {s['label']}{where}."]))
+            out.append((name, tabletop_shape(s["rect"], side, r_obj * 0.5), s["label"] + where, instr))
+    return out
+
+
+def _sample_goal(rng, spec, sc, obj, support, shape, tries=60):
+    """An upright rest pose whose centroid lies in ``shape`` and whose footprint fits the support, or None."""
+    s = sc["supports"][support]
+    c = obj.true_centroid_obj()
+    lo, hi = obj.bounds()
+    corners = np.array([[x, y] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])])
+    r = object_radius(obj)
+    others = footprints_on(sc, support)
+    x0, x1, y0, y1 = s["rect"]
+    for _ in range(tries):
+        yaw = float(rng.uniform(-np.pi, np.pi)) if rng.random() < 0.7 else float(rng.choice([0, np.pi / 2, np.pi]))
+        R2 = rotation_about_axis(np.array([0, 0, 1.0]), yaw)[:2, :2]
+        cxy = sample_in_shape(rng, shape, 1)[0]
+        oxy = cxy - R2 @ c[:2]
+        cw = corners @ R2.T + oxy
+        if cw[:, 0].min() < x0 + 0.005 or cw[:, 0].max() > x1 - 0.005 or cw[:, 1].min() < y0 + 0.005 or cw[:, 1].max() > y1 - 0.005:
+            continue
+        if any(np.hypot(*(oxy - f[:2])) < r + f[2] + 0.02 for f in others):
+            continue
+        T = make_T(rotation_about_axis(np.array([0, 0, 1.0]), yaw), [oxy[0], oxy[1], s["z"]])
+        if contacts_ok(spec, T):
+            return T
+    return None
+
+
+def _top_grasp(rng, obj, T_world_obj, robot):
+    """A top grasp: (T_world_ee, T_world_base, q) with FK(T_world_base, q) == T_world_ee."""
+    q = np.array([rng.uniform(0.2, 0.7), rng.uniform(0.5, 1.0), 0.0])
+    q[2] = np.pi / 2 - q[0] - q[1]  # the last link points straight down: the gripper approaches from above
+    c = obj.true_centroid_obj()
+    h = obj.height
+    p_obj = np.array([c[0], c[1], max(0.6 * h, h - 0.03)])
+    axis = 0 if obj.grasp_axis == "y" else 1  # the base x axis runs along the object axis the fingers do not close on
+    x_dir = T_world_obj[:3, axis] * rng.choice([-1.0, 1.0])
+    yaw = float(np.arctan2(x_dir[1], x_dir[0]))
+    T_base_ee = T_world_ee_from_joints(np.eye(4), q, robot)
+    # Level base with that yaw; the EE pose follows from the FK, its position is then fixed by the base.
+    R_base = rotation_about_axis(np.array([0, 0, 1.0]), yaw)
+    p_ee = T_world_obj[:3, :3] @ p_obj + T_world_obj[:3, 3]
+    T_world_base = make_T(R_base, p_ee - R_base @ T_base_ee[:3, 3])
+    return T_world_ee_from_joints(T_world_base, q, robot), T_world_base, q
+
+
+def _scene_tops(sc) -> list[tuple[float, float, float, float, float]]:
+    """(xmin, xmax, ymin, ymax, ztop) of every scene body, a coarse envelope for the AM's clearance."""
+    out = []
+    for b in sc["bodies"]:
+        P = []
+        for g in b["geoms"]:
+            e = max(g["size"]) if g["type"] == "box" else g["size"][0] + g["size"][1]
+            P += [np.asarray(g["pos"]) + b["pos"] - e, np.asarray(g["pos"]) + b["pos"] + e]
+        P = np.asarray(P)
+        out.append((P[:, 0].min(), P[:, 0].max(), P[:, 1].min(), P[:, 1].max(), P[:, 2].max()))
+    return out
+
+
+def sample_task(seed: int, plan: dict, sc: dict, robot_name: str = "tarot650") -> dict | None:
+    """Draw task ``plan`` in scene ``sc``: instruction, poses, region, cameras, gripper; None if infeasible."""
+    rng = np.random.default_rng([int(seed), 1, int(plan["index"])])
+    robot = load_robot(robot_name)
+    obj = get_object(plan["object"])
+    r_obj = object_radius(obj)
+    spec = {"version": 1, "scene": sc, "object": {"id": obj.id}}
+    T_goal = variant = None
+    for variant in _region_variants(rng, plan["class"], sc, r_obj, obj.height):
+        T_goal = _sample_goal(rng, spec, sc, obj, variant[0], variant[1])
+        if T_goal is not None:
+            break
+    if T_goal is None:
+        return None
+    support, shape, desc, form = variant
+    verb = str(rng.choice(_VERBS))
+    instruction = form.format(v=verb, vl=verb.lower(), o=obj.name)
+    region = make_region(support, sc["supports"][support], shape, desc)
+    c = obj.true_centroid_obj()
+    assert in_shape((T_goal[:3, :3] @ c + T_goal[:3, 3])[:2], shape)
+
+    # Object view: the object on the stand, seen by the AM camera from the +x side, before grasping.
+    st = sc["stand"]
+    yaw_v = float(rng.uniform(-np.pi, np.pi))
+    T_view = make_T(rotation_about_axis(np.array([0, 0, 1.0]), yaw_v),
+                    [st["xy"][0] + rng.uniform(-0.03, 0.03), st["xy"][1] + rng.uniform(-0.03, 0.03), st["z"]])
+    c_view = T_view[:3, :3] @ c + T_view[:3, 3]
+    az, dist = float(rng.uniform(-0.8, 0.8)), float(rng.uniform(0.3, 0.4)) + 0.6 * obj.height
+    eye_o = c_view + [dist * np.cos(az), dist * np.sin(az), float(rng.uniform(0.2, 0.32)) + 0.5 * obj.height]
+    T_cam_obj = look_at(eye_o, c_view + rng.uniform(-0.02, 0.02, 3))
+    cam = sc["camera"]
+    T_cam_scene = look_at(np.asarray(cam["eye"]) + rng.uniform(-0.06, 0.06, 3),
+                          np.asarray(cam["target"]) + rng.uniform(-0.04, 0.04, 3))
+
+    T_ee_grasp, T_base_grasp, q_grasp = _top_grasp(rng, obj, T_view, robot)
+    # Start: hovering 0.6-1.2 m from the goal on the viewer's side, facing it, above everything near it.
+    tops = _scene_tops(sc)
+    g = T_goal[:3, 3]
+    lims = np.array([j.limits_rad for j in robot.arm.joints])
+    for _ in range(50):
+        th = -np.pi / 2 + float(rng.uniform(-0.6, 0.6))
+        d = float(rng.uniform(0.6, 1.2))
+        xy = g[:2] + d * np.array([np.cos(th), np.sin(th)])
+        near = [t[4] for t in tops if t[0] - 0.6 < xy[0] < t[1] + 0.6 and t[2] - 0.6 < xy[1] < t[3] + 0.6]
+        z = max([g[2] + 0.5] + [zt + 0.55 for zt in near]) + float(rng.uniform(0.0, 0.2))
+        yaw = float(np.arctan2(g[1] - xy[1], g[0] - xy[0]) + rng.uniform(-0.3, 0.3))
+        T_base_start = make_T(rotation_about_axis(np.array([0, 0, 1.0]), yaw), [xy[0], xy[1], z])
+        q_start = np.clip(q_grasp + rng.uniform(-0.1, 0.1, 3), lims[:, 0], lims[:, 1])
+        T_ee_start = T_world_ee_from_joints(T_base_start, q_start, robot)
+        T_obj_start = T_ee_start @ inv_T(T_ee_grasp) @ T_view
+        if contacts_ok(spec, T_obj_start, allow_touch=False):
+            break
+    else:
+        return None
+    return {"plan": plan, "id": f"t{plan['index']:03d}_{plan['class']}", "instruction": instruction,
+            "object": obj.id, "object_name": obj.name, "scene": sc["name"], "class": plan["class"],
+            "support": support, "goal_region": region, "T_world_obj_goal": T_goal, "T_world_obj_view": T_view,
+            "T_world_obj_start": T_obj_start, "T_world_cam_obj": T_cam_obj, "T_world_cam_scene": T_cam_scene,
+            "T_world_ee_grasp": T_ee_grasp, "T_world_base_grasp": T_base_grasp, "q_grasp": q_grasp,
+            "T_world_base_start": T_base_start, "q_start": q_start, "T_world_ee_start": T_ee_start,
+            "true_centroid_obj": c, "robot": robot_name}
