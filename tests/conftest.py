@@ -39,3 +39,14 @@ def task_copy(toy_task_dir, tmp_path):
     dst = tmp_path / "task"
     shutil.copytree(toy_task_dir, dst)
     return dst
+
+
+@pytest.fixture(scope="session")
+def small_bench(tmp_path_factory):
+    """(out_dir, dataset index) of a small benchmark (4 tasks, one per class), generated once; read-only."""
+    from tasks.bench.generate import generate_benchmark
+    from tests_support import SMALL
+
+    out = tmp_path_factory.mktemp("bench") / "b"
+    index = generate_benchmark(out, workers=1, contact_sheet=False, **SMALL)
+    return out, index

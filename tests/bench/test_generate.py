@@ -20,17 +20,7 @@ from tasks.load_task import load_task
 from tasks.robot import T_world_ee_from_joints, load_robot
 from tasks.sim.world import OBJECT_BODY, build_world
 
-SMALL = {"seed": 0, "n_tasks": 4, "noise": "realistic", "width": 320, "height": 240}
-
-
-@pytest.fixture(scope="module")
-def small_bench(tmp_path_factory):
-    """(out_dir, dataset index) of a small benchmark (4 tasks, one per class), generated once; read-only."""
-    from tasks.bench.generate import generate_benchmark
-
-    out = tmp_path_factory.mktemp("bench") / "b"
-    index = generate_benchmark(out, workers=1, contact_sheet=False, **SMALL)
-    return out, index
+from tests_support import SMALL  # noqa: E402  (shared with the session fixture in conftest)
 
 
 def _dirs(bench):
