@@ -6,11 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from artifacts.previews import depth_preview
+from artifacts.previews import depth_preview, mask_overlay
 from artifacts.store import register_artifact
 
 __all__ = ["GoalImage", "GoalRegistration", "Masks", "EstimatedDepth", "AlignedDepth", "Clouds",
-           "ContactFootprint", "Placement"]
+           "ContactFootprint", "Placement", "scatter_render"]
 
 
 @register_artifact
@@ -68,7 +68,7 @@ class GoalRegistration:
 class Masks:
     """``segment``: object masks."""
 
-    SCHEMA = "1"
+    SCHEMA = "2"
 
     obj_mask: np.ndarray
     """(H, W) bool object pixels in the object view."""
@@ -79,7 +79,15 @@ class Masks:
     goal_confidence: float
     """Confidence of ``goal_mask`` in [0, 1]."""
     method: str
-    """Segmentation backend / method."""
+    """Segmentation backend / method (``user+appearance-change`` or ``depth-plane+grabcut+appearance-change``)."""
+    obj_rgb: np.ndarray
+    """(H, W, 3) uint8 RGB of the object view (kept for the overlay preview only)."""
+    goal_rgb: np.ndarray
+    """(H, W, 3) uint8 RGB of the registered goal image on the scene grid (kept for the overlay preview only)."""
+
+    def previews(self) -> dict[str, np.ndarray]:
+        return {"obj_mask": _small(mask_overlay(self.obj_rgb, self.obj_mask)),
+                "goal_mask": _small(mask_overlay(self.goal_rgb, self.goal_mask))}
 
 
 @register_artifact
@@ -107,7 +115,7 @@ class EstimatedDepth:
 class AlignedDepth:
     """``align_depth``: metric goal depth ``D_gen = s * D_est + b`` (in the fitted space)."""
 
-    SCHEMA = "1"
+    SCHEMA = "2"
 
     depth_gen: np.ndarray
     """(H, W) float32 metres; 0 where invalid."""
@@ -125,9 +133,17 @@ class AlignedDepth:
     """90th percentile of |D_gen - D_scene| over fit pixels, metres."""
     n_fit_pixels: int
     """Pixels used for the fit (outside the dilated goal mask, valid in the scene depth)."""
+    residual_m: np.ndarray
+    """(H, W) float32 metres: |D_gen - D_scene| where both are valid, 0 elsewhere (for inspection)."""
 
     def previews(self) -> dict[str, np.ndarray]:
-        return {"depth_gen": depth_preview(self.depth_gen)}
+        import cv2
+
+        # Residuals colour-mapped over 0..10 cm: blue is good, red is off by 10 cm or more.
+        r = np.clip(self.residual_m / 0.10, 0, 1)
+        res = cv2.applyColorMap((255 * r).astype(np.uint8), cv2.COLORMAP_JET)[..., ::-1].copy()
+        res[self.residual_m <= 0] = 0
+        return {"depth_gen": _small(depth_preview(self.depth_gen)), "residual": _small(res)}
 
 
 @register_artifact
@@ -135,7 +151,7 @@ class AlignedDepth:
 class Clouds:
     """``lift_clouds``: the three point clouds of the paper, in the world frame."""
 
-    SCHEMA = "1"
+    SCHEMA = "2"
 
     P_obj: np.ndarray
     """(N, 3) float64 world metres: the real object as seen in the object view (before grasp)."""
@@ -146,7 +162,13 @@ class Clouds:
     N_world: np.ndarray
     """(S, 3) float64 unit normals of ``P_world``."""
     voxel_m: float
-    """Voxel size used for downsampling, metres."""
+    """Voxel size used for downsampling the object clouds P_obj and P_obj_gen, metres."""
+    world_voxel_m: float
+    """Voxel size used for downsampling P_world, metres."""
+
+    def previews(self) -> dict[str, np.ndarray]:
+        return {"clouds": scatter_render([(self.P_world, (150, 150, 150)), (self.P_obj_gen, (40, 90, 255))]),
+                "P_obj": scatter_render([(self.P_obj, (220, 40, 40))])}
 
 
 @register_artifact
@@ -154,7 +176,7 @@ class Clouds:
 class ContactFootprint:
     """``footprint``: where the placed object touches its support."""
 
-    SCHEMA = "1"
+    SCHEMA = "2"
 
     P_contact: np.ndarray
     """(C, 3) float64 world metres: dense contact footprint on the support."""
@@ -168,6 +190,11 @@ class ContactFootprint:
     """Lowest points of P_obj_gen taken as contact candidates."""
     n_supported: int
     """Candidates that found a support surface within tolerance."""
+    P_candidates: np.ndarray
+    """(n_candidates, 3) float64 world metres: the contact candidates (lowest points of P_obj_gen)."""
+
+    def previews(self) -> dict[str, np.ndarray]:
+        return {"footprint": scatter_render([(self.P_contact, (40, 200, 40)), (self.P_candidates, (40, 90, 255))])}
 
 
 @register_artifact
@@ -175,17 +202,72 @@ class ContactFootprint:
 class Placement:
     """``place_object``: the real object geometry in the gripper and set on the footprint."""
 
-    SCHEMA = "1"
+    SCHEMA = "2"
 
     T_world_ee: np.ndarray
     """(4, 4) float64 current end-effector pose from the AM pose, joints and forward kinematics."""
     P_obj_grip: np.ndarray
     """(N, 3) float64 world metres: object points as held in the gripper now."""
     T_world_obj_grip: np.ndarray
-    """(4, 4) float64 pipeline object frame (origin at the centroid of P_obj_grip) in the gripper."""
+    """(4, 4) float64 pipeline object frame in the gripper: origin at the centroid of P_obj_grip, rotation
+    that of ``T_world_ee @ inv(T_world_ee_grasp)`` (so the object frame is world-aligned in the object view)."""
     T_world_obj_goal: np.ndarray
     """(4, 4) float64 the same object frame at the placement."""
     P_obj_goal: np.ndarray
     """(N, 3) float64 world metres: P_obj_grip moved rigidly to the placement (same point order)."""
     yaw_correction_rad: float
     """Yaw applied about the support normal on top of the gripper orientation."""
+    P_contact: np.ndarray
+    """(C, 3) float64 world metres: the contact footprint it was set on (copied for the preview)."""
+    grounding: str
+    """contact | centroid: what the object's xy was set over (footprint centre, or P_obj_gen's centroid)."""
+
+    def previews(self) -> dict[str, np.ndarray]:
+        return {"placement": scatter_render([(self.P_contact, (40, 200, 40)), (self.P_obj_grip, (220, 40, 40)),
+                                             (self.P_obj_goal, (255, 150, 0))])}
+
+
+def _small(img: np.ndarray, max_side: int = 480) -> np.ndarray:
+    """Downscale an RGB preview so its longer side is at most ``max_side`` pixels."""
+    import cv2
+
+    h, w = img.shape[:2]
+    f = max_side / max(h, w)
+    return img if f >= 1 else cv2.resize(img, (int(w * f), int(h * f)), interpolation=cv2.INTER_AREA)
+
+
+def scatter_render(layers: list[tuple[np.ndarray, tuple[int, int, int]]], size: tuple[int, int] = (400, 300),
+                   azimuth_deg: float = -60.0, elevation_deg: float = 30.0) -> np.ndarray:
+    """Orthographic scatter render of world point clouds: ``layers`` of ((N, 3) metres, RGB colour).
+
+    Viewed from ``azimuth_deg`` about world z and ``elevation_deg`` above the xy plane (z up on screen);
+    nearer points are drawn last (painter's order). Returns (h, w, 3) uint8 RGB of ``size`` = (w, h).
+    """
+    w, h = size
+    img = np.full((h, w, 3), 255, np.uint8)
+    pts = [np.asarray(P, np.float64).reshape(-1, 3) for P, _ in layers]
+    if not any(len(P) for P in pts):
+        return img
+    az, el = np.radians(azimuth_deg), np.radians(elevation_deg)
+    # Screen axes: right, up, and towards the viewer (for the depth order).
+    right = np.array([-np.sin(az), np.cos(az), 0.0])
+    towards = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    up = np.cross(towards, right)
+    allp = np.concatenate([P for P in pts if len(P)])
+    # Frame the scene by robust percentiles so a few stray points do not shrink everything.
+    x, y = allp @ right, allp @ up
+    lo = np.array([np.percentile(x, 1), np.percentile(y, 1)])
+    hi = np.array([np.percentile(x, 99), np.percentile(y, 99)])
+    f = 0.9 * min(w / max(hi[0] - lo[0], 1e-6), h / max(hi[1] - lo[1], 1e-6))
+    mid = (lo + hi) / 2
+    P = np.concatenate([P for P in pts])
+    col = np.concatenate([np.tile(np.asarray(c, np.uint8), (len(Pi), 1)) for Pi, (_, c) in zip(pts, layers)])
+    u = np.round(w / 2 + f * (P @ right - mid[0])).astype(int)
+    v = np.round(h / 2 - f * (P @ up - mid[1])).astype(int)
+    order = np.argsort(P @ towards)
+    u, v, col = u[order], v[order], col[order]
+    ok = (u >= 1) & (u < w - 1) & (v >= 1) & (v < h - 1)
+    for du in (-1, 0, 1):  # 3x3 dots; later (nearer) points overwrite
+        for dv in (-1, 0, 1):
+            img[v[ok] + dv, u[ok] + du] = col[ok]
+    return img

@@ -27,7 +27,7 @@ segment:
   plane_dist_m: 0.01
   plane_max_tilt_deg: 20.0
   plane_iterations: 300
-  above_plane_m: 0.008
+  above_plane_m: 0.005
   max_object_height_m: 1.0
   min_area_px: 30
   grabcut_iterations: 3
@@ -36,13 +36,7 @@ segment:
   min_similarity: 0.35
   backproject_threshold: 0.05
 estimate_depth: {backend: auto}
-align_depth: {space: auto, mask_dilate_px: 15, max_fit_pixels: 20000, min_fit_pixels: 200,
-  ransac_iterations: 300, inlier_m: 0.02, inlier_rel: 0.02, irls_iterations: 10, huber_k: 1.345,
-  max_depth_m: 30.0, seed: 0}
-lift_clouds: {obj_voxel_m: 0.005, world_voxel_m: 0.01, obj_erode_px: 1, gen_erode_px: 2,
-  sor_neighbors: 20, sor_std_ratio: 2.0, radius_factor: 3.0, radius_min_points: 3,
-  dbscan_factor: 3.0, normal_radius_factor: 3.0, min_points: 20}
-footprint: {contact_band_m: 0.015, low_percentile: 1.0, search_xy_m: 0.04, search_dz_m: 0.04,
-  normal_tol_deg: 25.0, plane_dist_m: 0.006, hull_margin_m: 0.0, min_support_points: 5}
+align_depth: {space: auto, mask_dilate_px: 15, max_fit_pixels: 20000, min_fit_pixels: 200, ransac_iterations: 300, inlier_m: 0.02, inlier_rel: 0.02, irls_iterations: 10, huber_k: 1.345, max_depth_m: 30.0, seed: 0}
+lift_clouds: {obj_voxel_m: 0.005, world_voxel_m: 0.01, obj_erode_px: 0, gen_erode_px: 0, sor_neighbors: 20, sor_std_ratio: 2.0, radius_factor: 3.0, radius_min_points: 3, dbscan_factor: 3.0, normal_radius_factor: 3.0, min_points: 20}
+footprint: {contact_band_m: 0.015, low_percentile: 1.0, search_xy_m: 0.04, search_dz_m: 0.04, normal_tol_deg: 25.0, plane_dist_m: 0.006, hull_margin_m: 0.0, min_support_points: 5}
 place_object: {yaw: keep, anchor: rect_centre}
-

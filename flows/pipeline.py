@@ -3,9 +3,15 @@
 from __future__ import annotations
 
 from flows.stages import SOURCE, Pipeline, Stage, register_pipeline
+from tasks.align_depth import align_depth
+from tasks.estimate_depth import estimate_depth
+from tasks.footprint import footprint
 from tasks.foresight import foresight
+from tasks.lift_clouds import lift_clouds
 from tasks.load_task import load_task
+from tasks.place_object import place_object
 from tasks.register_goal import register_goal
+from tasks.segment import segment
 
 __all__ = ["DEFAULT", "STAGE_ORDER"]
 
@@ -17,4 +23,14 @@ DEFAULT = register_pipeline(Pipeline("default", (
     Stage("load_task", load_task, inputs=(SOURCE,), config=("load_task",), version="1"),
     Stage("foresight", foresight, inputs=("load_task",), config=("foresight",), version="1"),
     Stage("register_goal", register_goal, inputs=("foresight", "load_task"), config=("register_goal",), version="1"),
+    Stage("segment", segment, inputs=("register_goal", "load_task"), config=("segment",), version="1"),
+    Stage("estimate_depth", estimate_depth, inputs=("register_goal", "foresight", "load_task"),
+          config=("estimate_depth",), version="1"),
+    Stage("align_depth", align_depth, inputs=("estimate_depth", "segment", "load_task"), config=("align_depth",),
+          version="1"),
+    Stage("lift_clouds", lift_clouds, inputs=("align_depth", "segment", "load_task"), config=("lift_clouds",),
+          version="1"),
+    Stage("footprint", footprint, inputs=("lift_clouds",), config=("footprint",), version="1"),
+    Stage("place_object", place_object, inputs=("footprint", "lift_clouds", "load_task"),
+          config=("place_object", "grounding"), version="1"),
 )))

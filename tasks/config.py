@@ -86,7 +86,7 @@ class SegmentConfig(_Section):
     """The support plane's normal must lie within this angle of world +z, degrees."""
     plane_iterations: int = Field(300, ge=10)
     """RANSAC iterations of the support-plane fit."""
-    above_plane_m: float = Field(0.008, gt=0)
+    above_plane_m: float = Field(0.005, gt=0)
     """Object-view pixels more than this above the support plane are object candidates, metres."""
     max_object_height_m: float = Field(1.0, gt=0)
     """Candidates higher than this above the support plane are background, metres."""
@@ -142,20 +142,22 @@ class LiftCloudsConfig(_Section):
     """Voxel size of P_obj and P_obj_gen, metres."""
     world_voxel_m: float = Field(0.01, gt=0)
     """Voxel size of P_world, metres."""
-    obj_erode_px: int = Field(1, ge=0)
+    obj_erode_px: int = Field(0, ge=0)
     """Object-view mask erosion, pixels (edge pixels mix object and background depth)."""
-    gen_erode_px: int = Field(2, ge=0)
-    """Goal mask erosion, pixels (monocular depth is blurred across the object's edges)."""
+    gen_erode_px: int = Field(0, ge=0)
+    """Goal mask erosion, pixels (monocular depth is blurred across the object's edges; but at a grazing view one
+    pixel of a top face spans centimetres, so the default keeps the whole mask and relies on the cloud filters)."""
     sor_neighbors: int = Field(20, ge=2)
     """Statistical outlier removal: neighbours considered."""
     sor_std_ratio: float = Field(2.0, gt=0)
     """Statistical outlier removal: points beyond mean + this many std of neighbour distance go."""
     radius_factor: float = Field(3.0, gt=0)
-    """Radius outlier removal of the object clouds: radius = this times the voxel size."""
+    """Radius outlier removal of the object clouds: radius = this times the point spacing (the larger of
+    the voxel size and the median nearest-neighbour distance)."""
     radius_min_points: int = Field(3, ge=1)
     """Radius outlier removal: neighbours needed within the radius."""
     dbscan_factor: float = Field(3.0, gt=0)
-    """DBSCAN eps = this times the voxel size; the largest cluster of each object cloud is kept."""
+    """DBSCAN eps = this times the point spacing; the largest cluster of each object cloud is kept."""
     normal_radius_factor: float = Field(3.0, gt=0)
     """Normals of P_world from neighbours within this times the world voxel size."""
     min_points: int = Field(20, ge=1)

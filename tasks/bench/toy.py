@@ -14,7 +14,12 @@ import numpy as np
 from artifacts.geometry import make_T
 from tasks.robot import T_world_ee_from_joints, load_robot
 
-__all__ = ["write_toy_task", "look_at"]
+__all__ = ["write_toy_task", "look_at", "TOY_INV_SCALE", "TOY_INV_SHIFT"]
+
+TOY_INV_SCALE = 0.7
+"""Scale of the toy's relative inverse-depth estimate, metres (the estimate is ``a / depth + c``)."""
+TOY_INV_SHIFT = 0.15
+"""Shift of the toy's relative inverse-depth estimate."""
 
 
 def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -43,7 +48,7 @@ def _render(T_world_cam, K, w, h, boxes, floor_tex):
     """Ray-cast boxes [(lo (3,), hi (3,), rgb (3,) or texture)] over a textured floor z=0.
 
     Returns rgb (h, w, 3) uint8 and z-depth (h, w) float32 metres in the camera frame."""
-    u, v = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    u, v = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))  # pixel centres at integers (OpenCV)
     d_cam = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], -1)
     R, o = T_world_cam[:3, :3], T_world_cam[:3, 3]
     d = d_cam @ R.T  # ray directions (unnormalised; t is then the camera z depth)
@@ -76,8 +81,13 @@ def _render(T_world_cam, K, w, h, boxes, floor_tex):
 
 
 def write_toy_task(out: Path, seed: int = 0, width: int = 320, height: int = 240, goal: bool = True,
-                   robot: str = "tarot650") -> Path:
-    """Write a small valid task folder to ``out`` and return it (16-bit mm depth, inline K)."""
+                   robot: str = "tarot650", goal_depth: str | None = None) -> Path:
+    """Write a small valid task folder to ``out`` and return it (16-bit mm depth, inline K).
+
+    ``goal_depth`` (needs ``goal``): also write the goal image's true z-depth, cropped and resized like the
+    image, as ``goal_depth.npy``: ``"metric"`` as metres, ``"relative_inverse"`` as the affine
+    ``TOY_INV_SCALE / depth + TOY_INV_SHIFT`` (what a relative inverse-depth network would output).
+    """
     import cv2
     import yaml
 
@@ -127,13 +137,23 @@ def write_toy_task(out: Path, seed: int = 0, width: int = 320, height: int = 240
         "robot": robot,
     }
     if goal:
-        g_rgb, _ = _render(T_scene_cam, K, width, height, [table, obj_goal], tex)
+        g_rgb, g_d = _render(T_scene_cam, K, width, height, [table, obj_goal], tex)
         # An editor's output: cropped by a few percent, resized to another aspect, RGBA.
         x0, y0 = int(0.03 * width), int(0.02 * height)
         crop = g_rgb[y0:height - y0, x0:width - int(0.02 * width)]
         g = cv2.resize(crop, (int(crop.shape[1] * 1.05), int(crop.shape[0] * 1.02)), interpolation=cv2.INTER_AREA)
         cv2.imwrite(str(out / "goal.png"), np.dstack([g[..., ::-1], np.full(g.shape[:2], 255, np.uint8)]))
         spec["goal_image"] = "goal.png"
+        if goal_depth is not None:
+            gd = cv2.resize(g_d[y0:height - y0, x0:width - int(0.02 * width)], (g.shape[1], g.shape[0]),
+                            interpolation=cv2.INTER_NEAREST)  # nearest: no depth mixed across edges
+            if goal_depth == "relative_inverse":
+                gd = np.where(gd > 0, TOY_INV_SCALE / np.maximum(gd, 1e-6) + TOY_INV_SHIFT, 0.0)
+            elif goal_depth != "metric":
+                raise ValueError(f"goal_depth must be None, 'metric' or 'relative_inverse', got {goal_depth!r}")
+            np.save(out / "goal_depth.npy", gd.astype(np.float32))
+            spec["goal_depth"] = "goal_depth.npy"
+            spec["goal_depth_kind"] = goal_depth
     spec["ground_truth"] = {"class": "tabletop", "support": "table",
                             "T_world_obj_goal": make_T(t=np.r_[goal_xy, 0.75 + size[2] / 2]).tolist()}
     (out / "task.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))

@@ -29,9 +29,9 @@ def test_second_process_run_is_all_cached(toy_task_dir, tmp_path):
     env = {**os.environ, "PREFECT_HOME": str(tmp_path / "prefect_home")}
     env.pop("PREFECT_API_URL", None)
     runs = tmp_path / "runs"
-    first = _aeroplace("run", str(toy_task_dir), "--runs", str(runs), env=env)
+    first = _aeroplace("run", str(toy_task_dir), "--runs", str(runs), "--until", "register_goal", env=env)
     assert first.returncode == 0, first.stderr
-    second = _aeroplace("run", str(toy_task_dir), "--runs", str(runs), env=env)
+    second = _aeroplace("run", str(toy_task_dir), "--runs", str(runs), "--until", "register_goal", env=env)
     assert second.returncode == 0, second.stderr
     result = json.loads((runs / toy_task_dir.name / "result.json").read_text())
     assert {v["status"] for v in result["stages"].values() if v["status"] != "not_run"} == {"cached"}

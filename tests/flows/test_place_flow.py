@@ -15,6 +15,9 @@ from tasks.errors import TaskFormatError, TransientError
 from tasks.load_task import load_task
 
 CALLS: dict[str, int] = {}
+# The framework is tested on the first stages; the toy task has no goal depth for the later ones
+# (tests/tasks/test_place_object.py runs the whole chain).
+UNTIL = ("--until", "register_goal")
 
 
 def _config(**retry):
@@ -42,36 +45,36 @@ def _stages(run_dir):
 
 def test_second_run_is_all_cache_hits_and_faster(task_copy, tmp_path, prefect_harness, capsys):
     runs = tmp_path / "runs"
-    assert main(["run", str(task_copy), "--runs", str(runs)]) == 0
+    assert main(["run", str(task_copy), "--runs", str(runs), *UNTIL]) == 0
     run_dir = runs / task_copy.name
     assert set(_stages(run_dir).values()) == {"completed"}
     first = _seconds(run_dir)
-    assert main(["run", str(task_copy), "--runs", str(runs)]) == 0
+    assert main(["run", str(task_copy), "--runs", str(runs), *UNTIL]) == 0
     assert set(_stages(run_dir).values()) == {"cached"}  # Prefect state 'Cached' for every stage
     # Stage time, not process wall time: the shared test server adds noise of its own.
     assert _seconds(run_dir) < first
     # A changed input file invalidates load_task and, through its hash, everything downstream.
     (task_copy / "task.yaml").write_text((task_copy / "task.yaml").read_text().replace("red box", "crimson box"))
-    assert main(["run", str(task_copy), "--runs", str(runs)]) == 0
+    assert main(["run", str(task_copy), "--runs", str(runs), *UNTIL]) == 0
     assert _stages(run_dir) == {"load_task": "completed", "foresight": "completed", "register_goal": "completed"}
 
 
 def test_cache_hit_into_another_runs_folder_and_deleted_artifact(task_copy, tmp_path, prefect_harness):
     cfg = _config()
     a, b = tmp_path / "a" / "t", tmp_path / "b" / "t"
-    place_flow(str(task_copy), str(a), cfg)
-    r = place_flow(str(task_copy), str(b), cfg)
+    place_flow(str(task_copy), str(a), cfg, until=UNTIL[1])
+    r = place_flow(str(task_copy), str(b), cfg, until=UNTIL[1])
     assert {v["status"] for v in r["stages"].values() if v["status"] != "not_run"} == {"cached"}
     assert (b / "register_goal" / "artifact.json").is_file()  # the cached artifact was brought over
     shutil.rmtree(a)
     shutil.rmtree(b / "foresight")
-    r = place_flow(str(task_copy), str(b), cfg)
+    r = place_flow(str(task_copy), str(b), cfg, until=UNTIL[1])
     assert r["exit_code"] == 0 and r["stages"]["foresight"]["status"] == "completed"
 
 
 def test_rerun_recomputes_stage_and_downstream_only(task_copy, tmp_path, prefect_harness, capsys):
     runs = tmp_path / "runs"
-    assert main(["run", str(task_copy), "--runs", str(runs)]) == 0
+    assert main(["run", str(task_copy), "--runs", str(runs), *UNTIL]) == 0
     run_dir = runs / task_copy.name
     assert main(["rerun", str(run_dir), "--stage", "foresight"]) == 0
     assert _stages(run_dir) == {"load_task": "cached", "foresight": "completed", "register_goal": "completed"}
@@ -91,16 +94,16 @@ def test_until_stops_after_stage(task_copy, tmp_path, prefect_harness, capsys):
 
 def test_partial_config_changes_only_its_key_and_the_cache(task_copy, tmp_path, prefect_harness, capsys):
     runs = tmp_path / "runs"
-    assert main(["run", str(task_copy), "--runs", str(runs)]) == 0
+    assert main(["run", str(task_copy), "--runs", str(runs), *UNTIL]) == 0
     user = tmp_path / "user.yaml"
     user.write_text("register_goal:\n  features: orb\n  min_inliers: 10\n")
-    assert main(["run", str(task_copy), "--runs", str(runs), "--config", str(user)]) == 0
+    assert main(["run", str(task_copy), "--runs", str(runs), "--config", str(user), *UNTIL]) == 0
     run_dir = runs / task_copy.name
     assert _stages(run_dir) == {"load_task": "cached", "foresight": "cached", "register_goal": "completed"}
     cfg = json.loads((run_dir / "config.json").read_text())
     assert cfg["register_goal"]["features"] == "orb" and cfg["register_goal"]["ratio"] == 0.75
     user.write_text("register_goal:\n  featurs: orb\n")
-    assert main(["run", str(task_copy), "--runs", str(runs), "--config", str(user)]) == 2
+    assert main(["run", str(task_copy), "--runs", str(runs), "--config", str(user), *UNTIL]) == 2
     assert "register_goal.featurs" in capsys.readouterr().err
 
 
@@ -150,7 +153,7 @@ def test_results_are_json_references_not_pickles(task_copy, tmp_path, prefect_ha
     import os
     from pathlib import Path
 
-    place_flow(str(task_copy), str(tmp_path / "run"), _config())
+    place_flow(str(task_copy), str(tmp_path / "run"), _config(), until=UNTIL[1])
     storage = Path(os.environ["PREFECT_HOME"]) / "storage"
     files = [p for p in storage.rglob("*") if p.is_file()]
     assert files
@@ -160,7 +163,7 @@ def test_results_are_json_references_not_pickles(task_copy, tmp_path, prefect_ha
 
 
 def test_registered_goal_recovers_editor_crop(task_copy, tmp_path, prefect_harness):
-    r = place_flow(str(task_copy), str(tmp_path / "run"), _config())
+    r = place_flow(str(task_copy), str(tmp_path / "run"), _config(), until=UNTIL[1])
     from artifacts.store import load_artifact
 
     reg = load_artifact(tmp_path / "run" / "register_goal")

@@ -21,7 +21,8 @@ def test_sweep_survives_a_bad_task_and_writes_summary(tmp_path, prefect_harness,
     spec = ds / "t1" / "task.yaml"
     spec.write_text(spec.read_text().replace("instruction: place the red box on the table", "instruction: ''"))
     out = tmp_path / "summary.json"
-    assert main(["sweep", str(ds), "--summary", str(out), "--runs", str(tmp_path / "runs"), "--workers", "2"]) == 0
+    assert main(["sweep", str(ds), "--summary", str(out), "--runs", str(tmp_path / "runs"), "--workers", "2",
+                 "--until", "register_goal"]) == 0
     s = json.loads(out.read_text())
     assert s["n_tasks"] == 3 and set(s["overall"]) == OVERALL_KEYS
     assert s["overall"]["failures"] == {"load_task": 1}
@@ -30,7 +31,8 @@ def test_sweep_survives_a_bad_task_and_writes_summary(tmp_path, prefect_harness,
     assert json.loads((tmp_path / "runs" / "t2" / "result.json").read_text())["exit_code"] == 0
     # --retry-failed reruns only the failed task.
     spec.write_text(spec.read_text().replace("instruction: ''", "instruction: place the red box on the table"))
-    assert main(["sweep", str(ds), "--summary", str(out), "--runs", str(tmp_path / "runs"), "--retry-failed"]) == 0
+    assert main(["sweep", str(ds), "--summary", str(out), "--runs", str(tmp_path / "runs"), "--retry-failed",
+                 "--until", "register_goal"]) == 0
     assert json.loads(out.read_text())["overall"]["failures"] == {}
 
 

@@ -1,0 +1,119 @@
+"""``footprint``: where the placed object touches its support (paper section III-C).
+
+The generated object's geometry is not the real one, but it stands at the right place. Its lowest
+points (a height band above its robust minimum, world z) are contact candidates. For each, support
+points of ``P_world`` are searched within a horizontal and vertical tolerance, keeping only points
+whose normal is close to +z (a surface something can stand on). A robust plane through the matched
+support gives the normal and height. The dense footprint is the support surface under the generated
+object's xy hull: ``P_world`` shows the scene *before* placement, so that surface is visible there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from artifacts.grounding import Clouds, ContactFootprint
+from tasks.config import FootprintConfig
+from tasks.errors import NoSupportFound
+
+__all__ = ["footprint", "contact_candidates", "fit_plane_robust", "inside_convex_hull_xy"]
+
+
+def contact_candidates(P_gen: np.ndarray, cfg: FootprintConfig) -> np.ndarray:
+    """Lowest points (C, 3) of ``P_gen`` (M, 3) world metres: within ``contact_band_m`` of its low percentile."""
+    z_low = float(np.percentile(P_gen[:, 2], cfg.low_percentile))
+    return P_gen[P_gen[:, 2] <= z_low + cfg.contact_band_m]
+
+
+def _match_support(cands: np.ndarray, P_sup: np.ndarray, cfg: FootprintConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Support points matched by any candidate (S,) bool and candidates with a match (C,) bool."""
+    matched = np.zeros(len(P_sup), bool)
+    has = np.zeros(len(cands), bool)
+    for k in range(0, len(cands), 256):  # chunks bound the (C, S) distance matrices
+        c = cands[k:k + 256]
+        dxy = np.linalg.norm(c[:, None, :2] - P_sup[None, :, :2], axis=-1)
+        near = (dxy < cfg.search_xy_m) & (np.abs(c[:, None, 2] - P_sup[None, :, 2]) < cfg.search_dz_m)
+        matched |= near.any(axis=0)
+        has[k:k + 256] = near.any(axis=1)
+    return matched, has
+
+
+def fit_plane_robust(P: np.ndarray, dist_m: float, max_tilt_deg: float, rng: np.random.Generator,
+                     iterations: int = 200) -> tuple[np.ndarray, float, np.ndarray]:
+    """RANSAC plane through ``P`` (N, 3) with normal within ``max_tilt_deg`` of +z, refined on its inliers.
+
+    Returns the unit normal n (3,) pointing up, the height h (median of n . p over inliers: p on the
+    plane satisfy n . p = h) and the inlier mask (N,).
+    """
+    cos_tilt = np.cos(np.radians(max_tilt_deg))
+    best, best_count = (np.array([0.0, 0.0, 1.0]), float(np.median(P[:, 2]))), -1
+    if len(P) >= 3:
+        idx = rng.integers(0, len(P), (iterations, 3))
+        n = np.cross(P[idx[:, 1]] - P[idx[:, 0]], P[idx[:, 2]] - P[idx[:, 0]])
+        norm = np.linalg.norm(n, axis=1)
+        ok = norm > 1e-12
+        n[ok] /= norm[ok, None]
+        n *= np.sign(n[:, 2:3] + 1e-12)
+        for i in np.flatnonzero(ok & (n[:, 2] >= cos_tilt)):
+            h = float(n[i] @ P[idx[i, 0]])
+            count = int(np.count_nonzero(np.abs(P @ n[i] - h) < dist_m))
+            if count > best_count:
+                best, best_count = (n[i], h), count
+    # A horizontal plane at the median height competes too: it wins on flat, noisy support.
+    flat_h = float(np.median(P[:, 2]))
+    if np.count_nonzero(np.abs(P[:, 2] - flat_h) < dist_m) > best_count:
+        best = (np.array([0.0, 0.0, 1.0]), flat_h)
+    n, h = best
+    inl = np.abs(P @ n - h) < dist_m
+    if inl.sum() >= 3:
+        c = P[inl].mean(axis=0)
+        n_ref = np.linalg.svd(P[inl] - c, full_matrices=False)[2][-1]
+        n_ref *= np.sign(n_ref[2] + 1e-12)
+        if n_ref[2] >= cos_tilt:
+            n = n_ref
+        inl = np.abs(P @ n - float(np.median(P[inl] @ n))) < dist_m
+    return n, float(np.median(P[inl] @ n)) if inl.any() else h, inl
+
+
+def inside_convex_hull_xy(P: np.ndarray, Q: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
+    """(N,) bool: points ``P`` (N, 3) whose xy lies in the convex hull of ``Q``'s xy (M, 3), grown by ``margin_m``."""
+    import cv2
+
+    hull = cv2.convexHull(Q[:, :2].astype(np.float32)).reshape(-1, 2).astype(np.float64)
+    if len(hull) < 3:
+        return np.linalg.norm(P[:, None, :2] - Q[None, :, :2], axis=-1).min(axis=1) <= margin_m
+    # Make it counter-clockwise, then inside == left of (or within margin of) every edge.
+    area = np.sum(hull[:, 0] * np.roll(hull[:, 1], -1) - np.roll(hull[:, 0], -1) * hull[:, 1])
+    if area < 0:
+        hull = hull[::-1]
+    a, e = hull, np.roll(hull, -1, axis=0) - hull
+    e_len = np.linalg.norm(e, axis=1)
+    rel = P[:, None, :2] - a[None]
+    cross = e[None, :, 0] * rel[..., 1] - e[None, :, 1] * rel[..., 0]
+    return np.all(cross >= -margin_m * e_len[None], axis=1)
+
+
+def footprint(clouds: Clouds, cfg: FootprintConfig) -> ContactFootprint:
+    """Contact footprint of the placed object; raise ``NoSupportFound`` when no support surface matches."""
+    P_gen, P_world, N_world = clouds.P_obj_gen, clouds.P_world, clouds.N_world
+    if len(P_gen) == 0 or len(P_world) == 0:
+        raise NoSupportFound(f"empty cloud (P_obj_gen {len(P_gen)} points, P_world {len(P_world)} points)")
+    cands = contact_candidates(P_gen, cfg)
+    up = N_world[:, 2] >= np.cos(np.radians(cfg.normal_tol_deg))
+    P_sup = P_world[up]
+    matched, has = _match_support(cands, P_sup, cfg)
+    if matched.sum() < cfg.min_support_points:
+        raise NoSupportFound(
+            f"none of the {len(cands)} contact candidates (lowest points at z = {cands[:, 2].min():.3f} m) has an "
+            f"upward-facing support surface within {cfg.search_xy_m * 100:.0f} cm horizontally and "
+            f"{cfg.search_dz_m * 100:.0f} cm vertically ({int(matched.sum())} support points matched)")
+    rng = np.random.default_rng(0)
+    n, h, inl = fit_plane_robust(P_sup[matched], cfg.plane_dist_m, cfg.normal_tol_deg, rng)
+    # Dense footprint: the whole support plane under the generated object's xy extent.
+    on_plane = np.abs(P_sup @ n - h) < cfg.plane_dist_m
+    under = on_plane & inside_convex_hull_xy(P_sup, P_gen, cfg.hull_margin_m)
+    P_contact = P_sup[under] if under.sum() >= 3 else P_sup[matched][inl]
+    c = P_contact.mean(axis=0)
+    centre = c - (n @ c - h) * n  # onto the plane
+    return ContactFootprint(P_contact=P_contact, normal=n, height_m=h, centre=centre, n_candidates=int(len(cands)),
+                            n_supported=int(has.sum()), P_candidates=cands)

@@ -1,0 +1,111 @@
+"""``lift_clouds``: the paper's three point clouds, in the world frame (section III-C).
+
+- ``P_obj``: object-view depth inside the (eroded) object mask, lifted with ``object_view.T_world_cam``;
+- ``P_obj_gen``: aligned goal depth inside the (eroded) goal mask, lifted with ``scene_view.T_world_cam``
+  (the goal image is registered onto the scene camera's grid);
+- ``P_world``: every valid scene-depth pixel, with normals oriented towards the scene camera.
+
+Each cloud is voxel-downsampled first (bounded cost, even density), then cleaned with Open3D's
+statistical outlier removal; the object clouds also get radius outlier removal and keep only their
+largest DBSCAN cluster (the paper's projection-outlier filtering: flying pixels at depth edges form
+detached fragments, which the largest-cluster rule drops).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from artifacts.geometry import points_from_depth, transform_points
+from artifacts.grounding import AlignedDepth, Clouds, Masks
+from artifacts.inputs import TaskInputs
+from tasks.config import LiftCloudsConfig
+from tasks.errors import SegmentationFailed
+
+__all__ = ["lift_clouds", "lift_masked", "clean_object_cloud", "clean_world_cloud"]
+
+
+def _erode(mask: np.ndarray, px: int) -> np.ndarray:
+    import cv2
+
+    if px <= 0:
+        return mask.astype(bool)
+    k = np.ones((2 * px + 1, 2 * px + 1), np.uint8)
+    return cv2.erode(mask.astype(np.uint8), k) > 0
+
+
+def lift_masked(depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, mask: np.ndarray | None = None
+                ) -> np.ndarray:
+    """World points (N, 3) metres of the valid ``depth`` (H, W) pixels under ``mask`` (H, W) bool."""
+    P_cam, _ = points_from_depth(depth, K, mask)
+    return transform_points(T_world_cam, P_cam)
+
+
+def _pcd(P: np.ndarray):
+    import open3d as o3d
+
+    pcd = o3d.geometry.PointCloud()
+    pcd.points = o3d.utility.Vector3dVector(np.asarray(P, np.float64).reshape(-1, 3))
+    return pcd
+
+
+def clean_object_cloud(P: np.ndarray, voxel_m: float, cfg: LiftCloudsConfig) -> np.ndarray:
+    """Downsample and de-outlier an object cloud (N, 3) world metres; returns (M, 3), possibly empty."""
+    if len(P) == 0:
+        return np.zeros((0, 3))
+    pcd = _pcd(P).voxel_down_sample(voxel_m)
+    if len(pcd.points) > cfg.sor_neighbors:
+        pcd, _ = pcd.remove_statistical_outlier(nb_neighbors=cfg.sor_neighbors, std_ratio=cfg.sor_std_ratio)
+    if len(pcd.points) < 2:
+        return np.asarray(pcd.points).copy()
+    # A far or grazing view samples the surface more coarsely than the voxel grid (one pixel of a top
+    # face seen at 25 degrees spans centimetres): scale the neighbourhoods by the actual point spacing,
+    # or the sparse far edge of the object would be filtered away as "outliers".
+    spacing = max(voxel_m, float(np.median(np.asarray(pcd.compute_nearest_neighbor_distance()))))
+    pcd, _ = pcd.remove_radius_outlier(nb_points=cfg.radius_min_points, radius=cfg.radius_factor * spacing)
+    if len(pcd.points) == 0:
+        return np.zeros((0, 3))
+    labels = np.asarray(pcd.cluster_dbscan(eps=cfg.dbscan_factor * spacing, min_points=cfg.radius_min_points))
+    P_out = np.asarray(pcd.points)
+    if (labels >= 0).any():
+        largest = np.bincount(labels[labels >= 0]).argmax()
+        P_out = P_out[labels == largest]
+    return P_out.copy()
+
+
+def clean_world_cloud(P: np.ndarray, camera_world: np.ndarray, cfg: LiftCloudsConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Downsample, de-outlier and give normals to the scene cloud; returns points (S, 3) and unit normals (S, 3).
+
+    Args:
+        P: (N, 3) world metres.
+        camera_world: (3,) scene camera position, world metres: normals are turned to face it, so a
+            support surface seen from above gets normals near +z.
+    """
+    import open3d as o3d
+
+    pcd = _pcd(P).voxel_down_sample(cfg.world_voxel_m)
+    if len(pcd.points) > cfg.sor_neighbors:
+        pcd, _ = pcd.remove_statistical_outlier(nb_neighbors=cfg.sor_neighbors, std_ratio=cfg.sor_std_ratio)
+    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=cfg.normal_radius_factor * cfg.world_voxel_m,
+                                                              max_nn=30))
+    pcd.orient_normals_towards_camera_location(np.asarray(camera_world, np.float64).reshape(3, 1))
+    return np.asarray(pcd.points).copy(), np.asarray(pcd.normals).copy()
+
+
+def lift_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: LiftCloudsConfig) -> Clouds:
+    """The three world clouds; raise ``SegmentationFailed`` when an object mask holds too few valid points."""
+    ov, sv = task.object_view, task.scene_view
+    P_obj = clean_object_cloud(lift_masked(ov.depth, task.K, ov.T_world_cam, _erode(masks.obj_mask, cfg.obj_erode_px)),
+                               cfg.obj_voxel_m, cfg)
+    if len(P_obj) < cfg.min_points:
+        raise SegmentationFailed(f"the object mask holds {len(P_obj)} clean depth points in the object view "
+                                 f"(need {cfg.min_points})")
+    gen_mask = _erode(masks.goal_mask, cfg.gen_erode_px)
+    if not gen_mask.any():  # a thin mask would vanish entirely: keep it uneroded then
+        gen_mask = masks.goal_mask.astype(bool)
+    P_gen = clean_object_cloud(lift_masked(aligned.depth_gen, task.K, sv.T_world_cam, gen_mask), cfg.obj_voxel_m, cfg)
+    if len(P_gen) < cfg.min_points:
+        raise SegmentationFailed(f"the goal mask holds {len(P_gen)} clean aligned-depth points "
+                                 f"(need {cfg.min_points})")
+    P_world, N_world = clean_world_cloud(lift_masked(sv.depth, task.K, sv.T_world_cam), sv.T_world_cam[:3, 3], cfg)
+    return Clouds(P_obj=P_obj, P_obj_gen=P_gen, P_world=P_world, N_world=N_world, voxel_m=cfg.obj_voxel_m,
+                  world_voxel_m=cfg.world_voxel_m)

@@ -1,0 +1,97 @@
+"""``place_object``: the real object's geometry, moved to the gripper, then set on the footprint.
+
+``P_obj`` was seen before the grasp; the grasp is rigid, so the object moved with the end effector:
+``P_obj_grip = T_world_ee @ inv(T_world_ee_grasp) @ P_obj`` (DESIGN.md section 5). The pipeline's
+object frame is ``T_world_obj_grip``: origin at the centroid of ``P_obj_grip``, rotation that of
+``T_world_ee @ inv(T_world_ee_grasp)``, i.e. the object frame was world-aligned in the object view.
+
+The goal keeps the gripper's orientation (the prompt asks the editor for the same orientation; the
+flow then needs no re-grasp), optionally turned about the support normal to match the generated
+object's principal xy axis. It is then translated so that its lowest point along the normal lies
+exactly on the support plane, and its anchor lies over the target in the plane:
+
+- anchor: the centre of the minimum-area rectangle around the object's points projected on the
+  plane (default). The cloud is one-sided, seen from one camera, so its point centroid is biased
+  towards that camera; the bounding footprint's centre is not (for a box whose top is seen, it is
+  exactly the true centre). ``anchor: centroid`` takes the point centroid instead.
+- target: the footprint centre (``grounding="contact"``, the paper) or the centroid of ``P_obj_gen``
+  projected on the plane (``grounding="centroid"``, the ablation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from artifacts.geometry import inv_T, make_T, rotation_about_axis, transform_points
+from artifacts.grounding import Clouds, ContactFootprint, Placement
+from artifacts.inputs import TaskInputs
+from tasks.config import PlaceObjectConfig
+from tasks.robot import T_world_ee_from_joints, load_robot
+
+__all__ = ["place_object", "grip_transform", "plane_basis", "anchor_in_plane", "principal_yaw"]
+
+
+def grip_transform(task: TaskInputs) -> tuple[np.ndarray, np.ndarray]:
+    """``T_world_ee`` (4, 4) now, and the rigid motion ``T_world_ee @ inv(T_world_ee_grasp)`` (4, 4) of the object."""
+    T_world_ee = T_world_ee_from_joints(task.gripper.T_world_base, task.gripper.joint_angles, load_robot(task.robot))
+    return T_world_ee, T_world_ee @ inv_T(task.gripper.T_world_ee_grasp)
+
+
+def plane_basis(n: np.ndarray) -> np.ndarray:
+    """(2, 3) orthonormal in-plane axes (rows) of the plane with unit normal ``n`` (3,)."""
+    ref = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    a = np.cross(n, ref)
+    a /= np.linalg.norm(a)
+    return np.stack([np.cross(a, n), a])  # (e1, e2) with e1 x e2 = n
+
+
+def anchor_in_plane(P: np.ndarray, n: np.ndarray, anchor: str) -> np.ndarray:
+    """In-plane anchor (3,) of points ``P`` (N, 3), as a point with zero normal component."""
+    import cv2
+
+    B = plane_basis(n)
+    uv = P @ B.T
+    if anchor == "centroid" or len(P) < 3:
+        c2 = uv.mean(axis=0)
+    else:
+        (cx, cy), _, _ = cv2.minAreaRect(uv.astype(np.float32))
+        c2 = np.array([cx, cy], np.float64)
+    return c2 @ B
+
+
+def principal_yaw(P: np.ndarray, n: np.ndarray) -> float:
+    """Angle (rad) of the principal axis of ``P`` (N, 3) in the plane of ``n``, in (-pi/2, pi/2]."""
+    uv = P @ plane_basis(n).T
+    uv = uv - uv.mean(axis=0)
+    w, V = np.linalg.eigh(uv.T @ uv)
+    ax = V[:, -1]
+    a = float(np.arctan2(ax[1], ax[0]))
+    return a - np.pi if a > np.pi / 2 else a + np.pi if a <= -np.pi / 2 else a
+
+
+def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, cfg: PlaceObjectConfig,
+                 grounding: str = "contact") -> Placement:
+    """Set the real object (P_obj, moved to the gripper) on the footprint; see the module docstring."""
+    if grounding not in ("contact", "centroid"):
+        raise ValueError(f"grounding must be 'contact' or 'centroid', got {grounding!r}")
+    T_world_ee, T_move = grip_transform(task)
+    P_grip = transform_points(T_move, clouds.P_obj)
+    c_grip = P_grip.mean(axis=0)
+    T_world_obj_grip = make_T(T_move[:3, :3], c_grip)
+    n = np.asarray(fp.normal, np.float64) / np.linalg.norm(fp.normal)
+    yaw = 0.0
+    if cfg.yaw == "align_to_generated" and len(clouds.P_obj_gen) >= 3:
+        d = principal_yaw(clouds.P_obj_gen, n) - principal_yaw(P_grip, n)
+        yaw = float((d + np.pi / 2) % np.pi - np.pi / 2)  # an axis has no sign: the smallest turn mod pi
+    R_yaw = rotation_about_axis(n, yaw)
+    P_rot = (P_grip - c_grip) @ R_yaw.T  # turned about the centroid, still to be translated
+    target = fp.centre if grounding == "contact" else clouds.P_obj_gen.mean(axis=0)
+    # In-plane: anchor over the target. Along the normal: lowest point on the plane (no gap, no penetration).
+    t_plane = anchor_in_plane(target[None], n, "centroid") - anchor_in_plane(P_rot, n, cfg.anchor)
+    t_normal = (fp.height_m - float((P_rot @ n).min())) * n
+    c_goal = t_plane + t_normal
+    T_world_obj_goal = make_T(R_yaw @ T_world_obj_grip[:3, :3], c_goal)
+    P_goal = transform_points(T_world_obj_goal @ inv_T(T_world_obj_grip), P_grip)
+    return Placement(T_world_ee=T_world_ee, P_obj_grip=P_grip, T_world_obj_grip=T_world_obj_grip,
+                     T_world_obj_goal=T_world_obj_goal, P_obj_goal=P_goal, yaw_correction_rad=yaw,
+                     P_contact=fp.P_contact, grounding=grounding)

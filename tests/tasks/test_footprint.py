@@ -1,0 +1,65 @@
+"""footprint: a box on a plane; no support raises NoSupportFound."""
+
+import numpy as np
+import pytest
+
+from artifacts.grounding import Clouds
+from tasks.config import FootprintConfig
+from tasks.errors import NoSupportFound
+from tasks.footprint import footprint
+
+
+def box_surface(centre_xy, size, z0, rng, step=0.005, faces=("top", "-x", "-y")):
+    """Points (N, 3) on the visible faces of an axis-aligned box standing at height z0."""
+    (cx, cy), (sx, sy, sz) = centre_xy, size
+    xs, ys, zs = (np.arange(-s / 2, s / 2 + 1e-9, step) for s in (sx, sy, sz))
+    pts = []
+    if "top" in faces:
+        X, Y = np.meshgrid(xs, ys)
+        pts.append(np.c_[X.ravel() + cx, Y.ravel() + cy, np.full(X.size, z0 + sz)])
+    if "-x" in faces:
+        Y, Z = np.meshgrid(ys, zs + sz / 2)
+        pts.append(np.c_[np.full(Y.size, cx - sx / 2), Y.ravel() + cy, Z.ravel() + z0])
+    if "-y" in faces:
+        X, Z = np.meshgrid(xs, zs + sz / 2)
+        pts.append(np.c_[X.ravel() + cx, np.full(X.size, cy - sy / 2), Z.ravel() + z0])
+    P = np.concatenate(pts)
+    return P + rng.normal(0, 0.001, P.shape)
+
+
+def plane(z, rng, half=0.5, step=0.01):
+    g = np.arange(-half, half + 1e-9, step)
+    X, Y = np.meshgrid(g, g)
+    P = np.c_[X.ravel(), Y.ravel(), np.full(X.size, z)]
+    return P + rng.normal(0, 0.0005, P.shape)
+
+
+def clouds(P_gen, P_world):
+    N = np.tile([0.0, 0.0, 1.0], (len(P_world), 1))
+    return Clouds(P_obj=P_gen, P_obj_gen=P_gen, P_world=P_world, N_world=N, voxel_m=0.005, world_voxel_m=0.01)
+
+
+def test_box_on_plane():
+    rng = np.random.default_rng(0)
+    P_gen = box_surface((0.2, 0.1), (0.08, 0.06, 0.1), 0.5, rng)
+    fp = footprint(clouds(P_gen, plane(0.5, rng)), FootprintConfig())
+    np.testing.assert_allclose(fp.centre, [0.2, 0.1, 0.5], atol=0.005)
+    assert fp.normal @ [0, 0, 1] > np.cos(np.radians(2))
+    assert fp.height_m == pytest.approx(0.5, abs=0.002)
+    assert fp.n_supported == fp.n_candidates > 0 and len(fp.P_contact) >= 20
+    assert np.all(np.abs(fp.P_contact[:, :2] - [0.2, 0.1]) <= [0.04 + 3e-3, 0.03 + 3e-3])
+
+
+def test_box_on_lower_of_two_levels():
+    """A shelf above the box's contact height (out of the vertical tolerance) is not taken as its support."""
+    rng = np.random.default_rng(0)
+    P_gen = box_surface((0.2, 0.1), (0.08, 0.06, 0.1), 0.5, rng)
+    fp = footprint(clouds(P_gen, np.concatenate([plane(0.5, rng), plane(0.62, rng, half=0.1)])), FootprintConfig())
+    assert fp.height_m == pytest.approx(0.5, abs=0.002)
+
+
+def test_no_support_raises():
+    rng = np.random.default_rng(0)
+    P_gen = box_surface((0.2, 0.1), (0.08, 0.06, 0.1), 0.9, rng)  # floating 40 cm above the plane
+    with pytest.raises(NoSupportFound, match="upward-facing support surface"):
+        footprint(clouds(P_gen, plane(0.5, rng)), FootprintConfig())

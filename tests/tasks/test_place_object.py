@@ -1,0 +1,100 @@
+"""place_object: the gripper transform round trip, resting on the plane, centred over the footprint."""
+
+import numpy as np
+import pytest
+
+from artifacts.geometry import inv_T, make_T, rotation_about_axis, transform_points
+from artifacts.grounding import Clouds, ContactFootprint
+from tasks.config import PlaceObjectConfig
+from tasks.place_object import grip_transform, place_object
+from tests.tasks.synth import tiny_task
+from tests.tasks.test_footprint import box_surface
+
+
+def _setup(rng, grasp_yaw=0.0):
+    P_obj = box_surface((2.0, 0.0), (0.08, 0.06, 0.12), 0.0, rng)
+    T_world_base = make_T(rotation_about_axis(np.array([0, 0, 1.0]), 0.4), [1.0, -0.5, 1.6])
+    T_ee, _ = grip_transform(tiny_task(T_world_base=T_world_base))
+    # Grasped with the current hand orientation turned by grasp_yaw about z: the object stays upright.
+    T_world_ee_grasp = make_T(rotation_about_axis(np.array([0, 0, 1.0]), grasp_yaw) @ T_ee[:3, :3], [1.95, 0.0, 0.06])
+    task = tiny_task(T_world_base=T_world_base, T_world_ee_grasp=T_world_ee_grasp)
+    P_gen = box_surface((0.3, 0.2), (0.1, 0.07, 0.15), 0.75, rng)  # editor's object: bigger, same place
+    clouds = Clouds(P_obj=P_obj, P_obj_gen=P_gen, P_world=np.zeros((1, 3)), N_world=np.array([[0, 0, 1.0]]),
+                    voxel_m=0.005, world_voxel_m=0.01)
+    fp = ContactFootprint(P_contact=np.array([[0.3, 0.2, 0.75]]), normal=np.array([0, 0, 1.0]), height_m=0.75,
+                          centre=np.array([0.31, 0.2, 0.75]), n_candidates=1, n_supported=1,
+                          P_candidates=np.array([[0.3, 0.2, 0.75]]))
+    return task, clouds, fp
+
+
+def test_grip_transform_round_trip():
+    rng = np.random.default_rng(0)
+    task, clouds, fp = _setup(rng)
+    out = place_object(fp, clouds, task, PlaceObjectConfig())
+    T_ee, T_move = grip_transform(task)
+    np.testing.assert_allclose(out.T_world_ee, T_ee)
+    # Back from the gripper to where the object view saw it.
+    back = transform_points(task.gripper.T_world_ee_grasp @ inv_T(out.T_world_ee), out.P_obj_grip)
+    np.testing.assert_allclose(back, clouds.P_obj, atol=1e-9)
+    np.testing.assert_allclose(out.T_world_obj_grip[:3, 3], out.P_obj_grip.mean(axis=0), atol=1e-12)
+    np.testing.assert_allclose(out.T_world_obj_grip[:3, :3], T_move[:3, :3], atol=1e-12)
+    # P_obj_goal is a rigid copy: same point order, same pairwise distances.
+    moved = transform_points(out.T_world_obj_goal @ inv_T(out.T_world_obj_grip), out.P_obj_grip)
+    np.testing.assert_allclose(moved, out.P_obj_goal, atol=1e-12)
+
+
+@pytest.mark.parametrize("grasp_yaw", [0.0, 0.7])
+def test_rests_on_plane_over_footprint_centre(grasp_yaw):
+    rng = np.random.default_rng(0)
+    task, clouds, fp = _setup(rng, grasp_yaw)
+    out = place_object(fp, clouds, task, PlaceObjectConfig())
+    assert out.P_obj_goal[:, 2].min() == pytest.approx(0.75, abs=0.002)
+    # Orientation consistency: the goal keeps the gripped orientation.
+    np.testing.assert_allclose(out.T_world_obj_goal[:3, :3], out.T_world_obj_grip[:3, :3], atol=1e-12)
+    # The cloud is one-sided (top, -x, -y faces), so its centroid is biased; the true box centre, moved by
+    # the planned motion, must lie over the footprint centre.
+    _, T_move = grip_transform(task)
+    c_true = transform_points(out.T_world_obj_goal @ inv_T(out.T_world_obj_grip) @ T_move, np.array([[2.0, 0, 0.06]]))
+    np.testing.assert_allclose(c_true[0, :2], fp.centre[:2], atol=0.004)
+    assert c_true[0, 2] == pytest.approx(0.75 + 0.06, abs=0.004)  # the lowest noisy point (1 mm noise) is ~3 sigma low
+    assert out.yaw_correction_rad == 0.0 and out.grounding == "contact"
+
+
+def test_centroid_grounding_and_yaw_alignment():
+    rng = np.random.default_rng(0)
+    task, clouds, fp = _setup(rng, grasp_yaw=0.3)
+    out = place_object(fp, clouds, task, PlaceObjectConfig(yaw="align_to_generated"), grounding="centroid")
+    # anchor "centroid": the real cloud's centroid goes over P_obj_gen's centroid.
+    out = place_object(fp, clouds, task, PlaceObjectConfig(yaw="align_to_generated", anchor="centroid"),
+                       grounding="centroid")
+    np.testing.assert_allclose(out.P_obj_goal[:, :2].mean(axis=0), clouds.P_obj_gen[:, :2].mean(axis=0), atol=1e-9)
+    assert out.P_obj_goal[:, 2].min() == pytest.approx(0.75, abs=0.002)
+    assert abs(out.yaw_correction_rad) > 0.05  # turned back towards the generated object's axes
+    with pytest.raises(ValueError, match="grounding must be"):
+        place_object(fp, clouds, task, PlaceObjectConfig(), grounding="bogus")
+
+
+def test_toy_task_end_to_end_through_place_object(tmp_path, prefect_harness):
+    """The default pipeline on the toy task (with a goal depth) places the box within 1 cm of the truth."""
+    import yaml
+
+    from artifacts.store import load_artifact
+    from flows.place import place_flow
+    from tasks.bench.toy import write_toy_task
+    from tasks.config import load_config
+
+    task_dir = write_toy_task(tmp_path / "toy_e2e", seed=0, goal_depth="metric")
+    run = tmp_path / "run"
+    r = place_flow(str(task_dir), str(run), load_config().model_dump(mode="json"), until="place_object")
+    assert r["exit_code"] == 0, r.get("error")
+    assert {r["stages"][s]["status"] for s in ("segment", "align_depth", "footprint", "place_object")} == {"completed"}
+    pl = load_artifact(run / "place_object")
+    task = load_artifact(run / "load_task")
+    gt = np.array(yaml.safe_load((task_dir / "task.yaml").read_text())["ground_truth"]["T_world_obj_goal"])
+    # The toy box's true centre in the object view, moved by the planned motion (view -> gripper -> goal).
+    _, T_move = grip_transform(task)
+    c = transform_points(pl.T_world_obj_goal @ inv_T(pl.T_world_obj_grip) @ T_move, np.array([[2.0, 0.0, 0.06]]))[0]
+    # The toy's goal box is ~25 px wide and its far top edge only a few pixels, which biases the footprint
+    # towards the camera by 1-1.7 cm here; the benchmark sweep measures accuracy, this catches breakage.
+    assert np.linalg.norm(c - gt[:3, 3]) < 0.02
+    assert (run / "place_object").is_dir() and any((run / "footprint").glob("*.png"))

@@ -1,0 +1,94 @@
+"""segment: appearance + change finds the placed box, rejects a recoloured distractor; user masks as is."""
+
+import numpy as np
+import pytest
+
+from artifacts.geometry import make_T
+from artifacts.grounding import GoalRegistration
+from tasks.config import SegmentConfig
+from tasks.errors import SegmentationFailed
+from tasks.segment import segment
+from tests.tasks.synth import tiny_task
+
+H, W = 120, 160
+RED, BLUE, GREEN = (200, 30, 30), (30, 60, 200), (40, 160, 60)
+
+
+def _background(rng):
+    import cv2
+
+    tex = rng.integers(90, 170, (H // 8, W // 8, 1)).repeat(3, axis=2).astype(np.uint8)  # grey blocks
+    return cv2.resize(tex, (W, H), interpolation=cv2.INTER_NEAREST)
+
+
+def _scenes(rng):
+    scene = _background(rng)
+    scene[20:45, 110:140] = GREEN  # another object in the scene
+    goal = scene.copy()
+    goal[60:90, 40:70] = RED  # the placed red box
+    goal[20:45, 110:140] = BLUE  # the editor recoloured the other object: changed, but not our object
+    obj = _background(rng)
+    obj_mask = np.zeros((H, W), bool)
+    obj_mask[40:80, 60:100] = True
+    obj[obj_mask] = RED
+    reg = GoalRegistration(H_scene_goal=np.eye(3), model="homography", rgb=goal, valid=np.ones((H, W), bool),
+                           n_matches=100, n_inliers=100, reproj_error_px=0.5)
+    return scene, goal, obj, obj_mask, reg
+
+
+def test_finds_box_and_rejects_recoloured_distractor():
+    rng = np.random.default_rng(0)
+    scene, goal, obj, obj_mask, reg = _scenes(rng)
+    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_mask=obj_mask, scene_depth=np.ones((H, W), np.float32))
+    m = segment(reg, task, SegmentConfig())
+    truth = np.zeros((H, W), bool)
+    truth[60:90, 40:70] = True
+    iou = (m.goal_mask & truth).sum() / (m.goal_mask | truth).sum()
+    assert iou > 0.85 and not m.goal_mask[20:45, 110:140].any()
+    assert m.obj_confidence == 1.0 and np.array_equal(m.obj_mask, obj_mask)  # the user mask, as is
+    assert m.goal_confidence > 0.5 and m.method.startswith("user")
+    assert set(m.previews()) == {"obj_mask", "goal_mask"}
+
+
+def test_only_a_distractor_changed_fails():
+    rng = np.random.default_rng(0)
+    scene, goal, obj, obj_mask, reg = _scenes(rng)
+    goal = goal.copy()
+    goal[60:90, 40:70] = scene[60:90, 40:70]  # no object placed: only the recoloured distractor changed
+    reg = GoalRegistration(H_scene_goal=np.eye(3), model="homography", rgb=goal, valid=reg.valid, n_matches=100,
+                           n_inliers=100, reproj_error_px=0.5)
+    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_mask=obj_mask, scene_depth=np.ones((H, W), np.float32))
+    with pytest.raises(SegmentationFailed, match="no changed region .* looks like the object"):
+        segment(reg, task, SegmentConfig())
+
+
+def test_depth_based_object_mask_without_user_mask():
+    """The object view: a box standing on a floor seen from above, no user mask."""
+    rng = np.random.default_rng(0)
+    scene, goal, obj, obj_mask, reg = _scenes(rng)
+    K = np.array([[100.0, 0, W / 2], [0, 100.0, H / 2], [0, 0, 1]])
+    depth = np.full((H, W), 1.0, np.float32)  # the floor, 1 m below a camera looking straight down
+    box = np.zeros((H, W), bool)
+    box[45:75, 65:95] = True
+    depth[box] = 0.9  # a box 10 cm tall near the image centre
+    depth[5:15, 5:15] = 0.95  # clutter far from the centre
+    obj = _background(rng)
+    obj[box] = RED
+    T_world_cam = make_T(np.diag([1.0, -1.0, -1.0]), [0, 0, 1.0])  # looking down: camera z = world -z
+    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_depth=depth, K=K, scene_depth=np.ones((H, W), np.float32))
+    task = type(task)(**{**task.__dict__, "object_view": type(task.object_view)(rgb=obj, depth=depth,
+                                                                                T_world_cam=T_world_cam)})
+    m = segment(reg, task, SegmentConfig())
+    iou = (m.obj_mask & box).sum() / (m.obj_mask | box).sum()
+    assert iou > 0.8 and not m.obj_mask[5:15, 5:15].any() and m.obj_confidence > 0.5
+
+
+def test_nothing_above_plane_fails():
+    rng = np.random.default_rng(0)
+    scene, goal, obj, obj_mask, reg = _scenes(rng)
+    T_world_cam = make_T(np.diag([1.0, -1.0, -1.0]), [0, 0, 1.0])
+    task = tiny_task(scene_rgb=scene, obj_rgb=obj, scene_depth=np.ones((H, W), np.float32))
+    task = type(task)(**{**task.__dict__, "object_view": type(task.object_view)(
+        rgb=obj, depth=np.ones((H, W), np.float32), T_world_cam=T_world_cam)})
+    with pytest.raises(SegmentationFailed, match="above the support plane"):
+        segment(reg, task, SegmentConfig())
