@@ -16,7 +16,7 @@ __all__ = ["ExecutionReport"]
 class ExecutionReport:
     """``execute``: telemetry and the verdict of one execution (MuJoCo or a MAVLink vehicle)."""
 
-    SCHEMA = "1"
+    SCHEMA = "2"
 
     target: str
     """sim | mavlink://HOST:PORT."""
@@ -41,4 +41,53 @@ class ExecutionReport:
     release_error_m: float
     """Distance of the released object's centroid from the goal, metres."""
     mcap_path: str
-    """Flight record (MCAP), relative to the run folder; empty if none."""
+    """Flight record (MCAP), relative to the run folder (``execute/flight.mcap``); empty if none.
+    The bytes travel in ``mcap``; ``files()`` names them for the store to write beside the artifact."""
+    ee_target: np.ndarray = None
+    """(K, 7) float64 commanded end-effector position and quaternion wxyz, world frame."""
+    thrust_cmd: np.ndarray = None
+    """(K, 4) float64 commanded rotor thrusts, newtons (rotor order of ``tasks.sim.am_model.ROTORS``)."""
+    joint_cmd: np.ndarray = None
+    """(K, J) float64 arm joint commands from the IK, radians."""
+    gripper_opening: np.ndarray = None
+    """(K,) float64 distance between the finger pads, metres."""
+    phase: np.ndarray = None
+    """(K,) int8 flight phase: 0 settle, 1 track, 2 hold, 3 release (opening), 4 retreat."""
+    contact_t: np.ndarray = None
+    """(C,) float64 start time of each contact of the AM or the object with the scene, seconds."""
+    contact_pairs: list[str] = None
+    """(C,) ``"<AM or object geom>|<scene geom>"`` for each ``contact_t``."""
+    final_contacts: list[str] = None
+    """Scene geoms the object touches at the end (its support)."""
+    t_release: float = float("nan")
+    """Time the gripper was opened, seconds since start; NaN if never."""
+    diverged: bool = False
+    """Whether the flight was aborted (tilt, tracking error or non-finite state)."""
+    max_slip_m: float = 0.0
+    """Largest displacement of the object in the EE frame before the release, metres."""
+    obj_speed_final_mps: float = float("nan")
+    """Object speed at the end (``after_release_s`` after the release), m/s."""
+    obj_tilt_final_deg: float = float("nan")
+    """Tilt of the object's up axis from the goal's at the end, degrees."""
+    sim_time_s: float = 0.0
+    """Simulated duration, seconds."""
+    mcap: np.ndarray = None
+    """(M,) uint8 bytes of the MCAP flight record (empty when none)."""
+    video: np.ndarray = None
+    """(V,) uint8 bytes of the chase-camera MP4 (empty when none)."""
+    keyframes: np.ndarray = None
+    """(F, H, W, 3) uint8 RGB chase-camera frames at the start, the release and the end (F may be 0)."""
+
+    def files(self) -> dict[str, bytes]:
+        """Side files for the stage folder: ``flight.mcap`` and ``flight.mp4`` (when recorded)."""
+        out = {}
+        if self.mcap is not None and len(self.mcap):
+            out["flight.mcap"] = np.asarray(self.mcap, dtype=np.uint8).tobytes()
+        if self.video is not None and len(self.video):
+            out["flight.mp4"] = np.asarray(self.video, dtype=np.uint8).tobytes()
+        return out
+
+    def previews(self) -> dict[str, np.ndarray]:
+        names = ("start", "release", "end")
+        kf = self.keyframes if self.keyframes is not None else np.zeros((0, 1, 1, 3), np.uint8)
+        return {f"chase_{names[i] if i < 3 else i}": kf[i] for i in range(len(kf))}

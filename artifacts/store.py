@@ -104,6 +104,9 @@ def save_artifact(artifact: Any, folder: Path, stage: str, previews: bool = True
         if previews and hasattr(artifact, "previews"):
             for name, img in artifact.previews().items():
                 (tmp / f"preview_{name}.png").write_bytes(_png_bytes(img))
+        if hasattr(artifact, "files"):  # side files an artifact carries (a flight's MCAP, its video)
+            for name, data in artifact.files().items():
+                (tmp / name).write_bytes(data)
         # artifact.json last: its presence marks a complete artifact.
         (tmp / "artifact.json").write_text(json.dumps(meta, indent=1, sort_keys=True, allow_nan=True) + "\n")
         old = None

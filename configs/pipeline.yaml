@@ -28,15 +28,73 @@ segment:
   plane_max_tilt_deg: 20.0
   plane_iterations: 300
   above_plane_m: 0.005
-  max_object_height_m: 1.0
+  max_object_height_m: 0.35
+  max_object_extent_m: 0.40
+  max_planes: 4
   min_area_px: 30
   grabcut_iterations: 3
   change_threshold: 25.0
   hist_bins: [30, 32]
   min_similarity: 0.35
+  whole_region_similarity: 0.8
   backproject_threshold: 0.05
 estimate_depth: {backend: auto}
 align_depth: {space: auto, mask_dilate_px: 15, max_fit_pixels: 20000, min_fit_pixels: 200, ransac_iterations: 300, inlier_m: 0.02, inlier_rel: 0.02, irls_iterations: 10, huber_k: 1.345, max_depth_m: 30.0, seed: 0}
 lift_clouds: {obj_voxel_m: 0.005, world_voxel_m: 0.01, obj_erode_px: 0, gen_erode_px: 0, sor_neighbors: 20, sor_std_ratio: 2.0, radius_factor: 3.0, radius_min_points: 3, dbscan_factor: 3.0, normal_radius_factor: 3.0, min_points: 20}
 footprint: {contact_band_m: 0.015, low_percentile: 1.0, search_xy_m: 0.04, search_dz_m: 0.04, normal_tol_deg: 25.0, plane_dist_m: 0.006, hull_margin_m: 0.0, min_support_points: 5}
 place_object: {yaw: keep, anchor: rect_centre}
+seed_path: {planner: RRTConnect, state_space: xyz_yaw, try_straight_line: true, time_limit_s: 2.0,
+  simplify_time_s: 0.1, seed: 0, clearance_m: 0.02, goal_clearance_m: 0.005, envelope: full,
+  envelope_clearance_m: 0.03, collision_voxel_m: 0.015, max_collision_points: 256,
+  descent_height_m: 0.1, descent_poses: 6, support_grow_m: 0.03, check_resolution_m: 0.01,
+  yaw_weight_m: 0.1, yaw_margin_rad: 0.8, bounds_margin_m: 0.6, start_recovery: true,
+  start_escape_m: 0.15, grid_res_m: 0.02}
+refine_flow: {n_waypoints: 64, descent_waypoints: 8, max_iterations: 15, solver: osqp,
+  clearance_m: 0.02, goal_clearance_m: 0.005, envelope: full, envelope_clearance_m: 0.03,
+  collision_voxel_m: 0.015, max_collision_points: 256, support_grow_m: 0.03, grid_res_m: 0.02,
+  activation_m: 0.04, constraints_per_waypoint: 12, w_accel: 1.0, w_jerk: 0.0001,
+  penalty: 100.0, yaw_weight_m: 0.1, trust_init_m: 0.03, trust_min_m: 0.0001, trust_max_m: 0.2,
+  rel_tol: 0.001, dense_step_m: 0.005, dense_tol_m: 0.002}
+execute:
+  target: sim
+  model: {link_mass_kg: 0.06, wrist_mass_kg: 0.05, finger_mass_kg: 0.02, joint_kp: 120.0,
+    joint_kv: 2.0, joint_torque_nm: 4.0, finger_kp: 400.0, finger_force_n: 8.0, finger_friction: 1.5,
+    grip: contact, rotor_tau_s: 0.03, camera_pitch_deg: 20.0}
+  controller:
+    kx: [40.0, 40.0, 40.0]
+    kv: [20.0, 20.0, 20.0]
+    ki: 15.0
+    ki_max_n: 6.0
+    kR: [9.0, 9.0, 2.0]
+    kW: [1.3, 1.3, 0.8]
+    kiR: 10.0
+    kiR_max_nm: 3.0
+    max_tilt_rad: 0.5
+    max_yaw_err_rad: 0.2
+    ik_damping: 0.03
+    ik_rot_weight: 0.15
+    ik_iters: 4
+    arm_ki: 4.0
+    ik_limit_margin_rad: 0.02
+  realism: {enabled: true, seed: 0, pos_sigma_m: 0.001, att_sigma_rad: 0.003, vel_sigma_mps: 0.005,
+    gyro_sigma_radps: 0.02, thrust_noise_frac: 0.02, wind_sigma_n: 0.1, wind_tau_s: 2.0}
+  flight:
+    control_hz: 250.0
+    arm_hz: 50.0
+    telemetry_hz: 50.0
+    settle_min_s: 1.5
+    settle_max_s: 5.0
+    settle_tol_m: 0.01
+    hold_s: 0.6
+    open_s: 0.4
+    release_clearance_m: 0.003
+    retreat_m: 0.15
+    retreat_s: 1.2
+    after_release_s: 2.0
+    max_tilt_rad: 1.0
+    max_error_m: 1.0
+    video: true
+    video_fps: 10.0
+    video_size: [320, 240]
+  mcap: true
+  release_tol_m: 0.05

@@ -62,6 +62,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--until", metavar="STAGE")
     s.add_argument("--retry-failed", action="store_true", help="rerun only tasks whose last run failed")
 
+    ex = sub.add_parser("execute", help="execute a run's object flow (MuJoCo)")
+    ex.add_argument("run_dir", type=Path)
+    ex.add_argument("--target", default="sim", help="sim (MuJoCo); mavlink://HOST:PORT is not available yet")
+
     rr = sub.add_parser("rerun", help="recompute one stage of a run and everything downstream")
     rr.add_argument("run_dir", type=Path)
     rr.add_argument("--stage", required=True)
@@ -100,14 +104,17 @@ def cmd_run(args) -> int:
     from flows.place import place_flow
 
     _check_stage(args.until)
-    if args.execute != "none":
-        raise UsageError("--execute sim needs the execute stage, which is not implemented yet")
     if not (args.task_dir / "task.yaml").is_file():
         raise UsageError(f"{args.task_dir}: not a task folder (no task.yaml)")
     config = _pipeline_config(args.config)
     run_dir = (args.runs / args.task_dir.resolve().name).resolve()
-    result = place_flow(str(args.task_dir), str(run_dir), config, until=args.until)
+    result = place_flow(str(args.task_dir), str(run_dir), config, until=_until(args))
     return _print_result(result, run_dir)
+
+
+def _until(args) -> str | None:
+    """``--until``, else the last stage ``--execute`` asks for (none: the flow; sim: its execution)."""
+    return args.until or ("refine_flow" if args.execute == "none" else "execute")
 
 
 def cmd_rerun(args) -> int:
@@ -126,19 +133,36 @@ def cmd_rerun(args) -> int:
     return _print_result(result, args.run_dir)
 
 
+def cmd_execute(args) -> int:
+    from flows.place import place_flow
+
+    if args.target != "sim":
+        raise UsageError(f"--target {args.target}: only 'sim' is available (the MAVLink vehicle side is not built yet)")
+    result_path = args.run_dir / "result.json"
+    if not result_path.is_file():
+        raise UsageError(f"{result_path}: missing (not a run folder)")
+    prev = json.loads(result_path.read_text())
+    config_path = args.run_dir / "config.json"
+    config = json.loads(config_path.read_text()) if config_path.is_file() else _pipeline_config(None)
+    result = place_flow(prev["task_dir"], str(args.run_dir.resolve()), config, until="execute",
+                        refresh_from="execute")
+    code = _print_result(result, args.run_dir)
+    if code == 0:
+        print(f"flight record: {args.run_dir / 'execute' / 'flight.mcap'}; video: {args.run_dir / 'execute' / 'flight.mp4'}")
+    return code
+
+
 def cmd_sweep(args) -> int:
     from flows.sweep import sweep
 
     _check_stage(args.until)
-    if args.execute != "none":
-        raise UsageError("--execute sim needs the execute stage, which is not implemented yet")
     if not args.dataset_dir.is_dir():
         raise UsageError(f"{args.dataset_dir}: no such dataset folder")
     if args.workers < 1:
         raise UsageError("--workers must be at least 1")
     config = _pipeline_config(args.config)
     summary = sweep(args.dataset_dir, args.summary, args.runs, config, workers=args.workers, runner=args.runner,
-                    until=args.until, retry_failed=args.retry_failed)
+                    until=_until(args), retry_failed=args.retry_failed)
     o = summary["overall"]
     print(f"{summary['n_tasks']} tasks, failures by stage: {o['failures'] or 'none'}; "
           f"wall {summary['timing_s']['wall']:.1f} s; summary: {args.summary}")
@@ -178,10 +202,14 @@ def cmd_demo(args) -> int:
     task_dir = _demo_task(out)
     run_dir = out / "runs" / task_dir.name
     print(f"task folder: {task_dir}")
-    result = place_flow(str(task_dir), str(run_dir), _pipeline_config(None))
+    result = place_flow(str(task_dir), str(run_dir), _pipeline_config(None), until="execute")
     code = _print_result(result, run_dir)
-    if code == 0:
-        print("previews: " + ", ".join(str(p.relative_to(out)) for p in sorted(run_dir.glob("*/preview_*.png"))))
+    print("previews: " + ", ".join(str(p.relative_to(out)) for p in sorted(run_dir.glob("*/preview_*.png"))))
+    for name in ("flight.mcap", "flight.mp4"):
+        if (run_dir / "execute" / name).is_file():
+            print(f"{name}: {run_dir / 'execute' / name}")
+    scores = {k: result.get(k) for k in ("cpe_cm", "flow_success", "placement_success", "placement_reason")}
+    print("scores: " + ", ".join(f"{k}={v}" for k, v in scores.items() if v is not None))
     return code
 
 
@@ -207,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     configure_prefect(debug=args.debug)
-    handlers = {"run": cmd_run, "rerun": cmd_rerun, "sweep": cmd_sweep, "demo": cmd_demo}
+    handlers = {"run": cmd_run, "rerun": cmd_rerun, "sweep": cmd_sweep, "demo": cmd_demo, "execute": cmd_execute}
     if args.command == "bench":
         handler = cmd_bench_generate if args.bench_command == "generate" else cmd_bench_perf
     else:

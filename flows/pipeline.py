@@ -5,12 +5,15 @@ from __future__ import annotations
 from flows.stages import SOURCE, Pipeline, Stage, register_pipeline
 from tasks.align_depth import align_depth
 from tasks.estimate_depth import estimate_depth
+from tasks.execute import execute
 from tasks.footprint import footprint
 from tasks.foresight import foresight
 from tasks.lift_clouds import lift_clouds
 from tasks.load_task import load_task
 from tasks.place_object import place_object
+from tasks.refine_flow import refine_flow
 from tasks.register_goal import register_goal
+from tasks.seed_path import seed_path
 from tasks.segment import segment
 
 __all__ = ["DEFAULT", "STAGE_ORDER"]
@@ -33,4 +36,11 @@ DEFAULT = register_pipeline(Pipeline("default", (
     Stage("footprint", footprint, inputs=("lift_clouds",), config=("footprint",), version="1"),
     Stage("place_object", place_object, inputs=("footprint", "lift_clouds", "load_task"),
           config=("place_object", "grounding"), version="1"),
+    Stage("seed_path", seed_path, inputs=("place_object", "lift_clouds", "load_task"), config=("seed_path",),
+          version="1"),
+    Stage("refine_flow", refine_flow, inputs=("seed_path", "place_object", "lift_clouds", "load_task"),
+          config=("refine_flow",), version="1"),
+    # The simulator is "reality": it reads the task folder's true world (sim/world.json), never the truth
+    # the scorers read, so it takes the folder itself as an input.
+    Stage("execute", execute, inputs=("refine_flow", "load_task", SOURCE), config=("execute",), version="1"),
 )))

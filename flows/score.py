@@ -54,6 +54,16 @@ def _benchmark_scores(task_dir: Path, store: RunStore, refs: dict[str, dict]) ->
         if attempt is not None:
             out["grounding_error_cm"] = scoring.grounding_error_cm(T_world_motion, gt, record, attempt)
         out["T_world_motion"] = np.round(T_world_motion, 6).tolist()
+    if "refine_flow" in refs and "place_object" in refs:
+        from tasks.bench.flow_score import flow_success
+
+        ok, reason, _ = flow_success(task_dir, load_artifact(store.stage_dir("refine_flow")), placement)
+        out["flow_success"], out["flow_reason"] = bool(ok), reason
+    if "execute" in refs:
+        from tasks.sim.flight import judge_placement
+
+        ok, reason = judge_placement(load_artifact(store.stage_dir("execute")), gt)
+        out["placement_success"], out["placement_reason"] = bool(ok), reason
     return out
 
 
@@ -70,6 +80,7 @@ def score_run(task_dir: Path, store: RunStore, refs: dict[str, dict]) -> dict[st
         "grounding_error_cm": None,
         "placed_in_goal_region": None,
         "flow_valid": _field(store, "refine_flow", "flow_valid") if "refine_flow" in refs else None,
+        "flow_success": None,
         "placement_success": _field(store, "execute", "success") if "execute" in refs else None,
     }
     if "load_task" in refs:

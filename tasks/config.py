@@ -20,6 +20,26 @@ __all__ = ["CONFIG_DIR", "PipelineConfig", "load_config", "deep_merge", "read_ya
 CONFIG_DIR = Path(os.environ.get("AEROPLACE_CONFIG_DIR", Path(__file__).resolve().parents[1] / "configs"))
 
 
+def deep_merge(base: dict, override: dict) -> dict:
+    """Merge ``override`` over ``base`` recursively (mappings merge, everything else replaces)."""
+    out = dict(base)
+    for k, v in override.items():
+        out[k] = deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def read_yaml(path: Path) -> Any:
+    """Parse a YAML file; a syntax error becomes a ConfigError naming the file."""
+    try:
+        return yaml.safe_load(Path(path).read_text()) or {}
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read ({e.strerror})") from None
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark else ""
+        raise ConfigError(f"{path}:{where} invalid YAML") from None
+
+
 class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
 
@@ -88,8 +108,12 @@ class SegmentConfig(_Section):
     """RANSAC iterations of the support-plane fit."""
     above_plane_m: float = Field(0.005, gt=0)
     """Object-view pixels more than this above the support plane are object candidates, metres."""
-    max_object_height_m: float = Field(1.0, gt=0)
-    """Candidates higher than this above the support plane are background, metres."""
+    max_object_height_m: float = Field(0.35, gt=0)
+    """Candidates higher than this above the support plane are background, metres (objects are graspable)."""
+    max_object_extent_m: float = Field(0.40, gt=0)
+    """A candidate wider than this (3-D bounding-box diagonal in xy) is furniture, not the object, metres."""
+    max_planes: int = Field(4, ge=1)
+    """Near-horizontal planes tried as the object's support (floor, stand top, ...), found one after another."""
     min_area_px: int = Field(30, ge=1)
     """Connected components smaller than this (pixels) are ignored, in both images."""
     grabcut_iterations: int = Field(3, ge=0)
@@ -101,6 +125,9 @@ class SegmentConfig(_Section):
     min_similarity: float = Field(0.35, ge=0, le=1)
     """A changed region whose histogram similarity (1 - Bhattacharyya distance) to the object is below
     this is not the object (e.g. another object's texture changed by the editor)."""
+    whole_region_similarity: float = Field(0.8, ge=0, le=2)
+    """The whole changed region around the object-coloured pixels is taken as the object when its histogram
+    similarity is at least this fraction of theirs (nothing recoloured merged in)."""
     backproject_threshold: float = Field(0.05, ge=0, le=1)
     """Within the chosen region, pixels whose normalised back-projection is below this are dropped."""
 
@@ -192,6 +219,13 @@ class PlaceObjectConfig(_Section):
     rectangle on the support plane (robust to the one-sided view) or its point centroid."""
 
 
+# Stage sections that live beside their stage (imported here, after read_yaml: tasks.robot, which
+# those modules use, imports read_yaml from this module).
+from tasks.execute import ExecuteConfig  # noqa: E402
+from tasks.refine_flow import RefineFlowConfig  # noqa: E402
+from tasks.seed_path import SeedPathConfig  # noqa: E402
+
+
 class PipelineConfig(_Section):
     """All pipeline settings; one section per stage (the section is part of the stage's cache key)."""
 
@@ -218,26 +252,12 @@ class PipelineConfig(_Section):
     """Contact footprint of the placed object on its support."""
     place_object: PlaceObjectConfig = PlaceObjectConfig()
     """The real object set on the footprint."""
-
-
-def deep_merge(base: dict, override: dict) -> dict:
-    """Merge ``override`` over ``base`` recursively (mappings merge, everything else replaces)."""
-    out = dict(base)
-    for k, v in override.items():
-        out[k] = deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out
-
-
-def read_yaml(path: Path) -> Any:
-    """Parse a YAML file; a syntax error becomes a ConfigError naming the file."""
-    try:
-        return yaml.safe_load(Path(path).read_text()) or {}
-    except OSError as e:
-        raise ConfigError(f"{path}: cannot read ({e.strerror})") from None
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f" line {mark.line + 1}" if mark else ""
-        raise ConfigError(f"{path}:{where} invalid YAML") from None
+    seed_path: SeedPathConfig = SeedPathConfig()
+    """OMPL seed path of the object pose."""
+    refine_flow: RefineFlowConfig = RefineFlowConfig()
+    """Sequential convex refinement of the object flow."""
+    execute: ExecuteConfig = ExecuteConfig()
+    """Execution in MuJoCo (the AM, its controllers, realism knobs)."""
 
 
 def _validate(data: dict, source: str) -> PipelineConfig:

@@ -5,10 +5,10 @@ support plane (z-up RANSAC on the world-lifted depth), the connected component n
 centre, refined by colour with ``cv2.grabCut``.
 
 Goal image (registered onto the scene grid): editors alter other objects' textures too
-(DESIGN.md section 8), so "changed" is not "the placed object". Candidates are the connected regions
-where the goal differs from the scene; each is scored by how much its hue-saturation histogram looks
-like the object's (from the object view), and regions that do not look like it are rejected. The
-chosen region is trimmed to pixels the object's histogram back-projection supports (drops shadows).
+(DESIGN.md section 8), so "changed" is not "the placed object". Candidates are the pixels that
+changed *and* look like the object (its hue-saturation histogram from the object view, back-projected);
+each connected candidate is scored by its histogram similarity, look-alikes below a threshold are
+rejected. Shadows change but do not look like the object, so they drop out.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ def fit_support_plane(P_world: np.ndarray, cfg: SegmentConfig, rng: np.random.Ge
         count = int(np.count_nonzero(np.abs(sample @ n[i] - a[i] @ n[i]) < cfg.plane_dist_m))
         if count > best_count:
             best, best_count = i, count
-    if best is None:
+    if best is None or best_count < 3:
         raise SegmentationFailed("no near-horizontal support plane found in the object view depth")
     # Least-squares refit on the inliers (the sample model comes from three points only).
     inl = sample[np.abs(sample @ n[best] - a[best] @ n[best]) < cfg.plane_dist_m]
@@ -55,6 +55,26 @@ def fit_support_plane(P_world: np.ndarray, cfg: SegmentConfig, rng: np.random.Ge
     normal = np.linalg.svd(inl - centre, full_matrices=False)[2][-1]
     normal *= np.sign(normal[2] + 1e-12)
     return normal, float(normal @ centre)
+
+
+def horizontal_planes(P_world: np.ndarray, cfg: SegmentConfig, rng: np.random.Generator) -> list[tuple[np.ndarray, float]]:
+    """Up to ``cfg.max_planes`` near-horizontal planes (n, d), found one after another by RANSAC, each
+    holding at least 2% of the points (floor, stand top, a flat object top, ...)."""
+    planes, rest = [], P_world
+    min_inliers = max(50, int(0.02 * len(P_world)))
+    for _ in range(cfg.max_planes):
+        if len(rest) < min_inliers:
+            break
+        try:
+            n, d = fit_support_plane(rest, cfg, rng)
+        except SegmentationFailed:
+            break
+        on = np.abs(rest @ n - d) < cfg.plane_dist_m
+        if on.sum() < min_inliers:
+            break
+        planes.append((n, d))
+        rest = rest[~on]
+    return planes
 
 
 def _nearest_centre_component(mask: np.ndarray, min_area: int) -> np.ndarray | None:
@@ -90,27 +110,57 @@ def _grabcut(rgb: np.ndarray, seed: np.ndarray, iterations: int) -> np.ndarray:
     return (gc == cv2.GC_FGD) | (gc == cv2.GC_PR_FGD)
 
 
+def _object_above(plane, P_world, uv, shape, cfg: SegmentConfig) -> np.ndarray | None:
+    """Mask (H, W) of the object standing on ``plane`` (n, d): the component nearest the image centre of
+    what lies above it, or None when that is not object-sized (e.g. the stand seen above the floor)."""
+    import cv2
+
+    n, d = plane
+    height = P_world @ n - d
+    above = (height > cfg.above_plane_m) & (height < cfg.max_object_height_m)
+    cand = np.zeros(shape, bool)
+    cand[uv[above, 1], uv[above, 0]] = True
+    # Closing first: specular surfaces drop depth pixels at random (salt and pepper), which an opening
+    # alone would erase; then the opening removes isolated speckles of noise.
+    cand = cv2.morphologyEx(cand.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+    cand = cv2.morphologyEx(cand, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
+    comp = _nearest_centre_component(cand, cfg.min_area_px)
+    if comp is None:
+        return None
+    above = above & comp[uv[:, 1], uv[:, 0]]
+    if not above.any():
+        return None
+    P = P_world[above]
+    lo, hi = np.percentile(P[:, :2], [2, 98], axis=0)
+    if np.linalg.norm(hi - lo) > cfg.max_object_extent_m:
+        return None
+    return comp
+
+
 def segment_object_view(task: TaskInputs, cfg: SegmentConfig) -> tuple[np.ndarray, float, str]:
-    """Object mask (H, W) bool in the object view, its confidence, and the method name."""
+    """Object mask (H, W) bool in the object view, its confidence, and the method name.
+
+    The support is not always the dominant plane (the floor may fill more of the view than the stand
+    top), and an object's own flat top is a plane too. So every near-horizontal plane is tried; each
+    gives the object-sized component above it nearest the image centre, and the largest wins: the
+    stand top yields the whole object, the floor only furniture (rejected by size) and the object's
+    own top only what sits on it (smaller)."""
+    import cv2
+
     view = task.object_view
     if view.mask is not None:
         return view.mask.astype(bool), 1.0, "user"
     rng = np.random.default_rng(0)
     P_cam, uv = points_from_depth(view.depth, task.K)
     P_world = transform_points(view.T_world_cam, P_cam)
-    n, d = fit_support_plane(P_world, cfg, rng)
-    height = P_world @ n - d
-    above = (height > cfg.above_plane_m) & (height < cfg.max_object_height_m)
-    cand = np.zeros(view.depth.shape, bool)
-    cand[uv[above, 1], uv[above, 0]] = True
-    import cv2
-
-    # Opening removes isolated depth speckles that would otherwise form tiny components.
-    cand = cv2.morphologyEx(cand.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
-    comp = _nearest_centre_component(cand, cfg.min_area_px)
-    if comp is None:
-        raise SegmentationFailed(f"nothing stands more than {cfg.above_plane_m * 100:.1f} cm above the support plane "
-                                 "in the object view")
+    planes = horizontal_planes(P_world, cfg, rng)
+    if not planes:
+        raise SegmentationFailed("no near-horizontal support plane found in the object view depth")
+    comps = [c for c in (_object_above(p, P_world, uv, view.depth.shape, cfg) for p in planes) if c is not None]
+    if not comps:
+        raise SegmentationFailed(f"nothing object-sized stands more than {cfg.above_plane_m * 100:.1f} cm above "
+                                 f"any of the {len(planes)} support planes in the object view")
+    comp = max(comps, key=lambda c: int(c.sum()))
     if cfg.grabcut_iterations == 0:
         return comp, 0.8, "depth-plane"
     refined = _grabcut(view.rgb, comp, cfg.grabcut_iterations)
@@ -145,9 +195,24 @@ def _change_mask(goal: np.ndarray, scene: np.ndarray, valid: np.ndarray, cfg: Se
     return cv2.morphologyEx(changed, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0
 
 
+def _shadow_mask(goal: np.ndarray, scene: np.ndarray) -> np.ndarray:
+    """(H, W) bool: pixels darker in the goal with the scene's chromaticity (a cast shadow, not an object)."""
+    g = goal.astype(np.float32) + 4.0
+    s = scene.astype(np.float32) + 4.0
+    ratio = g / s
+    mean = ratio.mean(axis=-1)
+    return (mean < 0.92) & (ratio.max(axis=-1) - ratio.min(axis=-1) < 0.12 * mean)
+
+
 def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarray, scene_rgb: np.ndarray,
                  cfg: SegmentConfig) -> tuple[np.ndarray, float]:
     """Placed-object mask (H, W) bool on the scene grid and its confidence (the histogram similarity).
+
+    Candidates are the pixels that changed (goal vs scene), are not a cast shadow, and look like the
+    object (its hue-saturation histogram, back-projected). A changed region alone can hold the object *and*
+    a neighbour whose texture the editor altered (an object put into a recoloured tray); the
+    appearance gate splits them. Each connected candidate is scored by its histogram similarity to the
+    object times the square root of its area; look-alikes below ``min_similarity`` are rejected.
 
     Args:
         reg: the goal image registered onto the scene grid.
@@ -157,36 +222,49 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
     import cv2
 
     obj_hist = hs_histogram(obj_rgb, obj_mask, cfg.hist_bins)
-    changed = _change_mask(reg.rgb, scene_rgb, reg.valid, cfg)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(changed.astype(np.uint8), connectivity=8)
+    changed = _change_mask(reg.rgb, scene_rgb, reg.valid, cfg) & ~_shadow_mask(reg.rgb, scene_rgb)
     hsv = cv2.cvtColor(reg.rgb, cv2.COLOR_RGB2HSV)
-    back = cv2.calcBackProject([hsv], [0, 1], obj_hist, [0, 180, 0, 256], scale=1)
-    # Back-projection holds histogram bin values (<= 1 here): normalise by the object's own peak bin.
-    back = back.astype(np.float32) / max(float(obj_hist.max()), 1e-9)
-    best, best_sim, rejected = None, -1.0, []
+    # calcBackProject writes the bin values into an 8-bit image: scale the peak bin to 255 first, or every
+    # value of the (sum-1) histogram truncates to 0. ``back`` is then in [0, 1] relative to the peak bin.
+    peak = (obj_hist * (255.0 / max(float(obj_hist.max()), 1e-12))).astype(np.float32)
+    back = cv2.calcBackProject([hsv], [0, 1], peak, [0, 180, 0, 256], scale=1).astype(np.float32) / 255.0
+    looks = cv2.GaussianBlur((back > cfg.backproject_threshold).astype(np.float32), (5, 5), 0) > 0.5
+    cand = changed & looks
+    # Close small gaps (markings, specular spots the histogram misses), but never beyond the changed area.
+    cand = (cv2.morphologyEx(cand.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0) & changed
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(cand.astype(np.uint8), connectivity=8)
+    best, best_score, best_sim, rejected = None, -1.0, 0.0, []
     for i in range(1, n):
-        if stats[i, cv2.CC_STAT_AREA] < cfg.min_area_px:
+        area = int(stats[i, cv2.CC_STAT_AREA])
+        if area < cfg.min_area_px:
             continue
         region = labels == i
         sim = 1.0 - float(cv2.compareHist(obj_hist, hs_histogram(reg.rgb, region, cfg.hist_bins),
                                           cv2.HISTCMP_BHATTACHARYYA))
         if sim < cfg.min_similarity:
-            rejected.append(f"{int(stats[i, cv2.CC_STAT_AREA])} px at similarity {sim:.2f}")
+            rejected.append(f"{area} px at similarity {sim:.2f}")
             continue
-        # Prefer regions that look like the object; among look-alikes, more object-like pixels win.
-        score = sim * np.sqrt(float(np.count_nonzero(back[region] > cfg.backproject_threshold)))
-        if score > best_sim:
-            best, best_sim, best_region, best_s = i, score, region, sim
+        score = sim * np.sqrt(area)
+        if score > best_score:
+            best, best_score, best_sim = region, score, sim
     if best is None:
-        why = f"; rejected changed regions that do not look like the object: {', '.join(rejected)}" if rejected else ""
+        why = f"; rejected look-alike regions: {', '.join(rejected)}" if rejected else ""
         raise SegmentationFailed(f"no changed region of the goal image looks like the object "
-                                 f"({n - 1} changed regions){why}")
-    mask = best_region & (back > cfg.backproject_threshold)
-    mask = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0
-    mask &= best_region
-    if mask.sum() < cfg.min_area_px:
-        raise SegmentationFailed(f"the best changed region has only {int(mask.sum())} object-coloured pixels")
-    return mask, float(best_s)
+                                 f"({int(changed.sum())} changed px, {n - 1} object-coloured changed regions){why}")
+    # The colour gate loses the object's shaded or achromatic parts. When the changed region holding the
+    # candidate looks like the object as a whole (no recoloured neighbour merged into it), take all of it.
+    _, ch_labels = cv2.connectedComponents(changed.astype(np.uint8), connectivity=8)
+    ids, counts = np.unique(ch_labels[best], return_counts=True)
+    whole = ch_labels == ids[np.argmax(counts)]
+    whole_sim = 1.0 - float(cv2.compareHist(obj_hist, hs_histogram(reg.rgb, whole, cfg.hist_bins),
+                                            cv2.HISTCMP_BHATTACHARYYA))
+    if whole_sim >= cfg.whole_region_similarity * best_sim:
+        best = whole
+    # Fill holes inside the object's outline (markings of another colour on its surface).
+    contours, _ = cv2.findContours(best.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    filled = np.zeros(best.shape, np.uint8)
+    cv2.drawContours(filled, contours, -1, 1, thickness=-1)
+    return (filled > 0) & changed, float(best_sim)
 
 
 def segment(reg: GoalRegistration, task: TaskInputs, cfg: SegmentConfig) -> Masks:

@@ -90,5 +90,30 @@ def test_nothing_above_plane_fails():
     task = tiny_task(scene_rgb=scene, obj_rgb=obj, scene_depth=np.ones((H, W), np.float32))
     task = type(task)(**{**task.__dict__, "object_view": type(task.object_view)(
         rgb=obj, depth=np.ones((H, W), np.float32), T_world_cam=T_world_cam)})
-    with pytest.raises(SegmentationFailed, match="above the support plane"):
+    with pytest.raises(SegmentationFailed, match="above any of the 1 support planes"):
         segment(reg, task, SegmentConfig())
+
+
+def test_object_on_a_stand_above_a_dominant_floor_with_specular_dropouts():
+    """The floor fills most of the view, the stand top is a smaller plane 0.5 m up, and a third of the
+    object's depth pixels are missing (specular): the mask is the object, not the stand."""
+    rng = np.random.default_rng(0)
+    scene, goal, obj, obj_mask, reg = _scenes(rng)
+    K = np.array([[100.0, 0, W / 2], [0, 100.0, H / 2], [0, 0, 1]])
+    depth = np.full((H, W), 2.0, np.float32)  # floor 2 m below a camera looking straight down
+    stand = np.zeros((H, W), bool)
+    stand[30:90, 40:120] = True
+    depth[stand] = 1.5  # stand top 0.5 m above the floor (0.5 m wide: furniture, not an object)
+    box = np.zeros((H, W), bool)
+    box[50:70, 70:90] = True
+    depth[box] = 1.4  # a 10 cm box on the stand
+    depth[box & (rng.random((H, W)) < 0.3)] = 0.0  # specular dropouts
+    obj = _background(rng)
+    obj[box] = RED
+    T_world_cam = make_T(np.diag([1.0, -1.0, -1.0]), [0, 0, 2.0])
+    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_depth=depth, K=K, scene_depth=np.ones((H, W), np.float32))
+    task = type(task)(**{**task.__dict__, "object_view": type(task.object_view)(rgb=obj, depth=depth,
+                                                                                T_world_cam=T_world_cam)})
+    m = segment(reg, task, SegmentConfig(grabcut_iterations=0))
+    iou = (m.obj_mask & box).sum() / (m.obj_mask | box).sum()
+    assert iou > 0.8, iou

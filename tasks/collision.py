@@ -1,0 +1,262 @@
+"""Collision model of the object flow: a scene distance index and the carried collision points.
+
+The scene is the point cloud ``P_world`` (S, 3); the moving body is a set of points rigidly attached
+to the object frame: the (downsampled) object itself, the gripper and a conservative envelope of
+the AM (body, rotor discs, arm links at the nominal joint angles). Each moving point has its own
+clearance margin, metres; a pose is free when every point is at least its margin from the scene.
+
+Distance queries are exact Euclidean nearest-neighbour distances (open3d's batched tensor KNN),
+behind a boolean "near" grid: a grid cell is flagged when it lies within a cube of half-width
+``ceil((flag_radius + res * sqrt(3)) / res)`` cells of a cell holding a scene point, so a query point
+in an unflagged cell is provably
+farther than ``flag_radius`` from every scene point and skips the KNN. Measured on this 2-core
+machine (tasks/bench/perf_flow.py): the grid lookup of 300 points costs ~20 us, a batched KNN of
+300 points 0.2-0.7 ms (per-point ``KDTreeFlann`` calls from Python are slower still); most planner
+states are far from the scene, so the grid + KNN hybrid is the cheapest exact check there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from artifacts.geometry import inv_T, make_T, rotation_about_axis, transform_points
+from tasks.robot import RobotConfig, T_world_ee_from_joints
+
+__all__ = ["SceneIndex", "CarriedBody", "voxel_downsample", "carried_body", "support_patch_mask", "am_envelope_ee",
+           "gripper_points_ee"]
+
+
+def voxel_downsample(P: np.ndarray, voxel_m: float, max_points: int | None = None, seed: int = 0) -> np.ndarray:
+    """One point (the first, in input order) per ``voxel_m`` cell of ``P`` (N, 3); then at most ``max_points``
+    chosen with a seeded RNG. Returns (M, 3), a subset of ``P``."""
+    P = np.asarray(P, np.float64)
+    if len(P) == 0:
+        return P.reshape(0, 3)
+    _, first = np.unique(np.floor(P / voxel_m).astype(np.int64), axis=0, return_index=True)
+    Q = P[np.sort(first)]
+    if max_points is not None and len(Q) > max_points:
+        Q = Q[np.sort(np.random.default_rng(seed).choice(len(Q), max_points, replace=False))]
+    return Q
+
+
+class SceneIndex:
+    """Exact nearest-scene-point distances of query points, with a conservative near-grid prefilter."""
+
+    def __init__(self, P_world: np.ndarray, N_world: np.ndarray | None = None, flag_radius_m: float = 0.1,
+                 res_m: float = 0.02):
+        """``P_world`` (S, 3) world metres, ``N_world`` (S, 3) unit normals or None; queries farther than
+        ``flag_radius_m`` from the scene are answered by the grid alone (grid cell ``res_m`` metres)."""
+        import open3d as o3d
+
+        self.P = np.ascontiguousarray(P_world, np.float64).reshape(-1, 3)
+        self.N = None if N_world is None else np.asarray(N_world, np.float64).reshape(-1, 3)
+        self.flag_radius = float(flag_radius_m)
+        self.res = float(res_m)
+        self._o3c = o3d.core
+        self._nns = None
+        if len(self.P):
+            self._nns = o3d.core.nns.NearestNeighborSearch(o3d.core.Tensor(self.P))
+            self._nns.knn_index()
+        self._build_grid()
+
+    def _build_grid(self) -> None:
+        r = self.flag_radius + self.res * np.sqrt(3.0)
+        ncell = int(np.ceil(r / self.res))
+        if not len(self.P):
+            self.lo, self.near = np.zeros(3), np.zeros((1, 1, 1), bool)
+            return
+        self.lo = self.P.min(axis=0) - (ncell + 1) * self.res
+        hi = self.P.max(axis=0) + (ncell + 1) * self.res
+        dims = np.ceil((hi - self.lo) / self.res).astype(np.int64) + 1
+        occ = np.floor((self.P - self.lo) / self.res).astype(np.int64)
+        near = np.zeros(dims, bool)
+        near[occ[:, 0], occ[:, 1], occ[:, 2]] = True
+        # Dilate by a cube of half-width ncell (it contains the ball of radius r): separable, one axis at a
+        # time, so it costs 3 * ncell shifted ORs of the grid instead of one write per (point, ball offset).
+        for ax in range(3):
+            src = near.copy()
+            for s in range(1, ncell + 1):
+                a = [slice(None)] * 3
+                b = [slice(None)] * 3
+                a[ax], b[ax] = slice(s, None), slice(None, -s)
+                near[tuple(a)] |= src[tuple(b)]
+                near[tuple(b)] |= src[tuple(a)]
+        self.near = near
+
+    def near_mask(self, Q: np.ndarray) -> np.ndarray:
+        """(M,) bool: query points (M, 3) that may lie within ``flag_radius_m`` of the scene."""
+        idx = np.floor((Q - self.lo) / self.res).astype(np.int64)
+        inside = np.all((idx >= 0) & (idx < np.array(self.near.shape)), axis=1)
+        out = np.zeros(len(Q), bool)
+        i = idx[inside]
+        out[inside] = self.near[i[:, 0], i[:, 1], i[:, 2]]
+        return out
+
+    def nearest(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Exact nearest scene point of each query (M, 3): distances (M,) metres and indices (M,) into P_world."""
+        Q = np.ascontiguousarray(Q, np.float64).reshape(-1, 3)
+        if self._nns is None or not len(Q):
+            return np.full(len(Q), np.inf), np.zeros(len(Q), np.int64)
+        idx, d2 = self._nns.knn_search(self._o3c.Tensor(Q), 1)
+        return np.sqrt(d2.numpy()[:, 0]), idx.numpy()[:, 0].astype(np.int64)
+
+    def distances(self, Q: np.ndarray) -> np.ndarray:
+        """(M,) distances of queries (M, 3) to the scene, exact up to ``flag_radius_m``; farther points read
+        ``inf`` (their true distance is larger than ``flag_radius_m``)."""
+        Q = np.asarray(Q, np.float64).reshape(-1, 3)
+        d = np.full(len(Q), np.inf)
+        m = self.near_mask(Q)
+        if m.any():
+            d[m] = self.nearest(Q[m])[0]
+        return d
+
+    def distances_gradients(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Distances (M,) and their gradients (M, 3) w.r.t. the query points (unit vectors pointing away from the
+        nearest scene point; the scene normal where the query sits on the point). Far points: inf, zero gradient."""
+        Q = np.asarray(Q, np.float64).reshape(-1, 3)
+        d, G = np.full(len(Q), np.inf), np.zeros((len(Q), 3))
+        m = np.flatnonzero(self.near_mask(Q))
+        if len(m):
+            dm, im = self.nearest(Q[m])
+            v = Q[m] - self.P[im]
+            on = dm < 1e-6  # the direction is undefined on the point itself: fall back on its normal
+            G[m[~on]] = v[~on] / dm[~on, None]
+            if on.any():
+                G[m[on]] = self.N[im[on]] if self.N is not None else np.array([0.0, 0.0, 1.0])
+            d[m] = dm
+        return d, G
+
+
+class CarriedBody:
+    """Points rigidly carried with the object: ``P_obj`` (M, 3) in the object frame, margins (M,) metres,
+    and ``kind`` (M,) int8: 0 object, 1 gripper, 2 AM envelope (for error messages)."""
+
+    KINDS = ("object", "gripper", "AM body/rotor envelope")
+
+    def __init__(self, P_obj: np.ndarray, margins: np.ndarray, kind: np.ndarray):
+        self.P_obj = np.asarray(P_obj, np.float64)
+        self.margins = np.asarray(margins, np.float64)
+        self.kind = np.asarray(kind, np.int8)
+
+    def world(self, T_world_obj: np.ndarray) -> np.ndarray:
+        """(M, 3) world points at object pose ``T_world_obj`` (4, 4)."""
+        return transform_points(T_world_obj, self.P_obj)
+
+    def violations(self, scene: SceneIndex, T_world_obj: np.ndarray, object_margin: float | None = None) -> np.ndarray:
+        """(M,) margin minus distance (positive: too close); ``object_margin`` overrides the object points' margin."""
+        marg = self.margins.copy()
+        if object_margin is not None:
+            marg[self.kind == 0] = object_margin
+        return marg - scene.distances(self.world(T_world_obj))
+
+    def what_collides(self, scene: SceneIndex, T_world_obj: np.ndarray, object_margin: float | None = None) -> str:
+        """Names of the parts too close to the scene at ``T_world_obj``, e.g. ``"object, gripper"``."""
+        v = self.violations(scene, T_world_obj, object_margin)
+        return ", ".join(self.KINDS[k] for k in sorted(set(self.kind[v > 0].tolist()))) or "nothing"
+
+
+def _box_surface(lo: np.ndarray, hi: np.ndarray, spacing: float) -> np.ndarray:
+    """Points (K, 3) on the surface of the axis-aligned box [lo, hi], about ``spacing`` apart."""
+    ax = [np.linspace(a, b, max(2, int(np.ceil((b - a) / spacing)) + 1)) for a, b in zip(lo, hi)]
+    G = np.stack(np.meshgrid(*ax, indexing="ij"), -1).reshape(-1, 3)
+    on = np.any(np.isclose(G, lo) | np.isclose(G, hi), axis=1)
+    return G[on]
+
+
+def _disc(centre: np.ndarray, radius: float, spacing: float) -> np.ndarray:
+    """Points (K, 3) filling a horizontal (base-frame z) disc of ``radius`` on a ``spacing`` grid, plus its rim."""
+    g = np.arange(-radius, radius + 1e-9, spacing)
+    X, Y = np.meshgrid(g, g)
+    xy = np.stack([X.ravel(), Y.ravel()], 1)
+    xy = xy[np.linalg.norm(xy, axis=1) <= radius]
+    ang = np.linspace(0, 2 * np.pi, max(8, int(2 * np.pi * radius / spacing)), endpoint=False)
+    xy = np.concatenate([xy, radius * np.stack([np.cos(ang), np.sin(ang)], 1)])
+    return np.c_[xy, np.zeros(len(xy))] + centre
+
+
+def gripper_points_ee(robot: RobotConfig, half_width_m: float, spacing: float) -> np.ndarray:
+    """(K, 3) gripper points in the EE frame (x along the approach, pointing down at the nominal arm; fingers
+    close along y): two finger plates at y = +-``half_width_m`` from the palm (x = -finger length) to the EE
+    centre, and a palm block behind them."""
+    L, w = robot.gripper.finger_length_m, half_width_m
+    fingers = [_box_surface(np.array([-L, s * w - 0.005, -0.015]), np.array([0.0, s * w + 0.005, 0.015]), spacing)
+               for s in (-1, 1)]
+    half_open = max(w + 0.005, robot.gripper.max_opening_m / 2)
+    palm = _box_surface(np.array([-L - 0.04, -half_open, -0.025]), np.array([-L, half_open, 0.025]), spacing)
+    return np.concatenate(fingers + [palm])
+
+
+def am_envelope_ee(robot: RobotConfig, spacing: float) -> np.ndarray:
+    """(K, 3) points of the AM at its nominal arm configuration, EE frame: body cylinder, four rotor discs
+    (X layout, one layer each: the margin covers the slab's half thickness) and the arm links as point chains."""
+    b = robot.base
+    T_base_ee = T_world_ee_from_joints(np.eye(4), np.array(robot.arm.nominal_joint_angles), robot)
+    parts = []
+    for k in range(4):  # X layout: rotors at 45 deg off the body axes
+        a = np.pi / 4 + k * np.pi / 2
+        parts.append(_disc(np.array([b.rotor_arm_m * np.cos(a), b.rotor_arm_m * np.sin(a), b.rotor_height_m]),
+                           b.rotor_radius_m, spacing))
+    parts += [_disc(np.array([0.0, 0.0, z]), b.body_radius_m, spacing)
+              for z in np.linspace(-b.body_height_m / 2, b.body_height_m / 2, 3)]
+    # Arm links: joint origins at the nominal angles, sampled along each link (the last one stops at the palm).
+    T = make_T(t=robot.arm.T_base_mount_xyz)
+    pts = [T[:3, 3]]
+    for q, j in zip(robot.arm.nominal_joint_angles, robot.arm.joints):
+        T = T @ make_T(t=j.origin_xyz) @ make_T(R=rotation_about_axis(np.array(j.axis), q))
+        pts.append(T[:3, 3])
+    for p0, p1 in zip(pts[:-1], pts[1:]):
+        n = max(2, int(np.linalg.norm(p1 - p0) / spacing) + 1)
+        parts.append(p0 + np.linspace(0, 1, n)[:, None] * (p1 - p0))
+    return transform_points(inv_T(T_base_ee), np.concatenate(parts))
+
+
+def carried_body(P_obj_grip: np.ndarray, T_world_obj_grip: np.ndarray, T_world_ee: np.ndarray, robot: RobotConfig,
+                 voxel_m: float, max_points: int, clearance_m: float, envelope: str, envelope_clearance_m: float,
+                 envelope_spacing_m: float = 0.05) -> CarriedBody:
+    """The collision points carried with the object, in the object frame.
+
+    ``envelope``: ``full`` (gripper + AM body, rotors, arm), ``gripper`` or ``none``. Envelope margins add
+    the largest gap between samples (spacing / sqrt 2 on a square grid) and, for the one-layer discs, half
+    a 3 cm rotor/body slab, so an obstacle between two samples still keeps ``envelope_clearance_m``.
+    """
+    T_obj_world = inv_T(T_world_obj_grip)
+    P_o = transform_points(T_obj_world, voxel_downsample(P_obj_grip, voxel_m, max_points))
+    parts, marg, kind = [P_o], [np.full(len(P_o), clearance_m)], [np.zeros(len(P_o), np.int8)]
+    T_obj_ee = T_obj_world @ np.asarray(T_world_ee, np.float64)
+    if envelope in ("full", "gripper"):
+        P_ee_obj = transform_points(inv_T(T_world_ee), P_obj_grip)
+        half_w = float(np.percentile(np.abs(P_ee_obj[:, 1]), 98)) if len(P_ee_obj) else 0.02
+        G = transform_points(T_obj_ee, gripper_points_ee(robot, half_w, envelope_spacing_m / 2))
+        parts.append(G)
+        marg.append(np.full(len(G), envelope_clearance_m + 0.71 * envelope_spacing_m / 2))
+        kind.append(np.ones(len(G), np.int8))
+    if envelope == "full":
+        E = transform_points(T_obj_ee, am_envelope_ee(robot, envelope_spacing_m))
+        parts.append(E)
+        marg.append(np.full(len(E), envelope_clearance_m + 0.71 * envelope_spacing_m + 0.015))
+        kind.append(np.full(len(E), 2, np.int8))
+    return CarriedBody(np.concatenate(parts), np.concatenate(marg), np.concatenate(kind))
+
+
+def support_patch_mask(P_world: np.ndarray, P_obj_goal: np.ndarray, normal: np.ndarray, height_m: float,
+                       grow_m: float, above_tol_m: float = 0.015, below_m: float = 0.10) -> np.ndarray:
+    """(S,) bool: scene points of the goal's own support under the placed object, excluded from collision.
+
+    The object must touch its support at the goal, so the support points under its footprint (in-plane
+    within ``grow_m`` of the goal object's projection, and from ``below_m`` under to ``above_tol_m`` over the
+    support plane ``normal . p = height_m``) are not obstacles; the rest of the support still is.
+    """
+    import open3d as o3d
+
+    n = np.asarray(normal, np.float64) / np.linalg.norm(normal)
+    h = P_world @ n - height_m
+    cand = np.flatnonzero((h <= above_tol_m) & (h >= -below_m))
+    out = np.zeros(len(P_world), bool)
+    if not len(cand) or not len(P_obj_goal):
+        return out
+    flat = lambda P: np.ascontiguousarray(P - np.outer(P @ n, n))  # noqa: E731  (project onto the plane)
+    nns = o3d.core.nns.NearestNeighborSearch(o3d.core.Tensor(flat(np.asarray(P_obj_goal, np.float64))))
+    nns.knn_index()
+    _, d2 = nns.knn_search(o3d.core.Tensor(flat(P_world[cand])), 1)
+    out[cand[np.sqrt(d2.numpy()[:, 0]) <= grow_m]] = True
+    return out

@@ -1,0 +1,299 @@
+"""``seed_path``: a collision-free path of the object pose from the gripper to the placement (OMPL).
+
+Poses are parametrised as position + yaw about world z applied to the gripped orientation
+(``R = Rz(yaw) @ R_grip``), or as full SE(3) (``state_space: se3``). The path has three parts:
+
+1. an optional start escape: if the object starts in contact (e.g. still touching the stand) and
+   moving straight up (+z) by at most ``start_escape_m`` frees it, that vertical segment comes first
+   (its clearance is not enforced: it starts in contact by definition); otherwise ``PlanningFailed``;
+2. the transfer to the pre-goal pose ``descent_height_m`` above the goal along the support normal: the
+   paper's straight line if it is free, else an OMPL plan (RRTConnect / RRTstar / BITstar, seeded,
+   simplified);
+3. the final descent along the support normal onto the goal, so the object is set down, not slid in;
+   it is checked with the smaller ``goal_clearance_m`` for the object points, and the support under
+   the goal footprint is not an obstacle (tasks.collision.support_patch_mask).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from artifacts.flow import SeedPath
+from artifacts.geometry import make_T, matrix_from_quat_wxyz, quat_wxyz_from_matrix
+from artifacts.grounding import Clouds, Placement
+from artifacts.inputs import TaskInputs
+from tasks.collision import CarriedBody, SceneIndex, carried_body, support_patch_mask, voxel_downsample
+from tasks.errors import PlanningFailed
+from tasks.robot import load_robot
+
+__all__ = ["SeedPathConfig", "seed_path", "FlowWorld", "flow_world", "Rz", "yaw_between", "support_plane",
+           "slerp", "pose_clearance", "object_clearance", "interp_poses"]
+
+
+_SEEDED: int | None = None  # the OMPL seed of this process, once set
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
+
+
+class SeedPathConfig(_Section):
+    planner: Literal["RRTConnect", "RRTstar", "BITstar"] = "RRTConnect"
+    """OMPL planner used when the straight line is blocked (RRTstar / BITstar use the whole time limit)."""
+    state_space: Literal["xyz_yaw", "se3"] = "xyz_yaw"
+    """Planned pose: position + yaw about world z, or full SE(3)."""
+    try_straight_line: bool = True
+    """Keep the paper's straight-line interpolation (plus the descent) when it is collision-free."""
+    time_limit_s: float = Field(2.0, gt=0)
+    """Planner time limit, seconds; no path by then: PlanningFailed (timeout)."""
+    simplify_time_s: float = Field(0.1, ge=0)
+    """Path simplification time, seconds (0 disables it)."""
+    seed: int = 0
+    """OMPL RNG seed, so a rerun (a fresh process) gives the same path; OMPL takes it once per process."""
+    clearance_m: float = Field(0.02, ge=0)
+    """Smallest distance of the object points to the scene along the transfer, metres."""
+    goal_clearance_m: float = Field(0.005, ge=0)
+    """Smallest distance of the object points to the scene in the final descent, metres."""
+    envelope: Literal["full", "gripper", "none"] = "full"
+    """Carried collision model besides the object: gripper + AM body/rotors/arm at the nominal joints, the
+    gripper only, or nothing."""
+    envelope_clearance_m: float = Field(0.03, ge=0)
+    """Smallest distance of the gripper and AM envelope to the scene, metres (sample gaps added on top)."""
+    collision_voxel_m: float = Field(0.015, gt=0)
+    """Voxel size of the object points used for collision checks, metres."""
+    max_collision_points: int = Field(256, ge=4)
+    """At most this many object points are used for collision checks."""
+    descent_height_m: float = Field(0.10, ge=0)
+    """Height of the pre-goal pose above the goal along the support normal, metres."""
+    descent_poses: int = Field(6, ge=2)
+    """Poses of the final descent segment (pre-goal and goal included)."""
+    support_grow_m: float = Field(0.03, ge=0)
+    """The goal's support is ignored under the goal footprint grown by this, metres."""
+    check_resolution_m: float = Field(0.01, gt=0)
+    """Motion validity checks step at most this far (yaw weighted by ``yaw_weight_m``), metres."""
+    yaw_weight_m: float = Field(0.1, gt=0)
+    """Metres per radian of yaw in the planner's metric."""
+    yaw_margin_rad: float = Field(0.8, ge=0)
+    """Yaw may leave the range between start and goal yaw by this much, radians."""
+    bounds_margin_m: float = Field(0.6, gt=0)
+    """Planning box: start and pre-goal positions grown by this, metres (+0.5 m more upwards)."""
+    start_recovery: bool = True
+    """A start in contact is recovered by moving up (+z) when that frees it; False: PlanningFailed."""
+    start_escape_m: float = Field(0.15, gt=0)
+    """Largest upward escape from a start in contact, metres."""
+    grid_res_m: float = Field(0.02, gt=0)
+    """Cell of the near-scene prefilter grid, metres."""
+
+
+class FlowWorld:
+    """What both planning stages check against: the scene index, the carried body, the support plane."""
+
+    def __init__(self, scene: SceneIndex, body: CarriedBody, normal: np.ndarray, height_m: float,
+                 P_world_preview: np.ndarray):
+        self.scene, self.body, self.normal, self.height_m = scene, body, normal, height_m
+        self.P_world_preview = P_world_preview
+
+
+def support_plane(P_contact: np.ndarray, T_world_obj_goal: np.ndarray) -> tuple[np.ndarray, float]:
+    """Unit normal (3,) (pointing up) and offset of the plane fitted to the contact footprint (C, 3)."""
+    if len(P_contact) < 3:
+        return np.array([0.0, 0.0, 1.0]), float(T_world_obj_goal[2, 3])
+    c = P_contact.mean(axis=0)
+    n = np.linalg.svd(P_contact - c, full_matrices=False)[2][-1]
+    n = n if n[2] >= 0 else -n
+    return n, float(n @ c)
+
+
+def flow_world(placement: Placement, clouds: Clouds, task: TaskInputs, clearance_m: float, envelope: str,
+               envelope_clearance_m: float, voxel_m: float, max_points: int, support_grow_m: float,
+               grid_res_m: float, extra_flag_m: float = 0.06) -> FlowWorld:
+    """Scene index (without the goal's support patch) and carried body of a placement."""
+    n, h = support_plane(np.asarray(placement.P_contact, np.float64), placement.T_world_obj_goal)
+    body = carried_body(placement.P_obj_grip, placement.T_world_obj_grip, placement.T_world_ee,
+                        load_robot(task.robot), voxel_m, max_points, clearance_m, envelope, envelope_clearance_m)
+    patch = support_patch_mask(clouds.P_world, placement.P_obj_goal, n, h, support_grow_m)
+    keep = ~patch
+    scene = SceneIndex(clouds.P_world[keep], clouds.N_world[keep], float(body.margins.max()) + extra_flag_m,
+                       grid_res_m)
+    return FlowWorld(scene, body, n, h, voxel_downsample(clouds.P_world, 0.03, 4000))
+
+
+def Rz(yaw: float) -> np.ndarray:
+    """(3, 3) rotation about world z by ``yaw`` radians."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def yaw_between(R: np.ndarray, R0: np.ndarray) -> float:
+    """Yaw (rad) of the world-z rotation closest to ``R @ R0.T`` (exact when they differ by a yaw)."""
+    M = R @ R0.T
+    return float(np.arctan2(M[1, 0] - M[0, 1], M[0, 0] + M[1, 1]))
+
+
+def slerp(R0: np.ndarray, R1: np.ndarray, s: float) -> np.ndarray:
+    """Rotation (3, 3) a fraction ``s`` of the way from ``R0`` to ``R1`` (geodesic)."""
+    q0, q1 = quat_wxyz_from_matrix(R0), quat_wxyz_from_matrix(R1)
+    if q0 @ q1 < 0:
+        q1 = -q1
+    d = float(np.clip(q0 @ q1, -1.0, 1.0))
+    th = np.arccos(d)
+    q = (1 - s) * q0 + s * q1 if th < 1e-6 else (np.sin((1 - s) * th) * q0 + np.sin(s * th) * q1) / np.sin(th)
+    return matrix_from_quat_wxyz(q)
+
+
+def pose_clearance(world: FlowWorld, T: np.ndarray, object_margin: float | None = None) -> float:
+    """Smallest (distance - margin) of the carried points at pose ``T`` (4, 4); >= 0 is free, metres."""
+    return float(-world.body.violations(world.scene, T, object_margin).max())
+
+
+def object_clearance(world: FlowWorld, T: np.ndarray) -> float:
+    """Exact smallest distance of the object's collision points at pose ``T`` (4, 4) to the scene, metres."""
+    return float(world.scene.nearest(world.body.world(T)[world.body.kind == 0])[0].min())
+
+
+def interp_poses(Ta: np.ndarray, Tb: np.ndarray, n: int) -> np.ndarray:
+    """(n, 4, 4) poses from ``Ta`` to ``Tb``: positions linear, rotations by slerp."""
+    out = np.empty((n, 4, 4))
+    for i, s in enumerate(np.linspace(0.0, 1.0, n)):
+        out[i] = make_T(slerp(Ta[:3, :3], Tb[:3, :3], s), (1 - s) * Ta[:3, 3] + s * Tb[:3, 3])
+    return out
+
+
+def _segment_free(world: FlowWorld, Ta: np.ndarray, Tb: np.ndarray, step_m: float, yaw_w: float,
+                  object_margin: float | None = None) -> bool:
+    """Whether the interpolated motion ``Ta`` -> ``Tb`` is free, sampled at ``step_m`` (rotation by ``yaw_w``)."""
+    ang = np.arccos(np.clip((np.trace(Ta[:3, :3].T @ Tb[:3, :3]) - 1) / 2, -1, 1))
+    n = int(np.ceil((np.linalg.norm(Tb[:3, 3] - Ta[:3, 3]) + yaw_w * ang) / step_m)) + 1
+    return all(pose_clearance(world, T, object_margin) >= 0 for T in interp_poses(Ta, Tb, max(n, 2)))
+
+
+def _ompl_plan(world: FlowWorld, T_a: np.ndarray, T_b: np.ndarray, cfg: SeedPathConfig) -> list[np.ndarray]:
+    """OMPL path (list of (4, 4) poses) between two free poses; PlanningFailed on timeout."""
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LogLevel.LOG_ERROR)
+    global _SEEDED
+    if _SEEDED is None:
+        # OMPL honours RNG::setSeed only before its first RNG exists (later calls just log an error), so the
+        # seed makes a fresh process reproducible; repeated plans inside one process draw later samples.
+        ou.RNG.setSeed(int(cfg.seed) + 1)  # OMPL rejects seed 0
+        _SEEDED = int(cfg.seed)
+    R0, w = T_a[:3, :3], cfg.yaw_weight_m
+    lo = np.minimum(T_a[:3, 3], T_b[:3, 3]) - cfg.bounds_margin_m
+    hi = np.maximum(T_a[:3, 3], T_b[:3, 3]) + cfg.bounds_margin_m + np.array([0, 0, 0.5])
+    if cfg.state_space == "se3":
+        space = ob.SE3StateSpace()
+        b = ob.RealVectorBounds(3)
+        for i in range(3):
+            b.setLow(i, float(lo[i]))
+            b.setHigh(i, float(hi[i]))
+        space.setBounds(b)
+
+        def to_T(s):
+            r = s.rotation()
+            return make_T(matrix_from_quat_wxyz(np.array([r.w, r.x, r.y, r.z])), [s.getX(), s.getY(), s.getZ()])
+
+        def set_state(s, T):
+            s.setXYZ(*map(float, T[:3, 3]))
+            q = quat_wxyz_from_matrix(T[:3, :3])
+            r = s.rotation()
+            r.w, r.x, r.y, r.z = map(float, q)
+    else:
+        ya, yb = 0.0, yaw_between(T_b[:3, :3], R0)
+        space = ob.RealVectorStateSpace(4)
+        b = ob.RealVectorBounds(4)
+        for i in range(3):
+            b.setLow(i, float(lo[i]))
+            b.setHigh(i, float(hi[i]))
+        # yaw is stored times yaw_weight_m so one metric step means metres either way.
+        b.setLow(3, w * (min(ya, yb) - cfg.yaw_margin_rad))
+        b.setHigh(3, w * (max(ya, yb) + cfg.yaw_margin_rad))
+        space.setBounds(b)
+
+        def to_T(s):
+            return make_T(Rz(s[3] / w) @ R0, [s[0], s[1], s[2]])
+
+        def set_state(s, T):
+            for i in range(3):
+                s[i] = float(T[i, 3])
+            s[3] = w * yaw_between(T[:3, :3], R0)
+
+    ss = og.SimpleSetup(space)
+    ss.setStateValidityChecker(lambda s: pose_clearance(world, to_T(s)) >= 0)
+    si = ss.getSpaceInformation()
+    si.setStateValidityCheckingResolution(cfg.check_resolution_m / space.getMaximumExtent())
+    start, goal = space.allocState(), space.allocState()
+    set_state(start, T_a)
+    set_state(goal, T_b)
+    ss.setStartAndGoalStates(start, goal)
+    planner = {"RRTConnect": og.RRTConnect, "RRTstar": og.RRTstar, "BITstar": og.BITstar}[cfg.planner](si)
+    if cfg.planner != "RRTConnect":
+        ss.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
+    ss.setPlanner(planner)
+    status = ss.solve(cfg.time_limit_s)
+    if not (bool(status) and ss.haveExactSolutionPath()):
+        raise PlanningFailed(f"seed_path: {cfg.planner} found no collision-free path within "
+                             f"{cfg.time_limit_s:.2f} s (timeout; status {status})")
+    if cfg.simplify_time_s > 0:
+        ss.simplifySolution(cfg.simplify_time_s)
+    path = ss.getSolutionPath()
+    Ts = [to_T(path.getState(i)) for i in range(path.getStateCount())]
+    Ts[0], Ts[-1] = T_a, T_b  # exact end poses (the state round trip may lose the last bits)
+    return Ts
+
+
+def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedPathConfig) -> SeedPath:
+    """Plan the object pose from ``T_world_obj_grip`` to ``T_world_obj_goal`` (see the module docstring)."""
+    t0 = time.perf_counter()
+    world = flow_world(placement, clouds, task, cfg.clearance_m, cfg.envelope, cfg.envelope_clearance_m,
+                       cfg.collision_voxel_m, cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m,
+                       extra_flag_m=0.005)  # validity needs exact distances only up to the largest margin
+    T_start = np.asarray(placement.T_world_obj_grip, np.float64)
+    T_goal = np.asarray(placement.T_world_obj_goal, np.float64)
+    n = world.normal
+    R_pre = Rz(yaw_between(T_goal[:3, :3], T_start[:3, :3])) @ T_start[:3, :3] if cfg.state_space == "xyz_yaw" \
+        else T_goal[:3, :3]
+    T_pre = make_T(R_pre, T_goal[:3, 3] + cfg.descent_height_m * n)
+    # A tilted support leaves a small non-yaw rotation: it is applied during the descent.
+    descent = interp_poses(T_pre, T_goal, cfg.descent_poses)
+    body, step, yw = world.body, cfg.check_resolution_m, cfg.yaw_weight_m
+
+    if not _segment_free(world, T_pre, T_goal, step / 2, yw, cfg.goal_clearance_m):
+        bad = next(T for T in interp_poses(T_pre, T_goal, 50) if pose_clearance(world, T, cfg.goal_clearance_m) < 0)
+        parts = body.what_collides(world.scene, bad, cfg.goal_clearance_m)
+        raise PlanningFailed(f"seed_path: goal in collision ({parts} too close to the scene on the final descent)")
+    if pose_clearance(world, T_pre) < 0:
+        raise PlanningFailed(f"seed_path: goal in collision ({body.what_collides(world.scene, T_pre)} too close "
+                             f"to the scene {cfg.descent_height_m:.2f} m above the goal)")
+    escape = [T_start]
+    if pose_clearance(world, T_start) < 0:
+        why = body.what_collides(world.scene, T_start)
+        if not cfg.start_recovery:
+            raise PlanningFailed(f"seed_path: start in collision ({why} too close to the scene)")
+        for dz in np.arange(step, cfg.start_escape_m + 1e-9, step):
+            T_up = T_start.copy()
+            T_up[2, 3] += dz
+            if pose_clearance(world, T_up) >= 0:
+                escape = list(interp_poses(T_start, T_up, max(2, int(np.ceil(dz / 0.02)) + 1)))
+                break
+        else:
+            raise PlanningFailed(f"seed_path: start in collision ({why} too close to the scene) and moving up "
+                                 f"{cfg.start_escape_m:.2f} m does not free it")
+    T_a = escape[-1]
+    straight_ok = cfg.try_straight_line and _segment_free(world, T_a, T_pre, step, yw)
+    if straight_ok:
+        middle, planner = [T_a, T_pre], "straight_line"
+    else:
+        middle, planner = _ompl_plan(world, T_a, T_pre, cfg), cfg.planner
+    Ts = np.stack(escape[:-1] + middle[:-1] + list(descent))
+    clear = [object_clearance(world, T) for T in Ts[len(escape) - 1:]]
+    return SeedPath(Ts_world_obj=Ts, planner=planner, planning_time_s=time.perf_counter() - t0,
+                    straight_line_valid=bool(straight_ok and len(escape) == 1), min_clearance_m=float(min(clear)),
+                    n_escape=len(escape) - 1, n_descent=len(descent), descent_normal=n,
+                    P_world_preview=world.P_world_preview)

@@ -1,0 +1,234 @@
+"""AM control: geometric SE(3) tracking of the base, damped-least-squares arm IK, base/arm coordination.
+
+SE(3) controller (Lee, Leok, McClamroch 2010), written for MuJoCo's **z-up** world (the paper uses
+z-down NED). Gravity is ``-g e3``; the rotors push along the body's ``+b3``. With position error
+``e_x = x - x_d`` and velocity error ``e_v = v - v_d``::
+
+    F_des = -k_x e_x - k_v e_v - k_i int(e_x) + m (g e3 + a_d)     (world; +g e3 cancels gravity)
+    f     = F_des . R e3                                           (total thrust, N, along +b3)
+    b3_d  = F_des / |F_des|,  b1_c = (cos yaw_d, sin yaw_d, 0)
+    b2_d  = b3_d x b1_c / |.|,  b1_d = b2_d x b3_d,  R_d = [b1_d b2_d b3_d]
+    e_R   = 1/2 vee(R_d^T R - R^T R_d),  e_W = W - R^T R_d W_d   (body frame; W_d = 0 here)
+    M     = -k_R e_R - k_W e_W - k_iR int(e_R) + W x J W          (body frame, N m)
+
+(In NED the paper has ``f = -F_des . R e3`` with ``-m g e3``; flipping z flips both signs.) The
+integral terms absorb the unknown object mass and the arm's centre-of-mass offset.
+
+Coordination: the base tracks the EE trajectory at the arm's nominal offset,
+``T_world_base_d = T_world_ee_d @ inv(T_base_ee_nominal)`` reduced to position + yaw (a quadrotor
+cannot hold roll/pitch), and the arm's IK, run on the *estimated* base pose, removes the residual
+(tracking error and the tilt the base needs to accelerate).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import Field
+
+from artifacts.geometry import inv_T, make_T, rotation_about_axis
+from tasks.sim.am_model import _Section
+
+__all__ = ["ControllerConfig", "SE3Controller", "arm_fk_chain", "arm_ik", "base_target_from_ee", "yaw_of",
+           "rot_log", "ReferenceTrajectory"]
+
+
+class ControllerConfig(_Section):
+    kx: tuple[float, float, float] = (40.0, 40.0, 40.0)
+    """Position gains per world axis, N/m."""
+    kv: tuple[float, float, float] = (20.0, 20.0, 20.0)
+    """Velocity gains per world axis, N s/m."""
+    ki: float = Field(15.0, ge=0)
+    """Position integral gain, N/(m s)."""
+    ki_max_n: float = Field(6.0, ge=0)
+    """Bound on the integral force, N."""
+    kR: tuple[float, float, float] = (9.0, 9.0, 2.0)
+    """Attitude gains about body x, y, z, N m/rad."""
+    kW: tuple[float, float, float] = (1.3, 1.3, 0.8)
+    """Angular-rate gains about body x, y, z, N m s/rad."""
+    kiR: float = Field(10.0, ge=0)
+    """Attitude integral gain (arm centre-of-mass offset), N m/(rad s)."""
+    kiR_max_nm: float = Field(3.0, ge=0)
+    """Bound on the attitude integral torque, N m."""
+    max_tilt_rad: float = Field(0.5, gt=0, lt=1.5)
+    """Largest commanded tilt of the thrust axis, radians."""
+    max_yaw_err_rad: float = Field(0.2, gt=0)
+    """Yaw error seen by the attitude loop is clipped to this, radians (bounded yaw rate on a jump)."""
+    ik_damping: float = Field(0.03, gt=0)
+    """Damping of the least-squares IK step (m)."""
+    ik_rot_weight: float = Field(0.15, ge=0)
+    """Weight of the EE orientation error against position in the IK, m/rad."""
+    ik_iters: int = Field(4, ge=1)
+    """IK iterations per arm update (warm-started)."""
+    arm_ki: float = Field(4.0, ge=0)
+    """Integral gain on the arm's joint error (servo sag from gravity), 1/s."""
+    ik_limit_margin_rad: float = Field(0.02, ge=0)
+    """IK solutions stay this far inside the joint limits, radians."""
+
+
+def yaw_of(R: np.ndarray) -> float:
+    """Heading (rad) of the x axis of ``R`` (3, 3) projected on the world xy plane."""
+    return float(np.arctan2(R[1, 0], R[0, 0]))
+
+
+def rot_log(R: np.ndarray) -> np.ndarray:
+    """Rotation vector (3,) of ``R`` (3, 3)."""
+    c = np.clip((np.trace(R) - 1) / 2, -1.0, 1.0)
+    th = np.arccos(c)
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if th < 1e-6:
+        return 0.5 * w
+    if th > np.pi - 1e-4:  # near pi: axis from the symmetric part
+        A = (R + np.eye(3)) / 2
+        ax = A[:, int(np.argmax(np.diag(A)))]
+        return th * ax / np.linalg.norm(ax)
+    return th / (2 * np.sin(th)) * w
+
+
+def _vee(S: np.ndarray) -> np.ndarray:
+    return np.array([S[2, 1], S[0, 2], S[1, 0]])
+
+
+class SE3Controller:
+    """Geometric tracking controller of the base (module docstring); returns thrust and body moments."""
+
+    def __init__(self, mass: float, J: np.ndarray, cfg: ControllerConfig, g: float = 9.81):
+        self.m, self.J, self.cfg, self.g = float(mass), np.diag(np.asarray(J, float)), cfg, g
+        self.ei = np.zeros(3)
+        self.eiR = np.zeros(3)
+        self.freeze = False
+        """While True the integrators hold their values."""
+
+    def update(self, x, v, R, W, x_d, v_d, a_d, yaw_d, dt, M_ff=None) -> tuple[float, np.ndarray, np.ndarray]:
+        """(thrust N, body moment (3,) N m, R_d (3, 3)) from the estimated state and the reference.
+
+        ``M_ff`` (3,) body-frame feed-forward moment (the arm's gravity moment about the base origin).
+        """
+        c = self.cfg
+        ex, ev = x - x_d, v - v_d
+        # Conditional integration (anti-windup): only near the reference.
+        self.ei = np.clip(self.ei + (0.0 if self.freeze else dt) * ex * (np.abs(ex) < 0.05), -c.ki_max_n / max(c.ki, 1e-9), c.ki_max_n / max(c.ki, 1e-9))
+        e3 = np.array([0.0, 0.0, 1.0])
+        F = -np.asarray(c.kx) * ex - np.asarray(c.kv) * ev - c.ki * self.ei + self.m * (self.g * e3 + a_d)
+        F[2] = max(F[2], 0.2 * self.m * self.g)
+        # Limit the tilt of the commanded thrust axis (keeps the vertical component).
+        h = np.hypot(F[0], F[1])
+        hmax = F[2] * np.tan(c.max_tilt_rad)
+        if h > hmax:
+            F[:2] *= hmax / h
+        f = float(F @ R[:, 2])
+        b3 = F / np.linalg.norm(F)
+        b1c = np.array([np.cos(yaw_d), np.sin(yaw_d), 0.0])
+        b2 = np.cross(b3, b1c)
+        b2 /= np.linalg.norm(b2)
+        R_d = np.stack([np.cross(b2, b3), b2, b3], axis=1)
+        eR = 0.5 * _vee(R_d.T @ R - R.T @ R_d)
+        eR[2] = np.clip(eR[2], -c.max_yaw_err_rad, c.max_yaw_err_rad)  # a yaw jump is flown at a bounded rate
+        eW = W  # W_d = 0: the reference is slow next to the attitude loop
+        lim = c.kiR_max_nm / max(c.kiR, 1e-9)
+        self.eiR = np.clip(self.eiR + (0.0 if self.freeze else dt) * eR * (np.abs(eR) < 0.05), -lim, lim)
+        M = -np.asarray(c.kR) * eR - np.asarray(c.kW) * eW - c.kiR * self.eiR + np.cross(W, self.J @ W)
+        if M_ff is not None:
+            M = M + M_ff
+        return f, M, R_d
+
+
+def arm_fk_chain(T_world_base: np.ndarray, q: np.ndarray, robot) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
+    """EE pose (4, 4) plus each joint's world axis (3,) and origin (3,), same maths as ``tasks.robot``."""
+    T = np.asarray(T_world_base, float) @ make_T(t=robot.arm.T_base_mount_xyz)
+    axes, origins = [], []
+    for qi, j in zip(q, robot.arm.joints):
+        T = T @ make_T(t=j.origin_xyz)
+        axes.append(T[:3, :3] @ np.asarray(j.axis, float))
+        origins.append(T[:3, 3].copy())
+        T = T @ make_T(R=rotation_about_axis(np.asarray(j.axis, float), qi))
+    return T @ make_T(t=robot.arm.T_last_ee_xyz), axes, origins
+
+
+def arm_ik(T_world_base: np.ndarray, q0: np.ndarray, T_world_ee_d: np.ndarray, robot, cfg: ControllerConfig,
+           iters: int | None = None) -> np.ndarray:
+    """Joint angles (J,) that bring the EE to ``T_world_ee_d`` (4, 4) from the base pose, warm-started at ``q0``.
+
+    Damped least squares on the stacked [position; w * rotation-vector] error with the geometric
+    Jacobian (hinge i: [a_i x (p_ee - o_i); a_i]); iterates are clipped inside the joint limits, so
+    an unreachable part of the target (the arm's lateral direction) is left as a least-squares residual.
+    """
+    lims = np.array([j.limits_rad for j in robot.arm.joints]) + np.array([cfg.ik_limit_margin_rad, -cfg.ik_limit_margin_rad])
+    q = np.clip(np.asarray(q0, float).copy(), lims[:, 0], lims[:, 1])
+    w = cfg.ik_rot_weight
+    lam2 = cfg.ik_damping ** 2
+    for _ in range(iters or cfg.ik_iters):
+        T, axes, origins = arm_fk_chain(T_world_base, q, robot)
+        e = np.r_[T_world_ee_d[:3, 3] - T[:3, 3], w * rot_log(T_world_ee_d[:3, :3] @ T[:3, :3].T)]
+        Jm = np.stack([np.r_[np.cross(a, T[:3, 3] - o), w * a] for a, o in zip(axes, origins)], axis=1)
+        dq = Jm.T @ np.linalg.solve(Jm @ Jm.T + lam2 * np.eye(6), e)
+        q = np.clip(q + dq, lims[:, 0], lims[:, 1])
+    return q
+
+
+def base_target_from_ee(T_world_ee_d: np.ndarray, T_base_ee_nom: np.ndarray) -> tuple[np.ndarray, float]:
+    """(base position (3,), yaw rad) that puts the EE at ``T_world_ee_d`` with the arm at its nominal pose.
+
+    The yaw is that of ``T_world_ee_d @ inv(T_base_ee_nom)``; the position keeps the nominal offset
+    rotated by that yaw only (a level base).
+    """
+    T_wb = T_world_ee_d @ inv_T(T_base_ee_nom)
+    yaw = yaw_of(T_wb[:3, :3])
+    return T_world_ee_d[:3, 3] - rotation_about_axis(np.array([0, 0, 1.0]), yaw) @ T_base_ee_nom[:3, 3], yaw
+
+
+def _quat_from_R(R):
+    from artifacts.geometry import quat_wxyz_from_matrix
+    return quat_wxyz_from_matrix(R)
+
+
+def _slerp(q0, q1, s):
+    d = float(q0 @ q1)
+    if d < 0:
+        q1, d = -q1, -d
+    if d > 0.9995:
+        q = q0 + s * (q1 - q0)
+        return q / np.linalg.norm(q)
+    th = np.arccos(d)
+    return (np.sin((1 - s) * th) * q0 + np.sin(s * th) * q1) / np.sin(th)
+
+
+class ReferenceTrajectory:
+    """A time-parameterised EE trajectory resampled on a fine grid, with the coordinated base reference.
+
+    Positions are interpolated linearly, orientations by slerp; the base velocity and acceleration
+    feed-forward are finite differences of the base reference, the acceleration smoothed over
+    ``smooth_s`` and clipped to ``a_max`` (linear interpolation has corners).
+    """
+
+    def __init__(self, t: np.ndarray, Ts_world_ee: np.ndarray, T_base_ee_nom: np.ndarray, dt: float = 0.01,
+                 smooth_s: float = 0.2, a_max: float = 3.0):
+        from artifacts.geometry import matrix_from_quat_wxyz
+
+        t = np.asarray(t, float)
+        self.t0, self.t1 = float(t[0]), float(t[-1])
+        self.grid = np.arange(self.t0, self.t1 + 1e-9, dt)
+        if self.grid[-1] < self.t1:
+            self.grid = np.r_[self.grid, self.t1]
+        P = Ts_world_ee[:, :3, 3]
+        Q = np.stack([_quat_from_R(T[:3, :3]) for T in Ts_world_ee])
+        self.p_ee = np.stack([np.interp(self.grid, t, P[:, k]) for k in range(3)], axis=1)
+        idx = np.clip(np.searchsorted(t, self.grid, side="right") - 1, 0, len(t) - 2)
+        s = np.clip((self.grid - t[idx]) / np.maximum(t[idx + 1] - t[idx], 1e-9), 0, 1)
+        self.R_ee = np.stack([matrix_from_quat_wxyz(_slerp(Q[i], Q[i + 1], si)) for i, si in zip(idx, s)])
+        pb, yaw = zip(*[base_target_from_ee(make_T(R, p), T_base_ee_nom) for R, p in zip(self.R_ee, self.p_ee)])
+        self.p_base = np.asarray(pb)
+        self.yaw = np.unwrap(np.asarray(yaw))
+        self.v_base = np.gradient(self.p_base, self.grid, axis=0)
+        a = np.gradient(self.v_base, self.grid, axis=0)
+        n = max(1, int(round(smooth_s / dt)))
+        ker = np.ones(n) / n
+        a = np.stack([np.convolve(a[:, k], ker, mode="same") for k in range(3)], axis=1)
+        self.a_base = np.clip(a, -a_max, a_max)
+
+    def sample(self, t: float):
+        """(T_world_ee_d (4, 4), p_base_d, v_base_d, a_base_d (3,), yaw_d) at time ``t`` (clamped to the ends)."""
+        i = int(np.clip(np.searchsorted(self.grid, t), 0, len(self.grid) - 1))
+        end = t >= self.t1
+        z = np.zeros(3)
+        return (make_T(self.R_ee[i], self.p_ee[i]), self.p_base[i], z if end else self.v_base[i],
+                z if end else self.a_base[i], float(self.yaw[i]))

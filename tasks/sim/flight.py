@@ -1,0 +1,473 @@
+"""The AM flight in MuJoCo: noisy estimation, rotor lag and noise, wind, the placement sequence, telemetry.
+
+Sequence: hover at the start (the object gripped) until settled, track the reference EE trajectory,
+hold at its end, open the gripper (the *release*), retreat upwards, and let ``after_release_s`` pass.
+Control runs at ``control_hz`` (SE(3) base controller), the arm IK at ``arm_hz``, telemetry at
+``telemetry_hz``. Contacts of the AM or the object with the scene are logged as events (pair start
+times); ``judge_placement`` turns the telemetry into a verdict (DESIGN.md section 7).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydantic import Field
+
+from artifacts.geometry import make_T, matrix_from_quat_wxyz, quat_wxyz_from_matrix
+from tasks.sim.am_model import AM_BASE, AM_EE, ARM_JOINTS, FINGER_JOINTS, _Section, allocation_matrix
+from tasks.sim.controllers import ControllerConfig, ReferenceTrajectory, SE3Controller, arm_ik, base_target_from_ee
+
+__all__ = ["RealismConfig", "FlightConfig", "AMSim", "Telemetry", "fly_placement", "judge_placement", "Goal",
+           "PHASES"]
+
+PHASES = ("settle", "track", "hold", "release", "retreat")
+
+
+class RealismConfig(_Section):
+    enabled: bool = True
+    """Master switch of the knobs below (False: perfect state, ideal rotors, no wind)."""
+    seed: int = 0
+    """Seed of every random draw of the flight."""
+    pos_sigma_m: float = Field(0.001, ge=0)
+    """Motion-capture position noise (white, per control step), metres."""
+    att_sigma_rad: float = Field(0.003, ge=0)
+    """Motion-capture attitude noise (small rotation about a random axis), radians."""
+    vel_sigma_mps: float = Field(0.005, ge=0)
+    """Velocity-estimate noise, m/s."""
+    gyro_sigma_radps: float = Field(0.02, ge=0)
+    """Gyro noise, rad/s."""
+    thrust_noise_frac: float = Field(0.02, ge=0)
+    """Relative thrust noise of each rotor (white, per control step)."""
+    wind_sigma_n: float = Field(0.1, ge=0)
+    """Standard deviation of the gust force on the base (Ornstein-Uhlenbeck), newtons."""
+    wind_tau_s: float = Field(2.0, gt=0)
+    """Correlation time of the gusts, seconds."""
+
+
+class FlightConfig(_Section):
+    control_hz: float = Field(250.0, gt=0)
+    """Base controller rate, Hz (a multiple of the physics step is used)."""
+    arm_hz: float = Field(50.0, gt=0)
+    """Arm IK rate, Hz."""
+    telemetry_hz: float = Field(50.0, gt=0)
+    """Telemetry sample rate, Hz."""
+    settle_min_s: float = Field(1.5, ge=0)
+    """Shortest hover before tracking starts, seconds."""
+    settle_max_s: float = Field(5.0, gt=0)
+    """Longest hover waiting to settle, seconds."""
+    settle_tol_m: float = Field(0.01, gt=0)
+    """Settled: EE error below this (and base speed below 2 cm/s), metres."""
+    hold_s: float = Field(0.6, ge=0)
+    """Hold at the trajectory's end before opening, seconds."""
+    open_s: float = Field(0.4, ge=0)
+    """Time for the fingers to open before the retreat, seconds."""
+    release_clearance_m: float = Field(0.003, ge=0)
+    """During the hold the EE aims this far above the trajectory's end (no pressing on the support), metres."""
+    retreat_m: float = Field(0.15, ge=0)
+    """Upward retreat of the EE after the release, metres."""
+    retreat_s: float = Field(1.2, gt=0)
+    """Duration of the retreat, seconds."""
+    after_release_s: float = Field(2.0, gt=0)
+    """Simulated time after the release; the object's rest is judged then, seconds."""
+    max_tilt_rad: float = Field(1.0, gt=0)
+    """Base tilt beyond this aborts the flight: controller_diverged."""
+    max_error_m: float = Field(1.0, gt=0)
+    """Base position error beyond this aborts the flight: controller_diverged."""
+    video: bool = True
+    """Render a chase-camera video."""
+    video_fps: float = Field(10.0, gt=0)
+    """Video frame rate, Hz."""
+    video_size: tuple[int, int] = (320, 240)
+    """Video width, height, pixels."""
+
+
+@dataclass(frozen=True)
+class Goal:
+    """What ``judge_placement`` compares with: a ``GroundTruth`` or this (the pipeline's own plan)."""
+
+    T_world_obj_goal: np.ndarray
+    """(4, 4) rest pose of the object at the goal."""
+    true_centroid_obj: np.ndarray
+    """(3,) centroid in the object frame, metres."""
+
+
+@dataclass
+class Telemetry:
+    """Flight record (arrays stacked at the end); see ``artifacts.execution.ExecutionReport``."""
+
+    t: list = field(default_factory=list)
+    base_pose: list = field(default_factory=list)
+    joints: list = field(default_factory=list)
+    ee_pose: list = field(default_factory=list)
+    ee_target: list = field(default_factory=list)
+    obj_pose: list = field(default_factory=list)
+    thrust_cmd: list = field(default_factory=list)
+    joint_cmd: list = field(default_factory=list)
+    gripper_opening: list = field(default_factory=list)
+    phase: list = field(default_factory=list)
+    contact_t: list = field(default_factory=list)
+    contact_pairs: list = field(default_factory=list)
+    final_contacts: list = field(default_factory=list)
+    frames: list = field(default_factory=list)
+    keyframes: list = field(default_factory=list)
+    t_release: float = float("nan")
+    diverged: bool = False
+    obj_speed_final_mps: float = float("nan")
+    max_slip_m: float = 0.0
+    sim_time_s: float = 0.0
+    wall_time_s: float = 0.0
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: np.asarray(getattr(self, k), dtype=np.float64) for k in
+                ("t", "base_pose", "joints", "ee_pose", "ee_target", "obj_pose", "thrust_cmd", "joint_cmd",
+                 "gripper_opening", "contact_t")} | {"phase": np.asarray(self.phase, dtype=np.int8)}
+
+
+def _pose7(p, R) -> np.ndarray:
+    return np.r_[p, quat_wxyz_from_matrix(R)]
+
+
+def _smooth(s: float) -> float:
+    s = min(max(s, 0.0), 1.0)
+    return s * s * s * (10 - 15 * s + 6 * s * s)  # min-jerk
+
+
+class AMSim:
+    """The AM in a composed MuJoCo model: state access, noisy estimate, actuation with noise and wind."""
+
+    def __init__(self, model, robot, ctrl_cfg: ControllerConfig, realism: RealismConfig, grip: str = "contact"):
+        import mujoco
+
+        self.mj, self.m, self.robot, self.cfg, self.real = mujoco, model, robot, ctrl_cfg, realism
+        self.d = mujoco.MjData(model)
+        self.grip = grip
+        self.rng = np.random.default_rng(realism.seed)
+        self.base = model.body(AM_BASE).id
+        self.ee = model.body(AM_EE).id
+        self.qadr_base = model.jnt_qposadr[model.joint("am_free").id]
+        self.vadr_base = model.jnt_dofadr[model.joint("am_free").id]
+        self.qadr_arm = np.array([model.jnt_qposadr[model.joint(j).id] for j in ARM_JOINTS])
+        self.qadr_fing = np.array([model.jnt_qposadr[model.joint(j).id] for j in FINGER_JOINTS])
+        self.act_rotor = np.array([model.actuator(f"am_rotor{i}").id for i in range(4)])
+        self.act_arm = np.array([model.actuator(j).id for j in ARM_JOINTS])
+        self.act_fing = np.array([model.actuator(j).id for j in FINGER_JOINTS])
+        self.obj = model.body("object").id if "object" in [model.body(i).name for i in range(model.nbody)] else -1
+        self.vadr_obj = model.jnt_dofadr[model.body_jntadr[self.obj]] if self.obj >= 0 and model.body_jntnum[self.obj] else -1
+        # Geom categories: 1 AM, 2 object, 0 scene.
+        root = model.body_rootid[model.geom_bodyid]
+        self.geom_kind = np.where(root == self.base, 1, 0)
+        if self.obj >= 0:
+            self.geom_kind[model.geom_bodyid == self.obj] = 2
+        self.geom_names = [model.geom(i).name or f"geom{i}" for i in range(model.ngeom)]
+        self.A_inv = np.linalg.inv(allocation_matrix(robot))
+        self.fmax = robot.base.max_thrust_per_rotor_n
+        self.mass = float(model.body_subtreemass[self.base])  # the controller knows its own AM, not the object
+        self.ctrl = SE3Controller(self.mass, robot.base.inertia_kgm2, ctrl_cfg)
+        self.wind = np.zeros(3)
+        self.arm_root = model.body("am_mount").id
+        self.arm_mass = float(model.body_subtreemass[self.arm_root])
+        self.weld = -1
+        if grip == "weld":
+            self.weld = model.equality("am_grip_weld").id
+
+    # -- state --------------------------------------------------------------------------------------
+    def set_state(self, T_world_base: np.ndarray, q: np.ndarray) -> None:
+        a = self.qadr_base
+        self.d.qpos[a:a + 3] = T_world_base[:3, 3]
+        self.d.qpos[a + 3:a + 7] = quat_wxyz_from_matrix(T_world_base[:3, :3])
+        self.d.qpos[self.qadr_arm] = q
+        self.d.ctrl[self.act_arm] = q
+        self.d.qpos[self.qadr_fing] = self.robot.gripper.max_opening_m / 2
+        self.mj.mj_forward(self.m, self.d)
+        # Hover thrust already spun up (the rotors' filter state).
+        hover = self.m.body_subtreemass[self.base] * 9.81 / 4 + (self._obj_mass() * 9.81 / 4)
+        if self.m.na:
+            self.d.act[:] = 0.0
+            for i in self.act_rotor:
+                if self.m.actuator_dyntype[i] != 0:
+                    self.d.act[self.m.actuator_actadr[i]] = hover
+        self.d.ctrl[self.act_rotor] = hover
+
+    def _obj_mass(self) -> float:
+        return float(self.m.body_subtreemass[self.obj]) if self.obj >= 0 else 0.0
+
+    def close_fingers_on_object(self, squeeze_m: float = 0.0005) -> float:
+        """Put each finger just onto the object (ray casts along the closing axis); returns the opening, m."""
+        R, p = self.d.xmat[self.ee].reshape(3, 3), self.d.xpos[self.ee]
+        gid = np.zeros(1, dtype=np.int32)
+        qs = []
+        for k, sgn in enumerate((1.0, -1.0)):
+            best = None
+            for x in (-0.035, -0.02, -0.005, 0.008):
+                for z in (-0.01, 0.0, 0.01):
+                    y0 = 0.09
+                    pnt = p + R @ np.array([x, sgn * y0, z])
+                    vec = R @ np.array([0.0, -sgn, 0.0])
+                    dist = self.mj.mj_ray(self.m, self.d, pnt, vec, None, 1, self.m.body(FINGER_JOINTS[k]).id, gid)
+                    if dist >= 0 and self.geom_kind[gid[0]] == 2:
+                        yc = y0 - dist
+                        best = yc if best is None else max(best, yc)
+            qs.append(0.0 if best is None else max(best - squeeze_m, 0.0))
+        self.d.qpos[self.qadr_fing] = qs
+        self.mj.mj_forward(self.m, self.d)
+        return float(sum(qs))
+
+    def true_state(self):
+        a, v = self.qadr_base, self.vadr_base
+        x = self.d.qpos[a:a + 3].copy()
+        R = matrix_from_quat_wxyz(self.d.qpos[a + 3:a + 7])
+        return x, self.d.qvel[v:v + 3].copy(), R, self.d.qvel[v + 3:v + 6].copy()  # ang. vel. is body frame
+
+    def estimate(self):
+        """Motion-capture-like estimate (x, v, R, W body) of the base."""
+        x, v, R, W = self.true_state()
+        r = self.real
+        if not r.enabled:
+            return x, v, R, W
+        from artifacts.geometry import rotation_about_axis
+
+        ax = self.rng.standard_normal(3)
+        dR = rotation_about_axis(ax / np.linalg.norm(ax), self.rng.normal(0, r.att_sigma_rad))
+        return (x + self.rng.normal(0, r.pos_sigma_m, 3), v + self.rng.normal(0, r.vel_sigma_mps, 3), dR @ R,
+                W + self.rng.normal(0, r.gyro_sigma_radps, 3))
+
+    def T_world_base_est(self, x, R) -> np.ndarray:
+        return make_T(R, x)
+
+    def T_world_ee(self) -> np.ndarray:
+        return make_T(self.d.xmat[self.ee].reshape(3, 3), self.d.xpos[self.ee])
+
+    # -- actuation ----------------------------------------------------------------------------------
+    def apply(self, f: float, M: np.ndarray, dt: float) -> np.ndarray:
+        # Saturation priority: thrust and roll/pitch first; the yaw moment is scaled down until the
+        # rotors fit their range (a saturated yaw must never cost attitude).
+        base = self.A_inv @ np.r_[f, M[0], M[1], 0.0]
+        col = self.A_inv[:, 3] * M[2]
+        s = 1.0
+        for b_, c_ in zip(base, col):
+            if c_ > 1e-12:
+                s = min(s, max(0.0, (self.fmax - b_) / c_))
+            elif c_ < -1e-12:
+                s = min(s, max(0.0, b_ / -c_))
+        thrusts = np.clip(base + s * col, 0.0, self.fmax)
+        cmd = thrusts.copy()
+        r = self.real
+        if r.enabled:
+            thrusts = np.clip(thrusts * (1 + self.rng.normal(0, r.thrust_noise_frac, 4)), 0.0, self.fmax)
+            a = np.exp(-dt / r.wind_tau_s)
+            self.wind = a * self.wind + np.sqrt(1 - a * a) * self.rng.normal(0, r.wind_sigma_n, 3)
+            self.d.xfrc_applied[self.base, :3] = self.wind
+        self.d.ctrl[self.act_rotor] = thrusts
+        return cmd
+
+
+def _obj_rel(sim: AMSim) -> np.ndarray:
+    T_ee = sim.T_world_ee()
+    p_obj = sim.d.xpos[sim.obj]
+    return T_ee[:3, :3].T @ (p_obj - T_ee[:3, 3])
+
+
+def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_world_base0: np.ndarray,
+                  q0: np.ndarray, fc: FlightConfig, renderer=None) -> Telemetry:
+    """Run the whole placement sequence (module docstring) and return its telemetry."""
+    import time
+
+    m, d, robot = sim.m, sim.d, sim.robot
+    wall0 = time.perf_counter()
+    sim.set_state(T_world_base0, q0)
+    gmax = robot.gripper.max_opening_m / 2
+    if sim.obj >= 0 and sim.grip == "contact":
+        sim.close_fingers_on_object()
+    d.ctrl[sim.act_fing] = -0.05 if sim.obj >= 0 else 0.0
+    dt = m.opt.timestep
+    n_ctrl = max(1, int(round(1.0 / (fc.control_hz * dt))))
+    n_arm = max(n_ctrl, int(round(1.0 / (fc.arm_hz * dt)) // n_ctrl * n_ctrl))
+    n_tel = max(1, int(round(1.0 / (fc.telemetry_hz * dt))))
+    n_vid = max(1, int(round(1.0 / (fc.video_fps * dt))))
+    from tasks.robot import T_world_ee_from_joints
+
+    T_base_ee_nom = T_world_ee_from_joints(np.eye(4), np.array(robot.arm.nominal_joint_angles), robot)
+    ref = ReferenceTrajectory(t_ref, Ts_world_ee_ref, T_base_ee_nom)
+    T_ee_start = sim.T_world_ee()
+    p_b_nom, yaw_nom = base_target_from_ee(T_ee_start, T_base_ee_nom)
+    from tasks.sim.controllers import yaw_of
+
+    p_b0, yaw0 = T_world_base0[:3, 3].copy(), yaw_of(T_world_base0[:3, :3])
+    tel = Telemetry()
+    q_cmd = np.asarray(q0, float).copy()
+    q_int = np.zeros_like(q_cmd)
+    rel0 = _obj_rel(sim) if sim.obj >= 0 else None
+    phase, t_phase = 0, 0.0
+    T_ee_d, p_d, v_d, a_d, yaw_d = T_ee_start, p_b0, np.zeros(3), np.zeros(3), yaw0
+    T_end = None
+    active_pairs: set = set()
+    step = 0
+    thr = np.zeros(4)
+    while True:
+        t = d.time
+        if step % n_ctrl == 0:
+            x, v, R, W = sim.estimate()
+            # -- phase machine and reference --
+            if phase == 0:
+                s = _smooth((t - 0.0) / max(fc.settle_min_s, 1e-6))
+                T_ee_d = T_ee_start
+                p_d = (1 - s) * p_b0 + s * p_b_nom
+                yaw_d = yaw0 + s * (yaw_nom - yaw0)
+                v_d = a_d = np.zeros(3)
+                err = np.linalg.norm(sim.T_world_ee()[:3, 3] - T_ee_start[:3, 3])
+                xt, vt, _, _ = sim.true_state()
+                if (t >= fc.settle_min_s and err < fc.settle_tol_m and np.linalg.norm(vt) < 0.02) or t >= fc.settle_max_s:
+                    phase, t_phase = 1, t
+            if phase == 1:
+                tau = t - t_phase + ref.t0
+                T_ee_d, p_d, v_d, a_d, yaw_d = ref.sample(tau)
+                if tau >= ref.t1:
+                    phase, t_phase, T_end = 2, t, T_ee_d
+            elif phase == 2:
+                T_ee_d, p_d, v_d, a_d, yaw_d = ref.sample(ref.t1)
+                # Hover just clear of the support instead of pressing the object into it.
+                T_ee_d = T_ee_d.copy()
+                T_ee_d[2, 3] += fc.release_clearance_m
+                p_d = p_d + np.array([0.0, 0.0, fc.release_clearance_m])
+                if t - t_phase >= fc.hold_s:
+                    phase, t_phase = 3, t
+                    tel.t_release = float(t)
+                    d.ctrl[sim.act_fing] = gmax
+                    if sim.weld >= 0:
+                        d.eq_active[sim.weld] = 0
+            elif phase == 3 and t - t_phase >= fc.open_s:
+                phase, t_phase = 4, t
+            if phase == 4:
+                s = _smooth((t - t_phase) / fc.retreat_s)
+                T_ee_d = T_end.copy()
+                T_ee_d[2, 3] += fc.release_clearance_m
+                T_ee_d[2, 3] += s * fc.retreat_m
+                p_d, yaw_d = base_target_from_ee(T_ee_d, T_base_ee_nom)
+                v_d = a_d = np.zeros(3)
+            # -- base control --
+            # Feed-forward of the arm's own gravity moment about the base origin (the controller knows
+            # its AM and reads its joint encoders; the unknown object is left to the integrators).
+            c_arm = d.subtree_com[sim.arm_root] - d.xpos[sim.base]
+            M_ff = R.T @ np.cross(c_arm, np.array([0, 0, sim.arm_mass * 9.81]))
+            # Integrators freeze once the object meets its support (contact would wind them up).
+            sim.ctrl.freeze = phase >= 2
+            f, M, _ = sim.ctrl.update(x, v, R, W, p_d, v_d, a_d, yaw_d, n_ctrl * dt, M_ff)
+            thr = sim.apply(f, M, n_ctrl * dt)
+            if step % n_arm == 0:
+                q_cmd = arm_ik(make_T(R, x), q_cmd, T_ee_d, robot, sim.cfg)
+                # Servo integrator on the encoder error: removes the gravity sag of the stiff servos.
+                q_int = np.clip(q_int + sim.cfg.arm_ki * (q_cmd - d.qpos[sim.qadr_arm]) * n_arm * dt, -0.15, 0.15)
+                d.ctrl[sim.act_arm] = q_cmd + q_int
+            # -- divergence --
+            xt, _, Rt, _ = sim.true_state()
+            if (not np.all(np.isfinite(d.qpos)) or np.arccos(np.clip(Rt[2, 2], -1, 1)) > fc.max_tilt_rad
+                    or np.linalg.norm(xt - p_d) > fc.max_error_m):
+                tel.diverged = True
+            # -- contacts with the scene (pair start events) --
+            pairs = set()
+            if d.ncon:
+                g1, g2 = d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]
+                k1, k2 = sim.geom_kind[g1], sim.geom_kind[g2]
+                for a_, b_, ka, kb in zip(g1, g2, k1, k2):
+                    if (ka == 0) != (kb == 0):  # exactly one side is the scene
+                        mover, scene = (b_, a_) if ka == 0 else (a_, b_)
+                        pairs.add((int(mover), int(scene)))
+            for pr in pairs - active_pairs:
+                tel.contact_t.append(float(t))
+                tel.contact_pairs.append(f"{sim.geom_names[pr[0]]}|{sim.geom_names[pr[1]]}")
+            active_pairs = pairs
+        if step % n_tel == 0 or tel.diverged:
+            xt, _, Rt, _ = sim.true_state()
+            T_ee = sim.T_world_ee()
+            tel.t.append(float(t))
+            tel.base_pose.append(_pose7(xt, Rt))
+            tel.joints.append(d.qpos[sim.qadr_arm].copy())
+            tel.ee_pose.append(_pose7(T_ee[:3, 3], T_ee[:3, :3]))
+            tel.ee_target.append(_pose7(T_ee_d[:3, 3], T_ee_d[:3, :3]))
+            tel.obj_pose.append(np.r_[d.xpos[sim.obj], d.xquat[sim.obj]] if sim.obj >= 0 else np.r_[np.zeros(3), 1, 0, 0, 0])
+            tel.thrust_cmd.append(thr.copy())
+            tel.joint_cmd.append(q_cmd.copy())
+            tel.gripper_opening.append(float(d.qpos[sim.qadr_fing].sum()))
+            tel.phase.append(phase)
+            if rel0 is not None and phase < 3:
+                tel.max_slip_m = max(tel.max_slip_m, float(np.linalg.norm(_obj_rel(sim) - rel0)))
+        if renderer is not None and step % n_vid == 0:
+            renderer.update_scene(d, camera="chase")
+            tel.frames.append(renderer.render().copy())
+        if tel.diverged:
+            break
+        if phase >= 3 and t - tel.t_release >= fc.after_release_s:
+            break
+        sim.mj.mj_step(m, d)
+        step += 1
+    tel.sim_time_s = float(d.time)
+    if sim.obj >= 0 and sim.vadr_obj >= 0:
+        tel.obj_speed_final_mps = float(np.linalg.norm(d.qvel[sim.vadr_obj:sim.vadr_obj + 3]))
+        for i in range(d.ncon):
+            c = d.contact[i]
+            for a_, b_ in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
+                if sim.geom_kind[a_] == 2 and sim.geom_kind[b_] == 0:
+                    tel.final_contacts.append(sim.geom_names[b_])
+        tel.final_contacts = sorted(set(tel.final_contacts))
+    if tel.frames:
+        tr = tel.t_release
+        i_rel = len(tel.frames) - 1 if not np.isfinite(tr) else min(len(tel.frames) - 1, int(tr / (n_vid * dt)))
+        tel.keyframes = [tel.frames[0], tel.frames[i_rel], tel.frames[-1]]
+    tel.wall_time_s = time.perf_counter() - wall0
+    return tel
+
+
+def judge_placement(report, goal, drop_tol_m: float = 0.02, slip_tol_m: float = 0.03, support_window_m: float = 0.03,
+                    max_dist_m: float = 0.05, max_speed_mps: float = 0.01, max_tilt_deg: float = 10.0) -> tuple[bool, str]:
+    """Placement verdict (DESIGN.md section 7) from a flight record and a goal; returns (success, reason).
+
+    ``report`` is an ``ExecutionReport`` (or anything with its telemetry fields); ``goal`` anything with
+    ``T_world_obj_goal`` (4, 4) and ``true_centroid_obj`` (3,) — the scorer passes ``GroundTruth``.
+    Checks in order:
+
+    - ``controller_diverged``: the flight was aborted (tilt, tracking error, non-finite state).
+    - ``collision:<scene geom>``: the AM touched the scene at any time, or the object touched it before
+      the release, except for the final support (a geom the object rests on at the end) while the
+      object was within ``support_window_m`` of its release position.
+    - ``dropped``: the object slipped in the gripper by more than ``slip_tol_m`` before the release, fell
+      more than ``drop_tol_m`` after it, or rests on nothing at the end.
+    - ``unstable``: 2 s after the release the object moves faster than 1 cm/s or is tilted more than 10
+      degrees from the goal's up axis.
+    - ``off_target:<cm>``: the object's resting centroid is more than 5 cm from the goal centroid.
+    """
+    if report.diverged:
+        return False, "controller_diverged"
+    t = np.asarray(report.t)
+    obj = np.asarray(report.obj_pose)
+    tr = float(report.t_release)
+    released = np.isfinite(tr)
+    i_rel = int(np.searchsorted(t, tr)) if released else len(t) - 1
+    i_rel = min(i_rel, len(t) - 1)
+    support = set(report.final_contacts)
+    for tc, pair in zip(np.asarray(report.contact_t), report.contact_pairs):
+        mover, scene = pair.split("|", 1)
+        if mover.startswith("am/"):
+            return False, f"collision:{scene}"
+        if released and tc >= tr:
+            continue
+        i = min(int(np.searchsorted(t, tc)), len(t) - 1)
+        if scene in support and np.linalg.norm(obj[i, :3] - obj[i_rel, :3]) <= support_window_m:
+            continue
+        return False, f"collision:{scene}"
+    if not released or report.max_slip_m > slip_tol_m:
+        return False, "dropped"
+    if obj[i_rel, 2] - obj[-1, 2] > drop_tol_m or not support:
+        return False, "dropped"
+    R_end = matrix_from_quat_wxyz(obj[-1, 3:])
+    R_goal = np.asarray(goal.T_world_obj_goal)[:3, :3]
+    tilt = np.degrees(np.arccos(np.clip(R_end[:, 2] @ R_goal[:, 2], -1, 1)))
+    if not report.obj_speed_final_mps < max_speed_mps or tilt > max_tilt_deg:
+        return False, "unstable"
+    c = np.asarray(goal.true_centroid_obj, float)
+    c_end = R_end @ c + obj[-1, :3]
+    c_goal = R_goal @ c + np.asarray(goal.T_world_obj_goal)[:3, 3]
+    dist = float(np.linalg.norm(c_end - c_goal))
+    if dist > max_dist_m:
+        return False, f"off_target:{100 * dist:.1f}"
+    return True, "ok"

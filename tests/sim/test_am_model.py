@@ -1,0 +1,59 @@
+"""AM model: allocation rank, FK of the MJCF == tasks.robot FK, arm IK within limits."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from am_support import am_world, level_base
+from tasks.robot import T_world_ee_from_joints, load_robot
+from tasks.sim.am_model import AM_EE, ARM_JOINTS, ROTORS, allocation_matrix
+from tasks.sim.controllers import ControllerConfig, arm_ik
+
+
+def test_allocation_rank_4_and_yaw_signs():
+    robot = load_robot("tarot650")
+    A = allocation_matrix(robot)
+    assert A.shape == (4, 4) and np.linalg.matrix_rank(A) == 4
+    # CCW rotors (spin +1) push the body clockwise: negative yaw torque.
+    assert all(np.sign(A[3, i]) == -s for i, (_, s) in enumerate(ROTORS))
+    assert np.allclose(A[0], 1.0) and abs(A[1:3].sum()) < 1e-12
+
+
+def test_mjcf_fk_matches_robot_fk():
+    import mujoco
+
+    robot = load_robot("tarot650")
+    Tb = level_base([0.3, -0.2, 1.5], 0.7)
+    m = am_world(robot, Tb)
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(0)
+    lims = np.array([j.limits_rad for j in robot.arm.joints])
+    for _ in range(20):
+        q = rng.uniform(lims[:, 0], lims[:, 1])
+        for name, qi in zip(ARM_JOINTS, q):
+            d.qpos[m.jnt_qposadr[m.joint(name).id]] = qi
+        mujoco.mj_kinematics(m, d)
+        T = T_world_ee_from_joints(Tb, q, robot)
+        assert np.allclose(d.xpos[m.body(AM_EE).id], T[:3, 3], atol=1e-6)  # MJCF numbers carry 6 significant digits
+        assert np.allclose(d.xmat[m.body(AM_EE).id].reshape(3, 3), T[:3, :3], atol=1e-6)  # MJCF numbers carry 6 significant digits
+    # Joint limits and total mass match the robot config.
+    for name, j in zip(ARM_JOINTS, robot.arm.joints):
+        assert np.allclose(m.jnt_range[m.joint(name).id], j.limits_rad)
+    assert abs(m.body_subtreemass[m.body("am_base").id] - robot.base.mass_kg) < 1e-9
+
+
+def test_arm_ik_reaches_target_within_limits():
+    robot = load_robot("tarot650")
+    cfg = ControllerConfig()
+    Tb = level_base([0, 0, 2.0], 0.2)
+    lims = np.array([j.limits_rad for j in robot.arm.joints])
+    q_true = np.array([0.7, 0.5, 0.37])
+    T_target = T_world_ee_from_joints(Tb, q_true, robot)
+    q = arm_ik(Tb, np.array(robot.arm.nominal_joint_angles), T_target, robot, cfg, iters=60)
+    assert np.all(q >= lims[:, 0]) and np.all(q <= lims[:, 1])
+    assert np.linalg.norm(T_world_ee_from_joints(Tb, q, robot)[:3, 3] - T_target[:3, 3]) < 1e-3
+    # An unreachable target (far beyond the reach) leaves the joints inside their limits.
+    T_far = T_target.copy()
+    T_far[:3, 3] += [3.0, 0, -3.0]
+    q = arm_ik(Tb, q, T_far, robot, cfg, iters=60)
+    assert np.all(q >= lims[:, 0] + cfg.ik_limit_margin_rad - 1e-12) and np.all(q <= lims[:, 1] - cfg.ik_limit_margin_rad + 1e-12)

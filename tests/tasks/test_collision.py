@@ -1,0 +1,51 @@
+"""Scene distance index and carried collision body (tasks.collision)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tasks.bench.perf_flow import box_surface
+from tasks.collision import SceneIndex, am_envelope_ee, carried_body, support_patch_mask, voxel_downsample
+from tasks.robot import load_robot
+
+
+def test_distances_exact_near_and_far_flagged_correctly():
+    rng = np.random.default_rng(0)
+    P, N = box_surface((0, 0, 0), (0.5, 0.5, 0.1), 0.01, rng)
+    idx = SceneIndex(P, N, flag_radius_m=0.05, res_m=0.02)
+    Q = rng.uniform(-0.3, 0.8, (2000, 3))
+    brute = np.sqrt(((Q[:, None] - P[None]) ** 2).sum(-1)).min(1)
+    d = idx.distances(Q)
+    near = brute <= 0.05
+    assert np.allclose(d[near], brute[near])  # everything within the flag radius is exact
+    assert np.all(d[~near] > 0.05)  # the rest is reported farther (exact or inf), never closer
+    dd, G = idx.distances_gradients(Q[near])
+    assert np.allclose(np.linalg.norm(G, axis=1), 1.0)
+
+
+def test_voxel_downsample_and_envelope():
+    rng = np.random.default_rng(0)
+    P = rng.random((5000, 3)) * 0.1
+    Q = voxel_downsample(P, 0.02, max_points=50)
+    assert len(Q) == 50 and np.isin(Q, P).all()
+    robot = load_robot("tarot650")
+    E = am_envelope_ee(robot, 0.05)
+    # EE x points down at the nominal arm: the rotors sit "behind" the EE along -x, about 0.37 m up.
+    assert E[:, 0].min() < -0.4 and np.abs(E[:, 1]).max() > 0.4
+
+
+def test_carried_body_margins_and_support_patch():
+    rng = np.random.default_rng(0)
+    P_o, _ = box_surface((-0.04, -0.04, -0.05), (0.04, 0.04, 0.05), 0.005, rng)
+    T_grip = np.eye(4)
+    T_ee = np.eye(4)
+    T_ee[:3, :3] = [[0, 0, 1], [0, 1, 0], [-1, 0, 0]]
+    T_ee[2, 3] = 0.02
+    body = carried_body(P_o, T_grip, T_ee, load_robot("tarot650"), 0.015, 128, 0.02, "full", 0.03)
+    assert (body.kind == 0).sum() <= 128 and set(np.unique(body.kind)) == {0, 1, 2}
+    assert np.all(body.margins[body.kind == 0] == 0.02) and np.all(body.margins[body.kind > 0] > 0.03)
+    table, _ = box_surface((-0.5, -0.5, -0.1), (0.5, 0.5, 0.0), 0.01, rng)
+    goal = P_o + [0, 0, 0.05]
+    m = support_patch_mask(table, goal, np.array([0, 0, 1.0]), 0.0, 0.03)
+    assert m.any() and np.all(np.abs(table[m, :2]).max(1) <= 0.04 + 0.03 + 1e-9)
+    assert not m[np.abs(table[:, :2]).max(1) > 0.08].any()

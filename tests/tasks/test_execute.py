@@ -1,0 +1,96 @@
+"""Stage ``execute`` on a generated benchmark task with a hand-made object flow."""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+
+import numpy as np
+import pytest
+
+from artifacts.flow import ObjectFlow
+from artifacts.geometry import inv_T, rotation_about_axis
+from tasks.bench.scoring import load_ground_truth
+from tasks.execute import ExecuteConfig, execute
+from tasks.load_task import load_task
+from tasks.sim.controllers import rot_log
+from tasks.sim.flight import FlightConfig, judge_placement
+
+
+def _flow(**kw) -> ObjectFlow:
+    hints = typing.get_type_hints(ObjectFlow)
+    for f in dataclasses.fields(ObjectFlow):  # fields the flow stage adds get neutral values
+        if f.name not in kw and f.default is dataclasses.MISSING:
+            kw[f.name] = np.zeros((0, 3)) if hints[f.name] is np.ndarray else hints[f.name]()
+    return ObjectFlow(**kw)
+
+
+def _rot(w):
+    th = np.linalg.norm(w)
+    return np.eye(3) if th < 1e-12 else rotation_about_axis(w / th, th)
+
+
+def hand_flow(gt, up=0.12, speed=0.4, n=40) -> ObjectFlow:
+    """Up to a safe height, over the goal, straight down: EE poses that put the true object on the goal."""
+    Te0 = gt.T_world_ee_start
+    To0 = Te0 @ inv_T(gt.T_world_ee_grasp) @ gt.T_world_obj_view
+    Teg = gt.T_world_obj_goal @ inv_T(To0) @ Te0
+    z = max(Te0[2, 3], Teg[2, 3] + up)
+    pts = [Te0[:3, 3], [*Te0[:2, 3], z], [*Teg[:2, 3], z], Teg[:3, 3]]
+    P, ts, t = [], [], 0.0
+    for a, b in zip(pts[:-1], pts[1:]):
+        a, b = np.asarray(a), np.asarray(b)
+        dur = max(1.0, 1.875 * np.linalg.norm(b - a) / speed)
+        for s in np.linspace(0, 1, n)[(1 if P else 0):]:
+            P.append(a + s ** 3 * (10 - 15 * s + 6 * s * s) * (b - a))
+            ts.append(t + s * dur)
+        t += dur
+    ts = np.array(ts)
+    w = rot_log(Te0[:3, :3].T @ Teg[:3, :3])
+    Ts = np.repeat(Teg[None], len(P), axis=0).copy()
+    for T, p, tt in zip(Ts, P, ts):
+        s = min(1.0, tt / (0.8 * ts[-1]))
+        T[:3, :3] = Te0[:3, :3] @ _rot(s ** 3 * (10 - 15 * s + 6 * s * s) * w)
+        T[:3, 3] = p
+    Tobj = Ts @ inv_T(Te0) @ To0
+    return _flow(P=Tobj[:, None, :3, 3].copy(), Ts_world_obj=Tobj, Ts_world_ee=Ts, t=ts, min_clearance_m=0.1,
+                 smoothness_cost=0.0, n_iterations=0, solver="hand", converged=True, flow_valid=True)
+
+
+@pytest.fixture(scope="module")
+def relative_task(small_bench):
+    out, index = small_bench
+    tk = next(t for t in index["tasks"] if t["class"] == "relative")
+    return out / tk["id"]
+
+
+def test_execute_places_with_hand_flow(relative_task, tmp_path):
+    from artifacts.mcap_log import summarize_mcap
+    from artifacts.store import load_artifact, save_artifact
+
+    gt = load_ground_truth(relative_task)
+    task = load_task(relative_task)
+    cfg = ExecuteConfig(flight=FlightConfig(video_size=(160, 120), video_fps=5.0))
+    rep = execute(hand_flow(gt), task, relative_task, cfg)
+    print(f"execute: {rep.reason}, EE rms {1e3 * rep.ee_error_rms_m:.1f} mm, release error {100 * rep.release_error_m:.1f} cm")
+    assert rep.target == "sim" and np.isfinite(rep.t_release)
+    assert rep.ee_error_rms_m < 0.03
+    ok, reason = judge_placement(rep, gt)  # the scorer's call, against the ground truth
+    assert (ok, reason) == (rep.success, rep.reason) == (True, "ok"), (reason, rep.contact_pairs)
+    K = len(rep.t)
+    assert rep.base_pose.shape == (K, 7) and rep.joints.shape == (K, 3) and rep.obj_pose.shape == (K, 7)
+    files = rep.files()
+    summary = summarize_mcap(files["flight.mcap"])
+    assert summary["messages"]["/am/base"] == K and any(e["event"] == "verdict:ok" for e in summary["events"])
+    assert files["flight.mp4"][4:8] == b"ftyp" and rep.keyframes.shape[0] == 3
+    ref = save_artifact(rep, tmp_path / "execute", "execute")  # round trip through the store
+    back = load_artifact(tmp_path / "execute")
+    assert back.reason == "ok" and np.array_equal(back.mcap, rep.mcap) and ref.hash
+
+
+def test_execute_rejects_bad_flow(relative_task):
+    gt = load_ground_truth(relative_task)
+    fl = hand_flow(gt)
+    bad = dataclasses.replace(fl, t=fl.t[::-1].copy())
+    with pytest.raises(ValueError, match="strictly increasing"):
+        execute(bad, load_task(relative_task), relative_task)

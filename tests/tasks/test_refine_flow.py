@@ -1,0 +1,86 @@
+"""``refine_flow``: clearance at and between waypoints, exact ends, limits, descent, previews."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from artifacts.geometry import inv_T
+from tasks.bench.perf_flow import gap_case, make_case, shelf_case
+from tasks.refine_flow import RefineFlowConfig, refine_flow, time_stamps
+from tasks.robot import load_robot
+from tasks.seed_path import SeedPathConfig, flow_world, interp_poses, pose_clearance, seed_path
+
+SCFG, RCFG = SeedPathConfig(envelope="gripper"), RefineFlowConfig(envelope="gripper")
+
+
+@pytest.fixture(scope="module", params=["shelf", "gap"])
+def solved(request):
+    pl, cl, task = {"shelf": shelf_case, "gap": gap_case}[request.param](1024)
+    sp = seed_path(pl, cl, task, SCFG)
+    return pl, cl, task, sp, refine_flow(sp, pl, cl, task, RCFG)
+
+
+def test_flow_shapes_and_exact_ends(solved):
+    pl, cl, task, sp, fl = solved
+    T = RCFG.n_waypoints
+    assert fl.P.shape == (T, len(pl.P_obj_grip), 3) and fl.Ts_world_obj.shape == fl.Ts_world_ee.shape == (T, 4, 4)
+    assert np.array_equal(fl.P[0], pl.P_obj_grip) and np.array_equal(fl.P[-1], pl.P_obj_goal)
+    assert np.allclose(fl.Ts_world_ee[0], pl.T_world_ee)
+    # Object rigid in the gripper at every step.
+    T_obj_ee = inv_T(pl.T_world_obj_grip) @ pl.T_world_ee
+    assert np.allclose(fl.Ts_world_ee, fl.Ts_world_obj @ T_obj_ee)
+    assert fl.flow_valid and fl.solver == "osqp" and fl.n_iterations >= 1
+    img = fl.previews()["flow"]
+    assert img.dtype == np.uint8 and img.ndim == 3
+
+
+def test_clearance_at_and_between_waypoints(solved):
+    pl, cl, task, sp, fl = solved
+    w = flow_world(pl, cl, task, RCFG.clearance_m, RCFG.envelope, RCFG.envelope_clearance_m, RCFG.collision_voxel_m,
+                   RCFG.max_collision_points, RCFG.support_grow_m, RCFG.grid_res_m)
+    Ts, nd = fl.Ts_world_obj, fl.n_descent
+    for k in range(len(Ts) - 1):
+        om = RCFG.goal_clearance_m if k + 1 >= len(Ts) - nd else None
+        for T in interp_poses(Ts[k], Ts[k + 1], 6):
+            assert pose_clearance(w, T, om) > -RCFG.dense_tol_m, f"segment {k}"
+    assert fl.min_clearance_m >= RCFG.goal_clearance_m - RCFG.dense_tol_m
+
+
+def test_descent_on_the_normal_line(solved):
+    pl, cl, task, sp, fl = solved
+    d = fl.Ts_world_obj[-fl.n_descent:]
+    assert np.allclose(d[:, :2, 3], pl.T_world_obj_goal[:2, 3], atol=1e-4)
+    assert np.all(np.diff(d[:, 2, 3]) <= 1e-4)  # coming down, not up
+    assert np.allclose(d[:, :3, :3], pl.T_world_obj_goal[:3, :3], atol=1e-4)
+
+
+def test_time_stamps_respect_limits(solved):
+    pl, cl, task, sp, fl = solved
+    lim = load_robot(task.robot).limits
+    t, P = fl.t, fl.Ts_world_ee[:, :3, 3]
+    dt = np.diff(t)
+    assert t[0] == 0 and np.all(dt > 0)
+    V = np.diff(P, axis=0) / dt[:, None]
+    assert np.linalg.norm(V, axis=1).max() <= lim.max_speed_mps * (1 + 1e-6)
+    Vb = np.vstack([np.zeros(3), V, np.zeros(3)])
+    tau = np.r_[dt[0] / 2, 0.5 * (dt[:-1] + dt[1:]), dt[-1] / 2]
+    assert (np.linalg.norm(np.diff(Vb, axis=0), axis=1) / tau).max() <= lim.max_accel_mps2 * (1 + 1e-6)
+
+
+def test_time_stamps_straight_trapezoid():
+    P = np.c_[np.linspace(0, 2.0, 201), np.zeros(201), np.zeros(201)]
+    t = time_stamps(P, np.zeros(201), 1.0, 1.5, 1.0)
+    # Trapezoid: 2/3 s up to 1 m/s (1/3 m), cruise 4/3 m, 2/3 s down: 2.667 s (discretisation adds a little).
+    assert 2.6 < t[-1] < 2.9
+
+
+def test_start_in_contact_flow_keeps_escape():
+    boxes = [((-0.6, -0.6, 0.68), (0.6, 0.6, 0.70)), ((-0.5, -0.5, 1.0), (-0.3, -0.3, 1.20))]
+    pl, cl, task = make_case(boxes, (-0.4, -0.4, 1.25), (0.2, 0.2, 0.70), 512)
+    sp = seed_path(pl, cl, task, SCFG)
+    fl = refine_flow(sp, pl, cl, task, RCFG)
+    e = fl.n_fixed_start
+    assert e >= 2 and fl.flow_valid
+    assert np.allclose(fl.Ts_world_obj[:e, :2, 3], pl.T_world_obj_grip[:2, 3])
+    assert np.all(np.diff(fl.Ts_world_obj[:e, 2, 3]) > 0)

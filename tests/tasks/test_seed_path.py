@@ -1,0 +1,89 @@
+"""``seed_path``: straight line, OMPL out-and-in, start in contact, impossible goals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from artifacts.geometry import make_T
+from tasks.bench.perf_flow import enclosed_case, gap_case, make_case, shelf_case, table_case
+from tasks.errors import PlanningFailed
+from tasks.seed_path import SeedPathConfig, flow_world, pose_clearance, seed_path
+
+CFG = SeedPathConfig(envelope="gripper")
+
+
+def _segment_ok(pl, cl, task, Ts, cfg=CFG, step=0.005):
+    w = flow_world(pl, cl, task, cfg.clearance_m, cfg.envelope, cfg.envelope_clearance_m, cfg.collision_voxel_m,
+                   cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m)
+    from tasks.seed_path import interp_poses
+
+    n_d = cfg.descent_poses
+    for k, (a, b) in enumerate(zip(Ts[:-1], Ts[1:])):
+        om = cfg.goal_clearance_m if k + 1 >= len(Ts) - n_d else None
+        n = int(np.linalg.norm(b[:3, 3] - a[:3, 3]) / step) + 2
+        assert all(pose_clearance(w, T, om) > -1e-3 for T in interp_poses(a, b, n)), f"segment {k}"
+
+
+def test_straight_line_kept_when_free():
+    pl, cl, task = table_case(512)
+    sp = seed_path(pl, cl, task, CFG)
+    assert sp.planner == "straight_line" and sp.straight_line_valid
+    assert np.allclose(sp.Ts_world_obj[0], pl.T_world_obj_grip)
+    assert np.allclose(sp.Ts_world_obj[-1], pl.T_world_obj_goal)
+    # Final descent along the support normal from descent_height_m above the goal.
+    d = sp.Ts_world_obj[-sp.n_descent:, :3, 3]
+    assert np.allclose(d[:, :2], pl.T_world_obj_goal[:2, 3]) and np.isclose(d[0, 2] - d[-1, 2], 0.10)
+    assert sp.previews()["seed_path"].dtype == np.uint8
+
+
+@pytest.mark.parametrize("case", [shelf_case, gap_case])
+def test_planner_goes_around(case):
+    pl, cl, task = case(512)
+    sp = seed_path(pl, cl, task, CFG)
+    assert not sp.straight_line_valid and sp.planner == "RRTConnect"
+    _segment_ok(pl, cl, task, sp.Ts_world_obj)
+    assert sp.min_clearance_m >= CFG.goal_clearance_m - 1e-6
+
+
+def test_enclosed_goal_fails_with_reason():
+    pl, cl, task = enclosed_case(512)
+    with pytest.raises(PlanningFailed, match="timeout|no collision-free path"):
+        seed_path(pl, cl, task, SeedPathConfig(envelope="gripper", time_limit_s=0.3))
+
+
+def test_goal_in_collision_named():
+    pl, cl, task = table_case(512)
+    boxes = [((-0.6, -0.6, 0.68), (0.6, 0.6, 0.70)), ((-0.02, 0.05, 0.70), (0.02, 0.15, 0.9))]  # a post at the goal
+    pl, cl, task = make_case(boxes, (-0.3, -0.5, 1.3), (0.0, 0.10, 0.70), 512)
+    with pytest.raises(PlanningFailed, match="goal in collision \\(object"):
+        seed_path(pl, cl, task, CFG)
+
+
+def test_start_in_contact_recovered_or_refused():
+    # The object starts resting on a stand (bottom touching it).
+    boxes = [((-0.6, -0.6, 0.68), (0.6, 0.6, 0.70)), ((-0.5, -0.5, 1.0), (-0.3, -0.3, 1.20))]
+    pl, cl, task = make_case(boxes, (-0.4, -0.4, 1.25), (0.2, 0.2, 0.70), 512)
+    with pytest.raises(PlanningFailed, match="start in collision"):
+        seed_path(pl, cl, task, SeedPathConfig(envelope="gripper", start_recovery=False))
+    sp = seed_path(pl, cl, task, CFG)
+    assert sp.n_escape > 0
+    esc = sp.Ts_world_obj[: sp.n_escape + 1, :3, 3]
+    assert np.allclose(esc[:, :2], esc[0, :2]) and np.all(np.diff(esc[:, 2]) > 0)
+
+
+def test_full_envelope_blocks_what_the_object_alone_clears():
+    # A shelf board 0.3 m above the goal: the object and gripper fit, the AM's rotors (0.4 m above the EE) do not.
+    boxes = [((-0.6, -0.6, 0.68), (0.6, 0.6, 0.70)), ((-0.6, 0.0, 1.05), (0.6, 0.6, 1.07))]
+    pl, cl, task = make_case(boxes, (0.0, -0.45, 1.3), (0.0, 0.30, 0.70), 512)
+    seed_path(pl, cl, task, SeedPathConfig(envelope="gripper"))
+    with pytest.raises(PlanningFailed, match="AM body/rotor envelope"):
+        seed_path(pl, cl, task, SeedPathConfig(envelope="full"))
+
+
+def test_se3_state_space():
+    pl, cl, task = shelf_case(512)
+    sp = seed_path(pl, cl, task, SeedPathConfig(envelope="gripper", state_space="se3"))
+    assert sp.planner == "RRTConnect"
+    _segment_ok(pl, cl, task, sp.Ts_world_obj)
+    assert np.allclose(sp.Ts_world_obj[-1], pl.T_world_obj_goal) and make_T is not None
