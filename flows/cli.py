@@ -196,36 +196,47 @@ def cmd_bench_perf(args) -> int:
 
 
 def cmd_demo(args) -> int:
+    """Generate a small benchmark and run its tasks through execution in MuJoCo, one after another,
+    until one goes end to end; every attempt's outcome is printed (no task is silently skipped)."""
     from flows.place import place_flow
 
     out = args.out.resolve()
-    task_dir = _demo_task(out)
-    run_dir = out / "runs" / task_dir.name
-    print(f"task folder: {task_dir}")
-    result = place_flow(str(task_dir), str(run_dir), _pipeline_config(None), until="execute")
-    code = _print_result(result, run_dir)
-    print("previews: " + ", ".join(str(p.relative_to(out)) for p in sorted(run_dir.glob("*/preview_*.png"))))
-    for name in ("flight.mcap", "flight.mp4"):
-        if (run_dir / "execute" / name).is_file():
-            print(f"{name}: {run_dir / 'execute' / name}")
-    scores = {k: result.get(k) for k in ("cpe_cm", "flow_success", "placement_success", "placement_reason")}
-    print("scores: " + ", ".join(f"{k}={v}" for k, v in scores.items() if v is not None))
+    config = _pipeline_config(None)
+    code = 1
+    for task_dir in _demo_tasks(out):
+        run_dir = out / "runs" / task_dir.name
+        print(f"task folder: {task_dir}")
+        print(f"instruction: {_instruction(task_dir)}")
+        result = place_flow(str(task_dir), str(run_dir), config, until="execute")
+        code = _print_result(result, run_dir)
+        scores = {k: result.get(k) for k in ("cpe_cm", "flow_success", "placement_success", "placement_reason")}
+        print("scores: " + ", ".join(f"{k}={v}" for k, v in scores.items() if v is not None))
+        if code == 0:
+            print("previews: " + ", ".join(str(p.relative_to(run_dir)) for p in sorted(run_dir.glob("*/preview_*.png"))))
+            for name in ("flight.mcap", "flight.mp4"):
+                if (run_dir / "execute" / name).is_file():
+                    print(f"{name}: {run_dir / 'execute' / name}")
+            print(f"report: {run_dir / 'result.json'}")
+            break
+        print("(this task failed at a stage; trying the next one)\n")
     return code
 
 
-def _demo_task(out: Path) -> Path:
-    """A benchmark task when the generator is available, else the toy task."""
-    try:
-        from tasks.bench.generate import generate_benchmark
-    except ImportError:
-        from tasks.bench.toy import write_toy_task
+def _instruction(task_dir: Path) -> str:
+    import yaml
 
-        return write_toy_task(out / "toy_task", seed=0, width=640, height=480)
+    return str(yaml.safe_load((task_dir / "task.yaml").read_text()).get("instruction", ""))
+
+
+def _demo_tasks(out: Path) -> list[Path]:
+    """The demo's benchmark tasks (generated once into ``out/bench``), in index order."""
+    from tasks.bench.generate import generate_benchmark
+
     bench = out / "bench"
     if not (bench / "dataset.json").is_file():
-        generate_benchmark(bench, seed=0, n_tasks=4, noise="realistic")
+        generate_benchmark(bench, seed=0, n_tasks=8, noise="realistic")
     index = json.loads((bench / "dataset.json").read_text())
-    return bench / index["tasks"][0]["id"]
+    return [bench / t["id"] for t in index["tasks"]]
 
 
 def main(argv: list[str] | None = None) -> int:

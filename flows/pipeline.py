@@ -26,7 +26,7 @@ DEFAULT = register_pipeline(Pipeline("default", (
     Stage("load_task", load_task, inputs=(SOURCE,), config=("load_task",), version="1"),
     Stage("foresight", foresight, inputs=("load_task",), config=("foresight",), version="1"),
     Stage("register_goal", register_goal, inputs=("foresight", "load_task"), config=("register_goal",), version="1"),
-    Stage("segment", segment, inputs=("register_goal", "load_task"), config=("segment",), version="1"),
+    Stage("segment", segment, inputs=("register_goal", "load_task"), config=("segment",), version="2"),
     Stage("estimate_depth", estimate_depth, inputs=("register_goal", "foresight", "load_task"),
           config=("estimate_depth",), version="1"),
     Stage("align_depth", align_depth, inputs=("estimate_depth", "segment", "load_task"), config=("align_depth",),
@@ -37,9 +37,9 @@ DEFAULT = register_pipeline(Pipeline("default", (
     Stage("place_object", place_object, inputs=("footprint", "lift_clouds", "load_task"),
           config=("place_object", "grounding"), version="1"),
     Stage("seed_path", seed_path, inputs=("place_object", "lift_clouds", "load_task"), config=("seed_path",),
-          version="1"),
+          version="2"),
     Stage("refine_flow", refine_flow, inputs=("seed_path", "place_object", "lift_clouds", "load_task"),
-          config=("refine_flow",), version="1"),
+          config=("refine_flow",), version="2"),
     # The simulator is "reality": it reads the task folder's true world (sim/world.json), never the truth
     # the scorers read, so it takes the folder itself as an input.
     Stage("execute", execute, inputs=("refine_flow", "load_task", SOURCE), config=("execute",), version="1"),

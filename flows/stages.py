@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -113,7 +114,13 @@ def _stage_task(pipeline: str, stage: str, run_dir: str, inputs: list[Any], conf
     args = [x if name == SOURCE else load_artifact(Path(x["path"])) for name, x in zip(spec.inputs, inputs)]
     cfg = PipelineConfig.model_validate(config)
     extra = {k: getattr(cfg, k) for k in spec.config[1:]}
-    artifact = spec.fn(*args, getattr(cfg, spec.config[0]), **extra)
+    try:
+        artifact = spec.fn(*args, getattr(cfg, spec.config[0]), **extra)
+    except Exception as e:
+        # Prefect keeps the exception in the task's state; drop the frames' locals (point clouds, open3d
+        # indices) so they are freed, while the traceback's lines stay for --debug.
+        traceback.clear_frames(e.__traceback__)
+        raise
     return RunStore(Path(run_dir)).save(stage, artifact).to_json()
 
 

@@ -68,8 +68,9 @@ def _block(results: list[dict]) -> dict[str, Any]:
 
     outcome = [r.get("foresight_outcome") for r in results]
     # CPE only over tasks whose goal image succeeded (or is not scored, outside the benchmark) and that
-    # reached the placement; a wrong goal image counts as a foresight failure, so it cannot help CPE.
-    ok = [r for r in results if r.get("foresight_outcome") in ("success", None) and not r.get("failed_stage")]
+    # reached the placement (a CPE was measured); a wrong goal image counts as a foresight failure, so
+    # it cannot help CPE.
+    ok = [r for r in results if r.get("foresight_outcome") in ("success", None) and r.get("cpe_cm") is not None]
     cpe = [r["cpe_cm"] for r in ok if r.get("cpe_cm") is not None]
     grounding = [r["grounding_error_cm"] for r in ok if r.get("grounding_error_cm") is not None]
     failures: dict[str, int] = {}

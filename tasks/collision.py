@@ -143,10 +143,13 @@ class CarriedBody:
         return transform_points(T_world_obj, self.P_obj)
 
     def violations(self, scene: SceneIndex, T_world_obj: np.ndarray, object_margin: float | None = None) -> np.ndarray:
-        """(M,) margin minus distance (positive: too close); ``object_margin`` overrides the object points' margin."""
+        """(M,) margin minus distance (positive: too close).
+
+        ``object_margin`` overrides the margin of the object's and the gripper's points: while the object is
+        set down, the fingers holding it come as close to the support as the object's grasp height allows."""
         marg = self.margins.copy()
         if object_margin is not None:
-            marg[self.kind == 0] = object_margin
+            marg[self.kind <= 1] = np.minimum(marg[self.kind <= 1], object_margin)
         return marg - scene.distances(self.world(T_world_obj))
 
     def what_collides(self, scene: SceneIndex, T_world_obj: np.ndarray, object_margin: float | None = None) -> str:

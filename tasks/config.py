@@ -6,38 +6,16 @@ key by key and validated like them. Every field is documented by the docstring b
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from tasks.config_io import CONFIG_DIR, deep_merge, read_yaml
 from tasks.errors import ConfigError
 
 __all__ = ["CONFIG_DIR", "PipelineConfig", "load_config", "deep_merge", "read_yaml"]
 
-CONFIG_DIR = Path(os.environ.get("AEROPLACE_CONFIG_DIR", Path(__file__).resolve().parents[1] / "configs"))
-
-
-def deep_merge(base: dict, override: dict) -> dict:
-    """Merge ``override`` over ``base`` recursively (mappings merge, everything else replaces)."""
-    out = dict(base)
-    for k, v in override.items():
-        out[k] = deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out
-
-
-def read_yaml(path: Path) -> Any:
-    """Parse a YAML file; a syntax error becomes a ConfigError naming the file."""
-    try:
-        return yaml.safe_load(Path(path).read_text()) or {}
-    except OSError as e:
-        raise ConfigError(f"{path}: cannot read ({e.strerror})") from None
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f" line {mark.line + 1}" if mark else ""
-        raise ConfigError(f"{path}:{where} invalid YAML") from None
 
 
 class _Section(BaseModel):
@@ -219,8 +197,7 @@ class PlaceObjectConfig(_Section):
     rectangle on the support plane (robust to the one-sided view) or its point centroid."""
 
 
-# Stage sections that live beside their stage (imported here, after read_yaml: tasks.robot, which
-# those modules use, imports read_yaml from this module).
+# Stage sections that live beside their stage.
 from tasks.execute import ExecuteConfig  # noqa: E402
 from tasks.refine_flow import RefineFlowConfig  # noqa: E402
 from tasks.seed_path import SeedPathConfig  # noqa: E402

@@ -138,7 +138,8 @@ class _Problem:
         self.desc = np.arange(T - n_desc, T)
         body = world.body
         self.marg = np.tile(body.margins, (T, 1))
-        self.marg[self.desc[:, None], np.flatnonzero(body.kind == 0)[None]] = cfg.goal_clearance_m
+        # Set-down: the object and the fingers holding it may come close to the support (as in seed_path).
+        self.marg[self.desc[:, None], np.flatnonzero(body.kind <= 1)[None]] = cfg.goal_clearance_m
         # Fixed coordinates: start, escape, goal fully; descent yaw.
         self.fixed = np.zeros((T, 4), bool)
         self.fixed[: max(n_esc, 1)] = True
@@ -336,7 +337,7 @@ def dense_check(world: FlowWorld, Ts: np.ndarray, checked: np.ndarray, marg_desc
     Pw = np.einsum("kij,mj->kmi", Tp[:, :3, :3], world.body.P_obj) + Tp[:, None, :3, 3]
     d = world.scene.distances(Pw.reshape(-1, 3)).reshape(len(Tp), -1)
     marg = np.tile(world.body.margins, (len(Tp), 1))
-    marg[np.ix_(np.asarray(desc, bool), obj)] = cfg.goal_clearance_m
+    marg[np.ix_(np.asarray(desc, bool), world.body.kind <= 1)] = cfg.goal_clearance_m  # set-down, as in seed_path
     worst = float((marg - d).max())
     clear = float(world.scene.nearest(Pw[:, obj].reshape(-1, 3))[0].min())
     return worst, clear

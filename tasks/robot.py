@@ -9,7 +9,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from artifacts.geometry import make_T, rotation_about_axis
-from tasks.config import CONFIG_DIR, read_yaml
+from tasks.config_io import CONFIG_DIR, read_yaml
 from tasks.errors import ConfigError
 
 __all__ = ["RobotConfig", "list_robots", "load_robot", "T_world_ee_from_joints"]

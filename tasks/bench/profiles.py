@@ -11,7 +11,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from tasks.config import CONFIG_DIR, read_yaml
+from tasks.config_io import CONFIG_DIR, read_yaml
 from tasks.errors import ConfigError
 
 __all__ = ["NoiseProfile", "load_profile", "PROFILES"]

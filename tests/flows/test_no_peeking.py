@@ -14,13 +14,17 @@ def test_artifacts_identical_without_ground_truth(small_bench, tmp_path, prefect
     task = tmp_path / "task"
     shutil.copytree(out / index["tasks"][0]["id"], task)
     cfg = load_config().model_dump(mode="json")
-    full = place_flow(str(task), str(tmp_path / "runs_full" / "t"), cfg, refresh_from="load_task")
+    # Through place_object: OMPL's sampler cannot be re-seeded within one process, so a planned (not
+    # straight-line) seed path differs between two runs in the same process whatever they read.
+    full = place_flow(str(task), str(tmp_path / "runs_full" / "t"), cfg, until="place_object",
+                      refresh_from="load_task")
     spec = yaml.safe_load((task / "task.yaml").read_text())
     spec.pop("ground_truth")
     (task / "task.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
     (task / "sim" / "record.json").unlink()
     # Recompute every stage (no cache), so identical bytes mean the stages never read the truth.
-    bare = place_flow(str(task), str(tmp_path / "runs_bare" / "t"), cfg, refresh_from="load_task")
+    bare = place_flow(str(task), str(tmp_path / "runs_bare" / "t"), cfg, until="place_object",
+                      refresh_from="load_task")
     ran = [n for n, st in full["stages"].items() if st["status"] == "completed"]
     assert ran and [n for n, st in bare["stages"].items() if st["status"] == "completed"] == ran
     assert full["class"] is not None and bare["class"] is None  # the scorer did see the truth, the stages not

@@ -1,0 +1,39 @@
+"""Reading YAML configs: the config folder, a safe YAML reader and the partial-override merge.
+
+Kept apart from ``tasks/config.py`` (which imports stage modules for their sections) so that
+low-level modules such as ``tasks/robot.py`` can read YAML without an import cycle.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from tasks.errors import ConfigError
+
+__all__ = ["CONFIG_DIR", "deep_merge", "read_yaml"]
+
+CONFIG_DIR = Path(os.environ.get("AEROPLACE_CONFIG_DIR", Path(__file__).resolve().parents[1] / "configs"))
+
+
+def deep_merge(base: dict, override: dict) -> dict:
+    """Merge ``override`` over ``base`` recursively (mappings merge, everything else replaces)."""
+    out = dict(base)
+    for k, v in override.items():
+        out[k] = deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def read_yaml(path: Path) -> Any:
+    """Parse a YAML file; a syntax error becomes a ConfigError naming the file."""
+    try:
+        return yaml.safe_load(Path(path).read_text()) or {}
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read ({e.strerror})") from None
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark else ""
+        raise ConfigError(f"{path}:{where} invalid YAML") from None
