@@ -117,16 +117,21 @@ def _until(args) -> str | None:
     return args.until or ("refine_flow" if args.execute == "none" else "execute")
 
 
+def _load_run(run_dir: Path) -> tuple[dict, dict]:
+    """A run folder's last result.json and the merged config it ran with (the defaults if absent)."""
+    result_path = run_dir / "result.json"
+    if not result_path.is_file():
+        raise UsageError(f"{result_path}: missing (not a run folder)")
+    config_path = run_dir / "config.json"
+    config = json.loads(config_path.read_text()) if config_path.is_file() else _pipeline_config(None)
+    return json.loads(result_path.read_text()), config
+
+
 def cmd_rerun(args) -> int:
     from flows.place import place_flow
 
     _check_stage(args.stage)
-    result_path = args.run_dir / "result.json"
-    if not result_path.is_file():
-        raise UsageError(f"{result_path}: missing (not a run folder)")
-    prev = json.loads(result_path.read_text())
-    config_path = args.run_dir / "config.json"
-    config = json.loads(config_path.read_text()) if config_path.is_file() else _pipeline_config(None)
+    prev, config = _load_run(args.run_dir)
     ran = [n for n, st in prev["stages"].items() if st["status"] != "not_run"]
     until = ran[-1] if ran and args.stage in ran else args.stage
     result = place_flow(prev["task_dir"], str(args.run_dir.resolve()), config, until=until, refresh_from=args.stage)
@@ -138,17 +143,13 @@ def cmd_execute(args) -> int:
 
     if args.target != "sim":
         raise UsageError(f"--target {args.target}: only 'sim' is available (the MAVLink vehicle side is not built yet)")
-    result_path = args.run_dir / "result.json"
-    if not result_path.is_file():
-        raise UsageError(f"{result_path}: missing (not a run folder)")
-    prev = json.loads(result_path.read_text())
-    config_path = args.run_dir / "config.json"
-    config = json.loads(config_path.read_text()) if config_path.is_file() else _pipeline_config(None)
+    prev, config = _load_run(args.run_dir)
     result = place_flow(prev["task_dir"], str(args.run_dir.resolve()), config, until="execute",
                         refresh_from="execute")
     code = _print_result(result, args.run_dir)
     if code == 0:
-        print(f"flight record: {args.run_dir / 'execute' / 'flight.mcap'}; video: {args.run_dir / 'execute' / 'flight.mp4'}")
+        flight = args.run_dir / "execute"
+        print(f"flight record: {flight / 'flight.mcap'}; video: {flight / 'flight.mp4'}")
     return code
 
 
@@ -212,7 +213,8 @@ def cmd_demo(args) -> int:
         scores = {k: result.get(k) for k in ("cpe_cm", "flow_success", "placement_success", "placement_reason")}
         print("scores: " + ", ".join(f"{k}={v}" for k, v in scores.items() if v is not None))
         if code == 0:
-            print("previews: " + ", ".join(str(p.relative_to(run_dir)) for p in sorted(run_dir.glob("*/preview_*.png"))))
+            previews = sorted(run_dir.glob("*/preview_*.png"))
+            print("previews: " + ", ".join(str(p.relative_to(run_dir)) for p in previews))
             for name in ("flight.mcap", "flight.mp4"):
                 if (run_dir / "execute" / name).is_file():
                     print(f"{name}: {run_dir / 'execute' / name}")

@@ -9,17 +9,16 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import Field, ValidationError
 
-from tasks.config_io import CONFIG_DIR, deep_merge, read_yaml
+from tasks.config_io import CONFIG_DIR, Section, deep_merge, read_yaml
 from tasks.errors import ConfigError
 
 __all__ = ["CONFIG_DIR", "PipelineConfig", "load_config", "deep_merge", "read_yaml"]
 
 
 
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
+_Section = Section  # the shared config base (tasks/config_io.py)
 
 
 class RetryConfig(_Section):

@@ -1,4 +1,4 @@
-"""Reading YAML configs: the config folder, a safe YAML reader and the partial-override merge.
+"""Config plumbing: the section base class, the config folder, a safe YAML reader, the override merge.
 
 Kept apart from ``tasks/config.py`` (which imports stage modules for their sections) so that
 low-level modules such as ``tasks/robot.py`` can read YAML without an import cycle.
@@ -11,10 +11,18 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from pydantic import BaseModel, ConfigDict
 
 from tasks.errors import ConfigError
 
-__all__ = ["CONFIG_DIR", "deep_merge", "read_yaml"]
+__all__ = ["CONFIG_DIR", "Section", "deep_merge", "read_yaml"]
+
+class Section(BaseModel):
+    """Base of every config model: unknown keys are errors, values are frozen, each field's docstring
+    is its description."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
+
 
 CONFIG_DIR = Path(os.environ.get("AEROPLACE_CONFIG_DIR", Path(__file__).resolve().parents[1] / "configs"))
 

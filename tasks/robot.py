@@ -6,17 +6,16 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import Field, ValidationError
 
 from artifacts.geometry import make_T, rotation_about_axis
-from tasks.config_io import CONFIG_DIR, read_yaml
+from tasks.config_io import CONFIG_DIR, Section, read_yaml
 from tasks.errors import ConfigError
 
 __all__ = ["RobotConfig", "list_robots", "load_robot", "T_world_ee_from_joints"]
 
 
-class _M(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
+_M = Section  # the shared config base (tasks/config_io.py)
 
 
 class BaseParams(_M):

@@ -20,13 +20,14 @@ import time
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from artifacts.flow import SeedPath
 from artifacts.geometry import make_T, matrix_from_quat_wxyz, quat_wxyz_from_matrix
 from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import TaskInputs
 from tasks.collision import CarriedBody, SceneIndex, carried_body, support_patch_mask, voxel_downsample
+from tasks.config_io import Section
 from tasks.errors import PlanningFailed
 from tasks.robot import load_robot
 
@@ -37,8 +38,7 @@ __all__ = ["SeedPathConfig", "seed_path", "FlowWorld", "flow_world", "Rz", "yaw_
 _SEEDED: int | None = None  # the OMPL seed of this process, once set
 
 
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
+_Section = Section  # the shared config base (tasks/config_io.py)
 
 
 class SeedPathConfig(_Section):

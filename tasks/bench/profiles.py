@@ -9,9 +9,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import Field, ValidationError
 
-from tasks.config_io import CONFIG_DIR, read_yaml
+from tasks.config_io import CONFIG_DIR, Section, read_yaml
 from tasks.errors import ConfigError
 
 __all__ = ["NoiseProfile", "load_profile", "PROFILES"]
@@ -19,8 +19,7 @@ __all__ = ["NoiseProfile", "load_profile", "PROFILES"]
 PROFILES = ("clean", "realistic", "hard")
 
 
-class _M(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
+_M = Section  # the shared config base (tasks/config_io.py)
 
 
 class SensorNoise(_M):

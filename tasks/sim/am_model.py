@@ -25,9 +25,10 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from artifacts.geometry import quat_wxyz_from_matrix
+from tasks.config_io import Section
 
 __all__ = ["AMModelConfig", "ROTORS", "allocation_matrix", "am_mjcf", "compose_world", "AM_BASE", "AM_EE",
            "FINGER_JOINTS", "ARM_JOINTS", "_Section"]
@@ -41,8 +42,7 @@ FINGER_JOINTS = ("am_finger_l", "am_finger_r")
 ROTORS = ((-np.pi / 4, +1), (3 * np.pi / 4, +1), (np.pi / 4, -1), (-3 * np.pi / 4, -1))
 
 
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
+_Section = Section  # the shared config base (tasks/config_io.py)
 
 
 class AMModelConfig(_Section):
@@ -119,7 +119,7 @@ def am_mjcf(robot, cfg: AMModelConfig, T_world_base: np.ndarray, chase_offset=(-
            f'<inertial pos="0 0 0" mass="{m_base:.6g}" diaginertia="{_f(b.inertia_kgm2)}"/>',
            f'<geom name="am/body" type="cylinder" size="{b.body_radius_m:.4g} {b.body_height_m / 2:.4g}" '
            f'rgba="0.15 0.15 0.17 1" mass="0" {am}/>',
-           f'<site name="am_imu" pos="0 0 0" size="0.01"/>']
+           '<site name="am_imu" pos="0 0 0" size="0.01"/>']
     for i, ((az, spin), p) in enumerate(zip(ROTORS, P)):
         mid = p / 2
         out.append(f'<geom name="am/arm{i}" type="box" size="{b.rotor_arm_m / 2:.4g} 0.012 0.008" pos="{_f([mid[0], mid[1], p[2] / 2])}" '
