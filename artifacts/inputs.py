@@ -58,7 +58,7 @@ class SimCandidate:
 class TaskInputs:
     """A validated task folder (DESIGN.md section 5)."""
 
-    SCHEMA = "1"
+    SCHEMA = "2"
 
     task_id: str
     """Task identifier (``task.yaml: id``, else the folder name)."""
@@ -82,6 +82,9 @@ class TaskInputs:
     """AM state with the object gripped."""
     robot: str
     """Robot config name (``configs/robot/<robot>.yaml``)."""
+    robot_config_sha256: str
+    """sha256 of that robot config file: stages read the arm kinematics and limits from it, so a change
+    of the file must change this artifact's hash and with it every downstream cache key."""
     goal_image: np.ndarray | None = None
     """(Hg, Wg, 3) uint8 RGB goal image made elsewhere (``foresight: file``), or None."""
     goal_depth: np.ndarray | None = None

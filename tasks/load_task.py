@@ -17,7 +17,7 @@ from artifacts.geometry import is_rigid
 from artifacts.inputs import CameraView, GripperState, SimCandidate, TaskInputs
 from tasks.config import LoadTaskConfig
 from tasks.errors import ConfigError, TaskFormatError
-from tasks.robot import load_robot
+from tasks.robot import load_robot, robot_config_path
 
 __all__ = ["load_task", "task_folder_hash", "TASK_FILE", "DEPTH_KINDS"]
 
@@ -311,6 +311,7 @@ def load_task(task_dir: Path, cfg: LoadTaskConfig = LoadTaskConfig()) -> TaskInp
         scene_view=scene_view,
         gripper=gripper,
         robot=str(robot_name),
+        robot_config_sha256=hashlib.sha256(robot_config_path(str(robot_name)).read_bytes()).hexdigest(),
         goal_image=goal_image,
         goal_depth=goal_depth,
         goal_depth_kind=goal_kind,
@@ -331,6 +332,9 @@ def task_folder_hash(task_dir: Path) -> str:
         spec = None
     if isinstance(spec, dict):
         spec = {k: v for k, v in spec.items() if k not in _SCORER_ONLY_KEYS}
+        robot_file = robot_config_path(str(spec.get("robot")))
+        if robot_file.is_file():  # the robot config is an input of load_task too
+            h.update(robot_file.read_bytes())
     h.update(json.dumps(spec, sort_keys=True, default=str).encode())
     if root.is_dir():
         for p in sorted(root.rglob("*")):

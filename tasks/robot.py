@@ -12,7 +12,7 @@ from artifacts.geometry import make_T, rotation_about_axis
 from tasks.config_io import CONFIG_DIR, Section, read_yaml
 from tasks.errors import ConfigError
 
-__all__ = ["RobotConfig", "list_robots", "load_robot", "T_world_ee_from_joints"]
+__all__ = ["RobotConfig", "list_robots", "load_robot", "robot_config_path", "T_world_ee_from_joints"]
 
 
 _M = Section  # the shared config base (tasks/config_io.py)
@@ -97,10 +97,15 @@ def list_robots(config_dir: Path = CONFIG_DIR) -> list[str]:
     return sorted(p.stem for p in (Path(config_dir) / "robot").glob("*.yaml"))
 
 
+def robot_config_path(name: str, config_dir: Path = CONFIG_DIR) -> Path:
+    """Path of ``configs/robot/<name>.yaml`` (it may not exist)."""
+    return Path(config_dir) / "robot" / f"{name}.yaml"
+
+
 @lru_cache(maxsize=16)
 def load_robot(name: str, config_dir: Path = CONFIG_DIR) -> RobotConfig:
     """Load and validate ``configs/robot/<name>.yaml``; unknown names raise ``ConfigError``."""
-    path = Path(config_dir) / "robot" / f"{name}.yaml"
+    path = robot_config_path(name, config_dir)
     if not path.is_file():
         raise ConfigError(f"unknown robot '{name}' (available: {', '.join(list_robots(config_dir)) or 'none'})")
     try:

@@ -25,6 +25,6 @@ gripper:
   max_opening_m: 0.14
   finger_length_m: 0.06
 limits:
-  max_speed_mps: 1.0
-  max_accel_mps2: 1.5
+  max_speed_mps: 0.4
+  max_accel_mps2: 0.6
   max_yaw_rate_radps: 1.0

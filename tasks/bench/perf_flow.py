@@ -51,7 +51,8 @@ def _task(T_world_base: np.ndarray) -> TaskInputs:
                       K=np.eye(3), width=4, height=4, object_view=view, scene_view=view,
                       gripper=GripperState(T_world_base=T_world_base,
                                            joint_angles=np.array(robot.arm.nominal_joint_angles),
-                                           T_world_ee_grasp=np.eye(4)), robot="tarot650")
+                                           T_world_ee_grasp=np.eye(4)), robot="tarot650",
+                      robot_config_sha256="synthetic")
 
 
 def make_case(boxes: list[tuple], p_start, p_goal_bottom, n_obj: int = 2048, size=(0.08, 0.08, 0.10),

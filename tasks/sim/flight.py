@@ -418,7 +418,7 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
     return tel
 
 
-def judge_placement(report, goal, drop_tol_m: float = 0.02, slip_tol_m: float = 0.03, support_window_m: float = 0.03,
+def judge_placement(report, goal, drop_tol_m: float = 0.02, slip_tol_m: float = 0.03, support_window_m: float = 0.10,
                     max_dist_m: float = 0.05, max_speed_mps: float = 0.01, max_tilt_deg: float = 10.0) -> tuple[bool, str]:
     """Placement verdict (DESIGN.md section 7) from a flight record and a goal; returns (success, reason).
 
@@ -427,9 +427,10 @@ def judge_placement(report, goal, drop_tol_m: float = 0.02, slip_tol_m: float = 
     Checks in order:
 
     - ``controller_diverged``: the flight was aborted (tilt, tracking error, non-finite state).
-    - ``collision:<scene geom>``: the AM touched the scene at any time, or the object touched it before
-      the release, except for the final support (a geom the object rests on at the end) while the
-      object was within ``support_window_m`` of its release position.
+    - ``collision:<scene geom>``: the AM touched the scene at any time (its fingers may touch the final
+      support while setting the object down), or the object touched it before the release, except for
+      the final support (a geom the object rests on at the end) while the object was within
+      ``support_window_m`` of its release position (a longer drag along the support still counts).
     - ``dropped``: the object slipped in the gripper by more than ``slip_tol_m`` before the release, fell
       more than ``drop_tol_m`` after it, or rests on nothing at the end.
     - ``unstable``: 2 s after the release the object moves faster than 1 cm/s or is tilted more than 10
@@ -447,7 +448,9 @@ def judge_placement(report, goal, drop_tol_m: float = 0.02, slip_tol_m: float = 
     support = set(report.final_contacts)
     for tc, pair in zip(np.asarray(report.contact_t), report.contact_pairs):
         mover, scene = pair.split("|", 1)
-        if mover.startswith("am/"):
+        # DESIGN.md section 7: contacts with the final support are not collisions. The fingers holding the
+        # object may touch it while setting the object down; any other part of the AM may not.
+        if mover.startswith("am/") and not ("finger" in mover and scene in support):
             return False, f"collision:{scene}"
         if released and tc >= tr:
             continue

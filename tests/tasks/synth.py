@@ -28,4 +28,4 @@ def tiny_task(scene_depth=None, scene_rgb=None, obj_rgb=None, obj_depth=None, ob
         gripper=GripperState(T_world_base=make_T(t=[1.0, 0.0, 1.5]) if T_world_base is None else T_world_base,
                              joint_angles=np.array(robot.arm.nominal_joint_angles),
                              T_world_ee_grasp=np.eye(4) if T_world_ee_grasp is None else T_world_ee_grasp),
-        robot="tarot650")
+        robot="tarot650", robot_config_sha256="synthetic")

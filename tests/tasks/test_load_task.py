@@ -129,3 +129,20 @@ def test_ground_truth_is_not_read(task_copy):
     before = artifact_hash(load_task(task_copy))
     _edit(task_copy, ground_truth=None)
     assert artifact_hash(load_task(task_copy)) == before
+
+
+def test_robot_config_is_part_of_the_input_hash(task_copy, tmp_path, monkeypatch):
+    """Stages read kinematics and limits from configs/robot: editing that file must invalidate the caches."""
+    import shutil
+
+    import tasks.load_task as lt
+    from artifacts import artifact_hash
+    from tasks.robot import robot_config_path
+
+    robot_file = tmp_path / "tarot650.yaml"
+    shutil.copy(robot_config_path("tarot650"), robot_file)
+    monkeypatch.setattr(lt, "robot_config_path", lambda name: robot_file)
+    h_folder, h_inputs = lt.task_folder_hash(task_copy), artifact_hash(load_task(task_copy))
+    robot_file.write_text(robot_file.read_text().replace("max_speed_mps: 0.4", "max_speed_mps: 0.3"))
+    assert lt.task_folder_hash(task_copy) != h_folder
+    assert artifact_hash(load_task(task_copy)) != h_inputs
