@@ -1,6 +1,6 @@
 """``aeroplace bench perf``: stage timings and orchestration overhead (a benchmark, not a test).
 
-Measures, on a toy task made on the fly: the temporary Prefect server's start time, each stage
+Measures, on a toy task made on the fly (stages up to ``place_object``): the temporary Prefect server's start time, each stage
 called as a plain function, the same stages through Prefect (first run: computed; second: cache
 hits), and so the orchestration overhead per stage.
 """
@@ -11,7 +11,10 @@ import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["perf"]
+__all__ = ["perf", "UNTIL"]
+
+UNTIL = "place_object"
+"""The toy task has no simulated world, so the measured graph ends at the placement."""
 
 
 def _plain_stage_times(task_dir: Path, config: dict, repeats: int) -> dict[str, float]:
@@ -23,10 +26,11 @@ def _plain_stage_times(task_dir: Path, config: dict, repeats: int) -> dict[str, 
     from tasks.config import PipelineConfig
 
     cfg = PipelineConfig.model_validate(config)
-    times: dict[str, list[float]] = {s.name: [] for s in DEFAULT.stages}
+    stages = DEFAULT.upto(UNTIL)
+    times: dict[str, list[float]] = {s.name: [] for s in stages}
     for _ in range(repeats):
         out: dict[str, object] = {}
-        for s in DEFAULT.stages:
+        for s in stages:
             args = [task_dir if i == SOURCE else out[i] for i in s.inputs]
             t0 = time.perf_counter()
             out[s.name] = s.fn(*args, getattr(cfg, s.config[0]), **{k: getattr(cfg, k) for k in s.config[1:]})
@@ -45,7 +49,7 @@ def perf(repeats: int = 3) -> dict:
 
     config = load_config().model_dump(mode="json")
     with tempfile.TemporaryDirectory(prefix="aeroplace-perf-") as tmp:
-        task_dir = write_toy_task(Path(tmp) / "toy", seed=0, width=640, height=480)
+        task_dir = write_toy_task(Path(tmp) / "toy", seed=0, width=640, height=480, goal_depth="metric")
         plain = _plain_stage_times(task_dir, config, repeats)
         t0 = time.perf_counter()
         server = SubprocessASGIServer()
@@ -56,7 +60,7 @@ def perf(repeats: int = 3) -> dict:
                 runs = []
                 for _ in range(2):
                     t0 = time.perf_counter()
-                    r = place_flow(str(task_dir), str(Path(tmp) / "runs" / "toy"), config)
+                    r = place_flow(str(task_dir), str(Path(tmp) / "runs" / "toy"), config, until=UNTIL)
                     runs.append({"wall": time.perf_counter() - t0, "stages": r["stages"]})
         finally:
             server.stop()

@@ -23,6 +23,8 @@ def configure_prefect(debug: bool = False) -> None:
     # Our command line prints one line per failure; Prefect's own tracebacks only with --debug.
     os.environ.setdefault("PREFECT_LOGGING_LEVEL", "INFO" if debug else "CRITICAL")
     os.environ.setdefault("PREFECT_LOGGING_LOG_PRINTS", "false")
+    # The temporary server's own services log tracebacks while it is stopped mid-flush; not ours to show.
+    os.environ.setdefault("PREFECT_SERVER_LOGGING_LEVEL", "INFO" if debug else "CRITICAL")
     if not debug:
         # Prefect's background services log under their class names (not "prefect.*"); at exit they
         # warn while flushing events to the temporary server, which is noise for a command line.
