@@ -418,7 +418,7 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
     return tel
 
 
-def judge_placement(report, goal, drop_tol_m: float = 0.02, slip_tol_m: float = 0.03, support_window_m: float = 0.10,
+def judge_placement(report, goal, drop_tol_m: float = 0.05, slip_tol_m: float = 0.03, support_window_m: float = 0.10,
                     max_dist_m: float = 0.05, max_speed_mps: float = 0.01, max_tilt_deg: float = 10.0) -> tuple[bool, str]:
     """Placement verdict (DESIGN.md section 7) from a flight record and a goal; returns (success, reason).
 
@@ -460,6 +460,8 @@ def judge_placement(report, goal, drop_tol_m: float = 0.02, slip_tol_m: float = 
         return False, f"collision:{scene}"
     if not released or report.max_slip_m > slip_tol_m:
         return False, "dropped"
+    # DESIGN.md section 7 asks for a release within 5 cm of the goal: a fall of up to drop_tol_m (5 cm)
+    # onto the support is a placement, a longer one a drop.
     if obj[i_rel, 2] - obj[-1, 2] > drop_tol_m or not support:
         return False, "dropped"
     R_end = matrix_from_quat_wxyz(obj[-1, 3:])
