@@ -49,3 +49,14 @@ def test_carried_body_margins_and_support_patch():
     m = support_patch_mask(table, goal, np.array([0, 0, 1.0]), 0.0, 0.03)
     assert m.any() and np.all(np.abs(table[m, :2]).max(1) <= 0.04 + 0.03 + 1e-9)
     assert not m[np.abs(table[:, :2]).max(1) > 0.08].any()
+
+
+def test_voxel_downsample_keeps_the_first_point_of_each_cell():
+    """The 1-D cell key picks exactly the points a row-wise unique over integer cells picks."""
+    from tasks.collision import voxel_downsample
+
+    rng = np.random.default_rng(0)
+    P = rng.uniform(-2.0, 3.0, (5000, 3))
+    _, first = np.unique(np.floor(P / 0.1).astype(np.int64), axis=0, return_index=True)
+    np.testing.assert_array_equal(voxel_downsample(P, 0.1), P[np.sort(first)])
+    assert len(voxel_downsample(P, 0.1, max_points=50)) == 50
