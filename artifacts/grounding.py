@@ -115,7 +115,7 @@ class EstimatedDepth:
 class AlignedDepth:
     """``align_depth``: metric goal depth ``D_gen = s * D_est + b`` (in the fitted space)."""
 
-    SCHEMA = "2"
+    SCHEMA = "3"
 
     depth_gen: np.ndarray
     """(H, W) float32 metres; 0 where invalid."""
@@ -135,6 +135,9 @@ class AlignedDepth:
     """Pixels used for the fit (outside the dilated goal mask, valid in the scene depth)."""
     residual_m: np.ndarray
     """(H, W) float32 metres: |D_gen - D_scene| where both are valid, 0 elsewhere (for inspection)."""
+    local_scale: float = 1.0
+    """Factor applied to the depth near the placed object from the ring of unchanged pixels around it
+    (1.0: no local correction)."""
 
     def previews(self) -> dict[str, np.ndarray]:
         import cv2

@@ -30,7 +30,7 @@ DEFAULT = register_pipeline(Pipeline("default", (
     Stage("estimate_depth", estimate_depth, inputs=("register_goal", "foresight", "load_task"),
           config=("estimate_depth",), version="1"),
     Stage("align_depth", align_depth, inputs=("estimate_depth", "segment", "load_task"), config=("align_depth",),
-          version="1"),
+          version="2"),
     Stage("lift_clouds", lift_clouds, inputs=("align_depth", "segment", "load_task"), config=("lift_clouds",),
           version="1"),
     Stage("footprint", footprint, inputs=("lift_clouds",), config=("footprint",), version="1"),

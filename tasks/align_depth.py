@@ -100,6 +100,27 @@ def fit_affine(x: np.ndarray, d: np.ndarray, space: str, cfg: AlignDepthConfig, 
     return s, b, inl
 
 
+def _local_correction(depth_gen, d_scene, goal_mask, near_obj, both, cfg: AlignDepthConfig):
+    """Rescale the aligned depth around the placed object by the median scene/goal depth ratio on a ring of
+    unchanged pixels just outside it; returns (depth (H, W), the factor applied, 1.0 if none).
+
+    Monocular models warp depth smoothly (a few % of depth: several cm at 2 m), which a global scale and
+    shift cannot remove; over the object's small neighbourhood the warp is nearly a constant factor, and
+    the ring (support, background) shows it against the metric scene depth."""
+    import cv2
+
+    if cfg.local_ring_px == 0:
+        return depth_gen, 1.0
+    k = 2 * (cfg.mask_dilate_px + cfg.local_ring_px) + 1
+    ring = (cv2.dilate(goal_mask.astype(np.uint8), np.ones((k, k), np.uint8)) > 0) & ~near_obj & both
+    if ring.sum() < cfg.min_local_pixels:
+        return depth_gen, 1.0
+    factor = float(np.median(d_scene[ring] / depth_gen[ring]))
+    out = depth_gen.copy()
+    out[near_obj] *= factor
+    return out, factor
+
+
 def align_depth(est: EstimatedDepth, masks: Masks, task: TaskInputs, cfg: AlignDepthConfig) -> AlignedDepth:
     """Metric depth of the goal image (H, W) on the scene grid; raise ``DepthAlignmentFailed`` if it cannot fit."""
     import cv2
@@ -122,10 +143,11 @@ def align_depth(est: EstimatedDepth, masks: Masks, task: TaskInputs, cfg: AlignD
     s, b, _ = fit_affine(x, d, space, cfg, rng)
     depth_gen = np.where(est.valid, depth_from_affine(est.depth_est, s, b, space, cfg.max_depth_m), 0.0)
     both = (depth_gen > 0) & scene_ok
+    depth_gen, local_scale = _local_correction(depth_gen, d_scene, masks.goal_mask, near_obj, both, cfg)
     residual = np.where(both, np.abs(depth_gen - d_scene), 0.0)
     r_fit = np.abs(depth_gen.reshape(-1)[idx] - d_scene.reshape(-1)[idx])
     inlier_fraction = float(np.mean(r_fit < _thresholds(d_scene.reshape(-1)[idx], cfg)))
     return AlignedDepth(depth_gen=depth_gen.astype(np.float32), scale=s, shift=b, space=space,
                         inlier_fraction=inlier_fraction, residual_median_m=float(np.median(r_fit)),
                         residual_p90_m=float(np.percentile(r_fit, 90)), n_fit_pixels=int(len(idx)),
-                        residual_m=residual.astype(np.float32))
+                        residual_m=residual.astype(np.float32), local_scale=local_scale)

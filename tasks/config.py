@@ -139,6 +139,11 @@ class AlignDepthConfig(_Section):
     """Aligned depths above this (or non-positive) are marked invalid, metres."""
     seed: int = 0
     """Seed of the subsampling and RANSAC."""
+    local_ring_px: int = Field(20, ge=0)
+    """Width of the ring of unchanged pixels around the (dilated) goal mask whose scene/goal depth ratio
+    rescales the depth near the object (the model's local warp); 0 disables, pixels."""
+    min_local_pixels: int = Field(50, ge=1)
+    """Fewer valid ring pixels than this: no local correction."""
 
 
 class LiftCloudsConfig(_Section):

@@ -52,3 +52,27 @@ def test_too_few_fit_pixels_fails():
     est = EstimatedDepth(depth_est=est.depth_est, valid=masks.goal_mask, kind="relative", backend="test")
     with pytest.raises(DepthAlignmentFailed, match="pixels outside the placed object"):
         align_depth(est, masks, task, AlignDepthConfig())
+
+
+def test_local_warp_around_the_object_is_removed():
+    """A smooth warp that bulges depth by up to 4% around the object survives the global fit; the
+    ring of unchanged pixels around the object measures it and the object's depth comes back metric."""
+    h, w = 120, 160
+    v, u = np.mgrid[0:h, 0:w]
+    d = (1.2 + 0.01 * u + 0.004 * v).astype(np.float32)  # a tilted wall, 1.2-3.3 m (the scene before placement)
+    goal = np.zeros((h, w), bool)
+    goal[55:65, 75:85] = True
+    d_goal = d.copy()
+    d_goal[goal] = 1.8  # the placed object, in front of the wall
+    warp = 1.0 + 0.04 * np.exp(-((u - 80) ** 2 + (v - 60) ** 2) / (2 * 45.0**2))  # smooth, low-frequency
+    est = (d_goal * warp).astype(np.float32)  # metric model with a warp
+    task = tiny_task(scene_depth=d)
+    masks = Masks(obj_mask=goal, goal_mask=goal, obj_confidence=1.0, goal_confidence=1.0, method="test",
+                  obj_rgb=np.zeros((h, w, 3), np.uint8), goal_rgb=np.zeros((h, w, 3), np.uint8))
+    est_art = EstimatedDepth(depth_est=est, valid=np.ones((h, w), bool), kind="metric", backend="test")
+    off = align_depth(est_art, masks, task, AlignDepthConfig(local_ring_px=0))
+    on = align_depth(est_art, masks, task, AlignDepthConfig(local_ring_px=20))
+    err_off = np.abs(off.depth_gen[goal] - 1.8).mean()
+    err_on = np.abs(on.depth_gen[goal] - 1.8).mean()
+    assert off.local_scale == 1.0 and on.local_scale < 0.995
+    assert err_off > 0.03 and err_on < 0.6 * err_off, (err_off, err_on)  # measured: 3.7 cm -> 1.75 cm
