@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import json
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from tests_support import SMALL  # noqa: E402  (shared with the session fixture in conftest)
 
 from artifacts.geometry import inv_T, is_rigid
 from artifacts.store import artifact_hash
@@ -18,9 +18,7 @@ from tasks.bench.scoring import cpe_cm, grounding_error_cm, in_goal_region, load
 from tasks.bench.tasks_gen import CLASSES, plan_tasks
 from tasks.load_task import load_task
 from tasks.robot import T_world_ee_from_joints, load_robot
-from tasks.sim.world import OBJECT_BODY, build_world
-
-from tests_support import SMALL  # noqa: E402  (shared with the session fixture in conftest)
+from tasks.sim.world import build_world
 
 
 def _dirs(bench):
@@ -46,22 +44,15 @@ def test_folders_load(small_bench):
 
 
 def test_goal_collision_free_and_at_rest(small_bench):
-    import mujoco
+    from tasks.bench.validate import check_goal
 
     for d in _dirs(small_bench):
         gt = load_ground_truth(d)
-        m = build_world(d)  # object free, at its ground-truth goal pose
-        data = mujoco.MjData(m)
-        mujoco.mj_forward(m, data)
-        body = m.body(OBJECT_BODY).id
-        dists = [c.dist for c in data.contact[: data.ncon] if body in (m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2])]
-        assert min(dists, default=0.0) > -1e-3, f"{d.name}: penetration {min(dists):.4f} m"
-        p0 = data.xpos[body].copy()
-        for _ in range(int(2.0 / m.opt.timestep)):
-            mujoco.mj_step(m, data)
-        disp = np.linalg.norm(data.xpos[body] - p0)
-        tilt = np.degrees(np.arccos(np.clip(data.xmat[body].reshape(3, 3)[2, 2], -1, 1)))
-        assert disp < 0.005 and tilt < 2.0, f"{d.name}: moved {disp * 1000:.1f} mm, tilted {tilt:.2f} deg"
+        c = check_goal(d)
+        assert c.penetration_m < 1e-3, f"{d.name}: penetration {c.penetration_m:.4f} m"
+        assert c.displacement_m < 0.005 and c.tilt_deg < 2.0, \
+            f"{d.name}: moved {c.displacement_m * 1000:.1f} mm, tilted {c.tilt_deg:.2f} deg"
+        assert c.in_region and c.ok()
         assert gt.T_world_obj_goal[2, 3] == pytest.approx(gt.goal_region["support_z"])
 
 
