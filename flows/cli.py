@@ -10,11 +10,11 @@ import traceback
 from pathlib import Path
 
 from flows.prefect_env import PROJECT_ROOT, configure_prefect
+from flows.stage_names import STAGE_ORDER
 
 __all__ = ["main", "build_parser"]
 
-STAGES_HELP = "load_task, foresight, register_goal, segment, estimate_depth, align_depth, lift_clouds, " \
-              "footprint, place_object, seed_path, refine_flow, execute"
+STAGES_HELP = ", ".join(STAGE_ORDER)
 
 
 class UsageError(Exception):
@@ -79,7 +79,7 @@ def _pipeline_config(path: Path | None) -> dict:
 
 
 def _check_stage(name: str | None) -> None:
-    from flows.pipeline import DEFAULT, STAGE_ORDER
+    from flows.pipeline import DEFAULT
 
     if name is None:
         return

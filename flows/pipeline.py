@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from flows.stage_names import STAGE_ORDER
 from flows.stages import SOURCE, Pipeline, Stage, register_pipeline
 from tasks.align_depth import align_depth
 from tasks.estimate_depth import estimate_depth
@@ -17,10 +18,6 @@ from tasks.seed_path import seed_path
 from tasks.segment import segment
 
 __all__ = ["DEFAULT", "STAGE_ORDER"]
-
-# Every stage of the method in order; the ones not yet in DEFAULT report "not_run".
-STAGE_ORDER = ("load_task", "foresight", "register_goal", "segment", "estimate_depth", "align_depth",
-               "lift_clouds", "footprint", "place_object", "seed_path", "refine_flow", "execute")
 
 DEFAULT = register_pipeline(Pipeline("default", (
     Stage("load_task", load_task, inputs=(SOURCE,), config=("load_task",), version="1"),

@@ -18,10 +18,8 @@ __all__ = ["CONFIG_DIR", "PipelineConfig", "load_config", "deep_merge", "read_ya
 
 
 
-_Section = Section  # the shared config base (tasks/config_io.py)
 
-
-class RetryConfig(_Section):
+class RetryConfig(Section):
     retries: int = Field(3, ge=0)
     """How many times a stage is retried after a transient error (network, rate limit, link loss)."""
     backoff_s: float = Field(2.0, gt=0)
@@ -30,7 +28,7 @@ class RetryConfig(_Section):
     """Random jitter factor added to each delay (Prefect's retry_jitter_factor)."""
 
 
-class LoadTaskConfig(_Section):
+class LoadTaskConfig(Section):
     max_depth_m: float = Field(30.0, gt=0)
     """Depth values above this (metres) are taken as a wrong depth_scale."""
     min_valid_depth_fraction: float = Field(0.05, ge=0, le=1)
@@ -39,7 +37,7 @@ class LoadTaskConfig(_Section):
     """cx, cy must lie within this fraction of the image size from its centre."""
 
 
-class ForesightConfig(_Section):
+class ForesightConfig(Section):
     backend: Literal["auto", "file", "sim"] = "auto"
     """Image editor: ``file`` takes the task's goal_image, ``sim`` the benchmark's candidates under
     sim/, ``auto`` picks file when the task has a goal_image, else sim when it has candidates."""
@@ -57,7 +55,7 @@ class ForesightConfig(_Section):
     """QA rejects a goal image smaller than this fraction of the scene image's width."""
 
 
-class RegisterGoalConfig(_Section):
+class RegisterGoalConfig(Section):
     features: Literal["sift", "orb"] = "sift"
     """Feature detector/descriptor."""
     model: Literal["homography", "similarity"] = "homography"
@@ -76,7 +74,7 @@ class RegisterGoalConfig(_Section):
     """Relative scale of the fitted map must be within 1 +- this."""
 
 
-class SegmentConfig(_Section):
+class SegmentConfig(Section):
     plane_dist_m: float = Field(0.01, gt=0)
     """RANSAC inlier distance of the object view's support plane (stand or floor), metres."""
     plane_max_tilt_deg: float = Field(20.0, gt=0, le=90)
@@ -109,13 +107,13 @@ class SegmentConfig(_Section):
     """Within the chosen region, pixels whose normalised back-projection is below this are dropped."""
 
 
-class EstimateDepthConfig(_Section):
+class EstimateDepthConfig(Section):
     backend: Literal["auto", "file", "sim"] = "auto"
     """Monocular depth of the goal image: ``file`` takes the task's goal_depth, ``sim`` the benchmark's
     simulated depth of the chosen candidate, ``auto`` picks file when the task has a goal_depth, else sim."""
 
 
-class AlignDepthConfig(_Section):
+class AlignDepthConfig(Section):
     space: Literal["auto", "inverse", "depth"] = "auto"
     """Space of the affine fit ``s * D_est + b``: ``inverse`` (1/metres) or ``depth`` (metres); ``auto``
     is inverse for relative_inverse estimates and depth for relative and metric ones."""
@@ -146,7 +144,7 @@ class AlignDepthConfig(_Section):
     """Fewer valid ring pixels than this: no local correction."""
 
 
-class LiftCloudsConfig(_Section):
+class LiftCloudsConfig(Section):
     obj_voxel_m: float = Field(0.005, gt=0)
     """Voxel size of P_obj and P_obj_gen, metres."""
     world_voxel_m: float = Field(0.01, gt=0)
@@ -173,7 +171,7 @@ class LiftCloudsConfig(_Section):
     """An object cloud with fewer points after filtering: SegmentationFailed."""
 
 
-class FootprintConfig(_Section):
+class FootprintConfig(Section):
     contact_band_m: float = Field(0.015, gt=0)
     """Points of P_obj_gen within this above its lowest point (1st percentile of z) are contact candidates."""
     low_percentile: float = Field(1.0, ge=0, lt=50)
@@ -192,7 +190,7 @@ class FootprintConfig(_Section):
     """Fewer matched support points than this: NoSupportFound."""
 
 
-class PlaceObjectConfig(_Section):
+class PlaceObjectConfig(Section):
     yaw: Literal["keep", "align_to_generated"] = "keep"
     """Keep the gripper's orientation (orientation consistency), or add the yaw about the support normal
     that matches the xy principal axis of P_obj_grip to that of P_obj_gen."""
@@ -207,7 +205,7 @@ from tasks.refine_flow import RefineFlowConfig  # noqa: E402
 from tasks.seed_path import SeedPathConfig  # noqa: E402
 
 
-class PipelineConfig(_Section):
+class PipelineConfig(Section):
     """All pipeline settings; one section per stage (the section is part of the stage's cache key)."""
 
     grounding: Literal["contact", "centroid"] = "contact"

@@ -26,14 +26,15 @@ from artifacts.execution import ExecutionReport
 from artifacts.flow import ObjectFlow
 from artifacts.geometry import matrix_from_quat_wxyz
 from artifacts.inputs import TaskInputs
-from tasks.sim.am_model import AMModelConfig, _Section
+from tasks.config_io import Section
+from tasks.sim.am_model import AMModelConfig
 from tasks.sim.controllers import ControllerConfig
 from tasks.sim.flight import PHASES, FlightConfig, Goal, RealismConfig, Telemetry, judge_placement
 
 __all__ = ["ExecuteConfig", "execute", "simulate_flow"]
 
 
-class ExecuteConfig(_Section):
+class ExecuteConfig(Section):
     target: Literal["sim"] = "sim"
     """Where to fly: ``sim`` (MuJoCo). MAVLink vehicles are driven by ``aeroplace execute --target``."""
     model: AMModelConfig = AMModelConfig()

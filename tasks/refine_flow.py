@@ -30,14 +30,15 @@ from artifacts.flow import ObjectFlow, SeedPath
 from artifacts.geometry import inv_T, make_T, transform_points
 from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import TaskInputs
+from tasks.config_io import Section
 from tasks.errors import PlanningFailed, UnsafeTrajectory
 from tasks.robot import load_robot
-from tasks.seed_path import FlowWorld, Rz, _Section, flow_world, interp_poses, slerp, yaw_between
+from tasks.seed_path import FlowWorld, Rz, flow_world, interp_poses, slerp, yaw_between
 
 __all__ = ["RefineFlowConfig", "refine_flow", "resample_seed", "time_stamps", "dense_check"]
 
 
-class RefineFlowConfig(_Section):
+class RefineFlowConfig(Section):
     n_waypoints: int = Field(64, ge=8)
     """Waypoints T of the flow."""
     descent_waypoints: int = Field(8, ge=2)

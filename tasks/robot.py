@@ -15,10 +15,8 @@ from tasks.errors import ConfigError
 __all__ = ["RobotConfig", "list_robots", "load_robot", "robot_config_path", "T_world_ee_from_joints"]
 
 
-_M = Section  # the shared config base (tasks/config_io.py)
 
-
-class BaseParams(_M):
+class BaseParams(Section):
     mass_kg: float = Field(gt=0)
     """Take-off mass without the object, kg."""
     inertia_kgm2: tuple[float, float, float]
@@ -39,7 +37,7 @@ class BaseParams(_M):
     """Rotor drag torque per newton of thrust, metres."""
 
 
-class JointParams(_M):
+class JointParams(Section):
     name: str
     """Joint name."""
     axis: tuple[float, float, float]
@@ -50,7 +48,7 @@ class JointParams(_M):
     """Lower and upper joint limit, radians."""
 
 
-class ArmParams(_M):
+class ArmParams(Section):
     T_base_mount_xyz: tuple[float, float, float]
     """Position of the arm mount (first joint frame) in the base frame, metres (no rotation)."""
     joints: list[JointParams]
@@ -61,14 +59,14 @@ class ArmParams(_M):
     """Configuration used for the AM-body collision envelope and base/arm coordination, radians."""
 
 
-class GripperParams(_M):
+class GripperParams(Section):
     max_opening_m: float = Field(gt=0)
     """Largest finger opening, metres."""
     finger_length_m: float = Field(gt=0)
     """Finger length, metres."""
 
 
-class LimitParams(_M):
+class LimitParams(Section):
     max_speed_mps: float = Field(gt=0)
     """Largest end-effector speed, m/s."""
     max_accel_mps2: float = Field(gt=0)
@@ -77,7 +75,7 @@ class LimitParams(_M):
     """Largest yaw rate, rad/s."""
 
 
-class RobotConfig(_M):
+class RobotConfig(Section):
     name: str
     """Config name (the file's stem)."""
     description: str = ""

@@ -38,10 +38,8 @@ __all__ = ["SeedPathConfig", "seed_path", "FlowWorld", "flow_world", "Rz", "yaw_
 _SEEDED: int | None = None  # the OMPL seed of this process, once set
 
 
-_Section = Section  # the shared config base (tasks/config_io.py)
 
-
-class SeedPathConfig(_Section):
+class SeedPathConfig(Section):
     planner: Literal["RRTConnect", "RRTstar", "BITstar"] = "RRTConnect"
     """OMPL planner used when the straight line is blocked (RRTstar / BITstar use the whole time limit)."""
     state_space: Literal["xyz_yaw", "se3"] = "xyz_yaw"

@@ -26,8 +26,8 @@ from tasks.bench.profiles import NoiseProfile, load_profile
 from tasks.bench.regions import in_shape, sample_in_shape
 from tasks.bench.tasks_gen import FOVY_DEG, object_radius, plan_tasks, sample_task
 from tasks.sim.objects import get_object, object_ids, sample_surface_points
-from tasks.sim.scenes import N_SCENES, N_TABLE_SCENES, footprints_on, make_scene
 from tasks.sim.render import K_from_fovy, apply_sensor, depth_png_bytes, png_bytes, render_views
+from tasks.sim.scenes import N_SCENES, N_TABLE_SCENES, footprints_on, make_scene
 from tasks.sim.world import OBJECT_BODY, build_world
 
 __all__ = ["generate_benchmark", "write_task", "DEPTH_SCALE"]

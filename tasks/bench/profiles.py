@@ -19,10 +19,8 @@ __all__ = ["NoiseProfile", "load_profile", "PROFILES"]
 PROFILES = ("clean", "realistic", "hard")
 
 
-_M = Section  # the shared config base (tasks/config_io.py)
 
-
-class SensorNoise(_M):
+class SensorNoise(Section):
     """RGB-D camera realism of the rendered object and scene views."""
 
     depth_noise_at_1m_m: float = Field(ge=0)
@@ -43,7 +41,7 @@ class SensorNoise(_M):
     """Std of additive RGB noise, in 0-255 units."""
 
 
-class EditorSceneErrors(_M):
+class EditorSceneErrors(Section):
     """Errors of the simulated image editor that change what is rendered (3-D level)."""
 
     object_scale_error: float = Field(ge=0, lt=1)
@@ -61,7 +59,7 @@ class EditorSceneErrors(_M):
     does not count as a failure)."""
 
 
-class EditorImageErrors(_M):
+class EditorImageErrors(Section):
     """Errors of the simulated image editor applied to the rendered goal image (2-D level)."""
 
     max_crop_fraction: float = Field(ge=0, lt=0.5)
@@ -88,7 +86,7 @@ class EditorImageErrors(_M):
     """JPEG re-compression quality range (100 = off)."""
 
 
-class MonoDepthErrors(_M):
+class MonoDepthErrors(Section):
     """The simulated monocular depth model: what a relative-depth network returns for the goal image."""
 
     kind: Literal["relative_inverse", "relative", "metric"]
@@ -107,7 +105,7 @@ class MonoDepthErrors(_M):
     """Sigma of the blur that smears depth edges, pixels."""
 
 
-class NoiseProfile(_M):
+class NoiseProfile(Section):
     """One benchmark noise profile."""
 
     name: str

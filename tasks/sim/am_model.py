@@ -31,7 +31,7 @@ from artifacts.geometry import quat_wxyz_from_matrix
 from tasks.config_io import Section
 
 __all__ = ["AMModelConfig", "ROTORS", "allocation_matrix", "am_mjcf", "compose_world", "AM_BASE", "AM_EE",
-           "FINGER_JOINTS", "ARM_JOINTS", "_Section"]
+           "FINGER_JOINTS", "ARM_JOINTS"]
 
 AM_BASE = "am_base"
 AM_EE = "am_ee"
@@ -42,10 +42,8 @@ FINGER_JOINTS = ("am_finger_l", "am_finger_r")
 ROTORS = ((-np.pi / 4, +1), (3 * np.pi / 4, +1), (np.pi / 4, -1), (-3 * np.pi / 4, -1))
 
 
-_Section = Section  # the shared config base (tasks/config_io.py)
 
-
-class AMModelConfig(_Section):
+class AMModelConfig(Section):
     link_mass_kg: float = Field(0.06, gt=0)
     """Mass of each of the first two arm links (3D-printed), kg; taken out of the base mass."""
     wrist_mass_kg: float = Field(0.05, gt=0)

@@ -26,13 +26,13 @@ import numpy as np
 from pydantic import Field
 
 from artifacts.geometry import inv_T, make_T, rotation_about_axis
-from tasks.sim.am_model import _Section
+from tasks.config_io import Section
 
 __all__ = ["ControllerConfig", "SE3Controller", "arm_fk_chain", "arm_ik", "base_target_from_ee", "yaw_of",
            "rot_log", "ReferenceTrajectory"]
 
 
-class ControllerConfig(_Section):
+class ControllerConfig(Section):
     kx: tuple[float, float, float] = (40.0, 40.0, 40.0)
     """Position gains per world axis, N/m."""
     kv: tuple[float, float, float] = (20.0, 20.0, 20.0)

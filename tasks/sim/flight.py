@@ -15,7 +15,8 @@ import numpy as np
 from pydantic import Field
 
 from artifacts.geometry import make_T, matrix_from_quat_wxyz, quat_wxyz_from_matrix
-from tasks.sim.am_model import AM_BASE, AM_EE, ARM_JOINTS, FINGER_JOINTS, _Section, allocation_matrix
+from tasks.config_io import Section
+from tasks.sim.am_model import AM_BASE, AM_EE, ARM_JOINTS, FINGER_JOINTS, allocation_matrix
 from tasks.sim.controllers import ControllerConfig, ReferenceTrajectory, SE3Controller, arm_ik, base_target_from_ee
 
 __all__ = ["RealismConfig", "FlightConfig", "AMSim", "Telemetry", "fly_placement", "judge_placement", "Goal",
@@ -24,7 +25,7 @@ __all__ = ["RealismConfig", "FlightConfig", "AMSim", "Telemetry", "fly_placement
 PHASES = ("settle", "track", "hold", "release", "retreat")
 
 
-class RealismConfig(_Section):
+class RealismConfig(Section):
     enabled: bool = True
     """Master switch of the knobs below (False: perfect state, ideal rotors, no wind)."""
     seed: int = 0
@@ -45,7 +46,7 @@ class RealismConfig(_Section):
     """Correlation time of the gusts, seconds."""
 
 
-class FlightConfig(_Section):
+class FlightConfig(Section):
     control_hz: float = Field(250.0, gt=0)
     """Base controller rate, Hz (a multiple of the physics step is used)."""
     arm_hz: float = Field(50.0, gt=0)
