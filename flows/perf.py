@@ -1,8 +1,8 @@
 """``aeroplace bench perf``: stage timings and orchestration overhead (a benchmark, not a test).
 
-Measures, on a toy task made on the fly (stages up to ``place_object``): the temporary Prefect server's start time, each stage
-called as a plain function, the same stages through Prefect (first run: computed; second: cache
-hits), and so the orchestration overhead per stage.
+Measures, on a toy task made on the fly (stages up to ``place_object``): the temporary Prefect
+server's start time, each stage called as a plain function, the same stages through Prefect (first
+run: computed; second: cache hits), and so the orchestration overhead per stage.
 """
 
 from __future__ import annotations

@@ -48,15 +48,15 @@ def run_stages(task_dir: str | Path, run_dir: str | Path, config: dict, until: s
     for st in stages:
         inputs = [str(task_dir) if i == SOURCE else refs[i] for i in st.inputs]
         t0 = time.perf_counter()
-        state, _ = run_stage_task(pipeline, st, run_dir, inputs, config, source_hash,
-                                  refresh=st.name in refresh, retry=config["retry"])
+        state = run_stage_task(pipeline, st, run_dir, inputs, config, source_hash,
+                               refresh=st.name in refresh, retry=config["retry"])
         if state.is_completed():
             try:
                 ref = store.adopt(ref_from_result(state.result()))
             except FileNotFoundError:
                 # The cache names an artifact that was deleted or changed since: recompute it.
-                state, _ = run_stage_task(pipeline, st, run_dir, inputs, config, source_hash,
-                                          refresh=True, retry=config["retry"])
+                state = run_stage_task(pipeline, st, run_dir, inputs, config, source_hash,
+                                       refresh=True, retry=config["retry"])
                 ref = store.adopt(ref_from_result(state.result())) if state.is_completed() else None
         if state.is_completed():
             refs[st.name] = ref.to_json()

@@ -125,8 +125,8 @@ def _stage_task(pipeline: str, stage: str, run_dir: str, inputs: list[Any], conf
 
 
 def run_stage_task(pipeline: str, stage: Stage, run_dir: Path, inputs: list[Any], config: dict,
-                   source_hash: str | None, refresh: bool, retry: dict) -> tuple[Any, str]:
-    """Submit one stage as a Prefect task; returns (final Prefect state, cache key)."""
+                   source_hash: str | None, refresh: bool, retry: dict) -> Any:
+    """Submit one stage as a Prefect task; returns its final Prefect state."""
     hashes = [source_hash if name == SOURCE else x["hash"] for name, x in zip(stage.inputs, inputs)]
     section_json = canonical_json({k: config[k] for k in stage.config})
     key = stage_cache_key(stage.name, stage.version, hashes, section_json)
@@ -139,8 +139,7 @@ def run_stage_task(pipeline: str, stage: Stage, run_dir: Path, inputs: list[Any]
         retry_condition_fn=_retry_only_transient,
         refresh_cache=refresh,
     )
-    state = t(pipeline, stage.name, str(run_dir), inputs, config, key, return_state=True)
-    return state, key
+    return t(pipeline, stage.name, str(run_dir), inputs, config, key, return_state=True)
 
 
 def ref_from_result(result: Any) -> ArtifactRef:
