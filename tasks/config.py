@@ -94,17 +94,28 @@ class SegmentConfig(Section):
     grabcut_iterations: int = Field(3, ge=0)
     """cv2.grabCut iterations refining the depth mask by colour (0 disables the refinement)."""
     change_threshold: float = Field(25.0, gt=0)
-    """Lab colour distance between the registered goal and the scene above which a pixel has changed."""
-    hist_bins: tuple[int, int] = (30, 32)
-    """Hue and saturation bins of the object's appearance histogram."""
-    min_similarity: float = Field(0.35, ge=0, le=1)
-    """A changed region whose histogram similarity (1 - Bhattacharyya distance) to the object is below
-    this is not the object (e.g. another object's texture changed by the editor)."""
-    whole_region_similarity: float = Field(0.8, ge=0, le=2)
-    """The whole changed region around the object-coloured pixels is taken as the object when its histogram
-    similarity is at least this fraction of theirs (nothing recoloured merged in)."""
-    backproject_threshold: float = Field(0.05, ge=0, le=1)
-    """Within the chosen region, pixels whose normalised back-projection is below this are dropped."""
+    """Upper bound of the Lab distance (goal vs scene, after colour normalisation) above which a pixel has
+    changed; the threshold used is ``change_noise_factor`` x the image's 75th-percentile distance, clipped
+    to [change_min_threshold, change_threshold]: dark or low-contrast scenes get a lower one."""
+    change_min_threshold: float = Field(8.0, gt=0)
+    """Lower bound of the adaptive change threshold (Lab distance)."""
+    change_noise_factor: float = Field(5.0, gt=0)
+    """Adaptive change threshold = this x the 75th-percentile goal-vs-scene distance (mostly noise)."""
+    palette_size: int = Field(8, ge=1, le=32)
+    """Colours (k-means clusters in Lab) of the object's appearance model from the object view."""
+    lightness_weight: float = Field(0.4, ge=0, le=1)
+    """Weight of Lab lightness against a, b in colour distances: shading changes lightness most."""
+    colour_tau: float = Field(16.0, gt=0)
+    """A goal pixel looks like the object when its weighted Lab distance to the nearest palette colour is
+    below this (and below its distance to the scene's colour at that pixel)."""
+    min_similarity: float = Field(0.3, ge=0, le=1)
+    """A candidate whose palette histogram's Bhattacharyya coefficient with the object's is below this is
+    not the object (e.g. another object's texture changed by the editor)."""
+    grabcut_goal_iterations: int = Field(4, ge=0)
+    """cv2.grabCut iterations growing the goal candidate into the object's whole outline (0 disables)."""
+    max_growth: float = Field(2.0, gt=1)
+    """The grown goal mask is dropped (the candidate kept) when it exceeds both this x the object's expected
+    pixel area there and this x the candidate: it spread into a same-coloured neighbour."""
 
 
 class EstimateDepthConfig(Section):

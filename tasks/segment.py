@@ -6,9 +6,10 @@ centre, refined by colour with ``cv2.grabCut``.
 
 Goal image (registered onto the scene grid): editors alter other objects' textures too
 (DESIGN.md section 8), so "changed" is not "the placed object". Candidates are the pixels that
-changed *and* look like the object (its hue-saturation histogram from the object view, back-projected);
-each connected candidate is scored by its histogram similarity, look-alikes below a threshold are
-rejected. Shadows change but do not look like the object, so they drop out.
+changed *and* look like the object (its colour palette from the object view); each connected
+candidate is scored by its palette similarity and by how well its size fits the object's expected
+size at that depth, look-alikes below a threshold are rejected, and the best is grown into the whole
+outline with grabCut. Shadows change but are better explained by the darkened scene, so they drop out.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from artifacts.inputs import TaskInputs
 from tasks.config import SegmentConfig
 from tasks.errors import SegmentationFailed
 
-__all__ = ["segment", "segment_object_view", "segment_goal", "fit_support_plane", "hs_histogram"]
+__all__ = ["segment", "segment_object_view", "segment_goal", "fit_support_plane", "colour_palette", "change_mask"]
 
 
 def fit_support_plane(P_world: np.ndarray, cfg: SegmentConfig, rng: np.random.Generator) -> tuple[np.ndarray, float]:
@@ -57,7 +58,8 @@ def fit_support_plane(P_world: np.ndarray, cfg: SegmentConfig, rng: np.random.Ge
     return normal, float(normal @ centre)
 
 
-def horizontal_planes(P_world: np.ndarray, cfg: SegmentConfig, rng: np.random.Generator) -> list[tuple[np.ndarray, float]]:
+def horizontal_planes(P_world: np.ndarray, cfg: SegmentConfig,
+                      rng: np.random.Generator) -> list[tuple[np.ndarray, float]]:
     """Up to ``cfg.max_planes`` near-horizontal planes (n, d), found one after another by RANSAC, each
     holding at least 2% of the points (floor, stand top, a flat object top, ...)."""
     planes, rest = [], P_world
@@ -172,17 +174,61 @@ def segment_object_view(task: TaskInputs, cfg: SegmentConfig) -> tuple[np.ndarra
     return refined, iou, "depth-plane+grabcut"
 
 
-def hs_histogram(rgb: np.ndarray, mask: np.ndarray, bins: tuple[int, int]) -> np.ndarray:
-    """Normalised (sum 1) hue-saturation histogram (bins) float32 of ``rgb`` (H, W, 3) under ``mask`` (H, W)."""
+def normalise_colour(goal: np.ndarray, scene: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(H, W, 3) uint8: the registered goal mapped into the scene's colours.
+
+    Editors shift brightness and colour globally (DESIGN.md section 8); a per-channel gain and offset,
+    fitted robustly (three rounds of least squares dropping large residuals) on every 7th covered pixel,
+    undoes that, so the change test and the colour model compare like with like. The placed object
+    and recoloured regions are a small part of the image and fall out as residuals."""
+    g = goal.reshape(-1, 3).astype(np.float32)
+    s = scene.reshape(-1, 3).astype(np.float32)
+    idx = np.flatnonzero(valid.reshape(-1))[::7]
+    out = g.copy()
+    for c in range(3):
+        x, y = g[idx, c], s[idx, c]
+        keep = np.ones(len(x), bool)
+        for _ in range(3):
+            if keep.sum() < 10:
+                break
+            a, b = np.linalg.lstsq(np.stack([x[keep], np.ones(int(keep.sum()))], 1), y[keep], rcond=None)[0]
+            r = np.abs(a * x + b - y)
+            keep = r < max(3.0 * float(np.median(r)), 4.0)
+        out[:, c] = a * g[:, c] + b
+    return np.clip(out, 0, 255).reshape(goal.shape).astype(np.uint8)
+
+
+def _weighted_lab(rgb: np.ndarray, lightness_weight: float) -> np.ndarray:
+    """(H, W, 3) float32 Lab (OpenCV 8-bit scaling) with L multiplied by ``lightness_weight``."""
     import cv2
 
-    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
-    hist = cv2.calcHist([hsv], [0, 1], mask.astype(np.uint8), list(bins), [0, 180, 0, 256])
-    return (hist / max(float(hist.sum()), 1e-9)).astype(np.float32)
+    lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB).astype(np.float32)
+    lab[..., 0] *= lightness_weight
+    return lab
 
 
-def _change_mask(goal: np.ndarray, scene: np.ndarray, valid: np.ndarray, cfg: SegmentConfig) -> np.ndarray:
-    """(H, W) bool: covered pixels where the registered goal's Lab colour differs from the scene's."""
+def colour_palette(rgb: np.ndarray, mask: np.ndarray, cfg: SegmentConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The object's appearance: (K, 3) weighted-Lab cluster centres and (K,) their pixel shares (sum 1).
+
+    k-means (seeded, k-means++) over the mask eroded by one pixel, so background bleeding in at the
+    outline does not become an object colour."""
+    import cv2
+
+    inner = cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    X = _weighted_lab(rgb, cfg.lightness_weight)[inner if inner.sum() >= 50 else mask]
+    k = min(cfg.palette_size, len(X))
+    cv2.setRNGSeed(0)
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.5)
+    _, labels, centres = cv2.kmeans(np.ascontiguousarray(X), k, None, crit, 3, cv2.KMEANS_PP_CENTERS)
+    share = np.bincount(labels.ravel(), minlength=k).astype(np.float64)
+    return centres, share / share.sum()
+
+
+def change_mask(goal: np.ndarray, scene: np.ndarray, valid: np.ndarray, cfg: SegmentConfig) -> np.ndarray:
+    """(H, W) bool: covered pixels where the (colour-normalised) goal's Lab colour differs from the scene's.
+
+    The threshold adapts to the image's noise (resampling, JPEG, blur): most pixels are unchanged, so
+    the 75th percentile of the distance measures that noise."""
     import cv2
 
     # Blur first: the warp resamples the goal, so single-pixel texture edges differ slightly everywhere.
@@ -190,8 +236,12 @@ def _change_mask(goal: np.ndarray, scene: np.ndarray, valid: np.ndarray, cfg: Se
     s = cv2.cvtColor(cv2.GaussianBlur(scene, (5, 5), 0), cv2.COLOR_RGB2LAB).astype(np.float32)
     diff = np.linalg.norm(g - s, axis=-1)
     inner = cv2.erode(valid.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
-    changed = (diff > cfg.change_threshold) & inner
-    changed = cv2.morphologyEx(changed.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    if not inner.any():
+        return inner
+    thr = float(np.clip(cfg.change_noise_factor * np.percentile(diff[inner], 75),
+                        cfg.change_min_threshold, cfg.change_threshold))
+    changed = ((diff > thr) & inner).astype(np.uint8)
+    changed = cv2.morphologyEx(changed, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     return cv2.morphologyEx(changed, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0
 
 
@@ -204,73 +254,131 @@ def _shadow_mask(goal: np.ndarray, scene: np.ndarray) -> np.ndarray:
     return (mean < 0.92) & (ratio.max(axis=-1) - ratio.min(axis=-1) < 0.12 * mean)
 
 
-def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarray, scene_rgb: np.ndarray,
-                 cfg: SegmentConfig) -> tuple[np.ndarray, float]:
-    """Placed-object mask (H, W) bool on the scene grid and its confidence (the histogram similarity).
+def expected_area_m2(task: TaskInputs, obj_mask: np.ndarray) -> float | None:
+    """The object's apparent area in the object view, metres^2 (mask pixels x (median depth / f)^2), or
+    None without valid depth under the mask. Seen from the scene camera at depth z it covers about
+    ``area * (f / z)^2`` pixels (the view angle and the editor's size error change that by < 2x)."""
+    d = task.object_view.depth
+    z = d[obj_mask & np.isfinite(d) & (d > 0)]
+    if len(z) == 0:
+        return None
+    f = float(np.sqrt(task.K[0, 0] * task.K[1, 1]))
+    return float(obj_mask.sum() * (np.median(z) / f) ** 2)
 
-    Candidates are the pixels that changed (goal vs scene), are not a cast shadow, and look like the
-    object (its hue-saturation histogram, back-projected). A changed region alone can hold the object *and*
-    a neighbour whose texture the editor altered (an object put into a recoloured tray); the
-    appearance gate splits them. Each connected candidate is scored by its histogram similarity to the
-    object times the square root of its area; look-alikes below ``min_similarity`` are rejected.
+
+def _grow_goal_candidate(goal: np.ndarray, seed: np.ndarray, changed: np.ndarray, iterations: int) -> np.ndarray:
+    """Grow the candidate ``seed`` (H, W) bool into the object's outline with cv2.grabCut in a window
+    around it: the colour model is learnt from the goal image itself (the object as lit there), pixels
+    that did not change are sure background, the eroded seed sure foreground. Returns the connected
+    part holding the seed."""
+    import cv2
+
+    ys, xs = np.nonzero(seed)
+    h, w = seed.shape
+    bh, bw = ys.max() - ys.min() + 1, xs.max() - xs.min() + 1
+    win = np.s_[max(ys.min() - bh, 0):min(ys.max() + bh + 1, h), max(xs.min() - bw, 0):min(xs.max() + bw + 1, w)]
+    sd, ch = seed[win].astype(np.uint8), cv2.dilate(changed[win].astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    near = cv2.dilate(sd, np.ones((9, 9), np.uint8), iterations=2) > 0
+    gc = np.full(sd.shape, cv2.GC_BGD, np.uint8)
+    gc[ch] = cv2.GC_PR_BGD
+    gc[ch & near] = cv2.GC_PR_FGD
+    sure = cv2.erode(sd, np.ones((3, 3), np.uint8)) > 0
+    gc[sure if sure.sum() >= 5 else sd > 0] = cv2.GC_FGD
+    bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
+    cv2.setRNGSeed(0)  # grabCut's GMM initialisation uses OpenCV's RNG: keep the stage deterministic
+    try:
+        cv2.grabCut(np.ascontiguousarray(goal[win][..., ::-1]), gc, None, bgd, fgd, iterations, cv2.GC_INIT_WITH_MASK)
+    except cv2.error:  # a degenerate window (one colour everywhere): the candidate is the answer
+        return seed
+    grown = np.zeros_like(seed)
+    grown[win] = (gc == cv2.GC_FGD) | (gc == cv2.GC_PR_FGD)
+    _, labels = cv2.connectedComponents(grown.astype(np.uint8), connectivity=8)
+    ids, counts = np.unique(labels[seed & grown], return_counts=True)
+    return labels == ids[np.argmax(counts)] if len(ids) else seed
+
+
+def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarray, scene_rgb: np.ndarray,
+                 cfg: SegmentConfig, area_m2: float | None = None,
+                 scene_depth: np.ndarray | None = None, f_px: float | None = None) -> tuple[np.ndarray, float]:
+    """Placed-object mask (H, W) bool on the scene grid and its confidence (palette similarity in [0, 1]).
+
+    1. The goal is colour-normalised to the scene and compared with it: changed pixels (adaptive threshold).
+    2. The object's palette (k-means in lightness-weighted Lab) from the object view. A changed pixel
+       is a candidate when it is nearer a palette colour than ``colour_tau`` *and* nearer the palette
+       than the scene's own colour there (a cast shadow is better explained by the scene, darker), and
+       is not a shadow unless it matches the palette closely.
+    3. Each connected candidate is scored by the Bhattacharyya coefficient of its palette histogram with
+       the object's (a recoloured neighbour matches at most part of the palette; below
+       ``min_similarity`` it is rejected), times the square root of its area, times how well that area
+       fits the object's expected pixel area at the scene depth there (when ``area_m2`` is given).
+    4. The best is grown with grabCut into the whole outline (shaded and achromatic parts the palette
+       misses), unless that spreads into a same-coloured neighbour (``max_growth``), and holes are filled.
 
     Args:
         reg: the goal image registered onto the scene grid.
         obj_rgb, obj_mask: (H, W, 3) uint8 object view and (H, W) bool object mask (the appearance model).
         scene_rgb: (H, W, 3) uint8 scene before placement.
+        area_m2: the object's apparent area (``expected_area_m2``); with ``scene_depth`` (H, W) metres and
+            ``f_px`` (focal length, px) it gives the size prior. None: no size prior.
     """
     import cv2
 
-    obj_hist = hs_histogram(obj_rgb, obj_mask, cfg.hist_bins)
-    changed = _change_mask(reg.rgb, scene_rgb, reg.valid, cfg) & ~_shadow_mask(reg.rgb, scene_rgb)
-    hsv = cv2.cvtColor(reg.rgb, cv2.COLOR_RGB2HSV)
-    # calcBackProject writes the bin values into an 8-bit image: scale the peak bin to 255 first, or every
-    # value of the (sum-1) histogram truncates to 0. ``back`` is then in [0, 1] relative to the peak bin.
-    peak = (obj_hist * (255.0 / max(float(obj_hist.max()), 1e-12))).astype(np.float32)
-    back = cv2.calcBackProject([hsv], [0, 1], peak, [0, 180, 0, 256], scale=1).astype(np.float32) / 255.0
-    looks = cv2.GaussianBlur((back > cfg.backproject_threshold).astype(np.float32), (5, 5), 0) > 0.5
-    cand = changed & looks
-    # Close small gaps (markings, specular spots the histogram misses), but never beyond the changed area.
-    cand = (cv2.morphologyEx(cand.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0) & changed
+    goal = normalise_colour(reg.rgb, scene_rgb, reg.valid)
+    changed = change_mask(goal, scene_rgb, reg.valid, cfg)
+    centres, share = colour_palette(obj_rgb, obj_mask, cfg)
+    lab_goal = _weighted_lab(goal, cfg.lightness_weight)
+    d_all = np.linalg.norm(lab_goal[..., None, :] - centres, axis=-1)  # (H, W, K)
+    d_obj, nearest = d_all.min(axis=-1), d_all.argmin(axis=-1)
+    d_scene = np.linalg.norm(lab_goal - _weighted_lab(scene_rgb, cfg.lightness_weight), axis=-1)
+    looks = (d_obj < cfg.colour_tau) & (d_obj < d_scene)
+    cand = changed & looks & ~(_shadow_mask(goal, scene_rgb) & (d_obj > 0.5 * cfg.colour_tau))
+    cand = cv2.morphologyEx(cand.astype(np.uint8), cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
+    cand = (cv2.morphologyEx(cand, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0) & changed
     n, labels, stats, _ = cv2.connectedComponentsWithStats(cand.astype(np.uint8), connectivity=8)
-    best, best_score, best_sim, rejected = None, -1.0, 0.0, []
+    best, best_score, best_sim, best_expected, rejected = None, -1.0, 0.0, None, []
     for i in range(1, n):
         area = int(stats[i, cv2.CC_STAT_AREA])
         if area < cfg.min_area_px:
             continue
         region = labels == i
-        sim = 1.0 - float(cv2.compareHist(obj_hist, hs_histogram(reg.rgb, region, cfg.hist_bins),
-                                          cv2.HISTCMP_BHATTACHARYYA))
+        q = np.bincount(nearest[region & looks], minlength=len(share)).astype(np.float64)
+        sim = float(np.sqrt(share * q / max(q.sum(), 1.0)).sum())
         if sim < cfg.min_similarity:
             rejected.append(f"{area} px at similarity {sim:.2f}")
             continue
-        score = sim * np.sqrt(area)
+        fit, expected = 1.0, None
+        if area_m2 is not None and scene_depth is not None and f_px is not None:
+            z = scene_depth[region]
+            z = z[np.isfinite(z) & (z > 0)]
+            if len(z):
+                expected = area_m2 * (f_px / float(np.median(z))) ** 2
+                fit = 0.3 + float(np.exp(-abs(np.log(area / expected))))
+        score = sim * np.sqrt(area) * fit
         if score > best_score:
-            best, best_score, best_sim = region, score, sim
+            best, best_score, best_sim, best_expected = region, score, sim, expected
     if best is None:
         why = f"; rejected look-alike regions: {', '.join(rejected)}" if rejected else ""
         raise SegmentationFailed(f"no changed region of the goal image looks like the object "
                                  f"({int(changed.sum())} changed px, {n - 1} object-coloured changed regions){why}")
-    # The colour gate loses the object's shaded or achromatic parts. When the changed region holding the
-    # candidate looks like the object as a whole (no recoloured neighbour merged into it), take all of it.
-    _, ch_labels = cv2.connectedComponents(changed.astype(np.uint8), connectivity=8)
-    ids, counts = np.unique(ch_labels[best], return_counts=True)
-    whole = ch_labels == ids[np.argmax(counts)]
-    whole_sim = 1.0 - float(cv2.compareHist(obj_hist, hs_histogram(reg.rgb, whole, cfg.hist_bins),
-                                            cv2.HISTCMP_BHATTACHARYYA))
-    if whole_sim >= cfg.whole_region_similarity * best_sim:
-        best = whole
+    mask = best
+    if cfg.grabcut_goal_iterations > 0:
+        grown = _grow_goal_candidate(goal, best, changed, cfg.grabcut_goal_iterations)
+        spread = best_expected is not None and grown.sum() > cfg.max_growth * max(best_expected, best.sum())
+        mask = best if spread else grown
     # Fill holes inside the object's outline (markings of another colour on its surface).
-    contours, _ = cv2.findContours(best.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    filled = np.zeros(best.shape, np.uint8)
+    contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    filled = np.zeros(mask.shape, np.uint8)
     cv2.drawContours(filled, contours, -1, 1, thickness=-1)
-    return (filled > 0) & changed, float(best_sim)
+    return filled > 0, best_sim
 
 
 def segment(reg: GoalRegistration, task: TaskInputs, cfg: SegmentConfig) -> Masks:
     """Object mask in the object view and placed-object mask in the registered goal image."""
     obj_mask, obj_conf, obj_method = segment_object_view(task, cfg)
-    goal_mask, goal_conf = segment_goal(reg, task.object_view.rgb, obj_mask, task.scene_view.rgb, cfg)
+    f_px = float(np.sqrt(task.K[0, 0] * task.K[1, 1]))
+    goal_mask, goal_conf = segment_goal(reg, task.object_view.rgb, obj_mask, task.scene_view.rgb, cfg,
+                                        area_m2=expected_area_m2(task, obj_mask),
+                                        scene_depth=task.scene_view.depth, f_px=f_px)
     return Masks(obj_mask=obj_mask, goal_mask=goal_mask, obj_confidence=float(obj_conf),
                  goal_confidence=goal_conf, method=f"{obj_method}+appearance-change",
                  obj_rgb=task.object_view.rgb, goal_rgb=reg.rgb)
