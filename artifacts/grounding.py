@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -205,7 +205,7 @@ class ContactFootprint:
 class Placement:
     """``place_object``: the real object geometry in the gripper and set on the footprint."""
 
-    SCHEMA = "2"
+    SCHEMA = "3"
 
     T_world_ee: np.ndarray
     """(4, 4) float64 current end-effector pose from the AM pose, joints and forward kinematics."""
@@ -224,6 +224,14 @@ class Placement:
     """(C, 3) float64 world metres: the contact footprint it was set on (copied for the preview)."""
     grounding: str
     """contact | centroid: what the object's xy was set over (footprint centre, or P_obj_gen's centroid)."""
+    silhouette_shift: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """(3,) float64 world metres: in-plane shift applied by the silhouette fit (zeros when not applied)."""
+    silhouette_iou: float = float("nan")
+    """IoU of the placed object's projected outline with the goal mask (after the fit; NaN: not run)."""
+    silhouette_iou_start: float = float("nan")
+    """The same before the fit (the footprint placement); NaN when the fit was not run."""
+    silhouette_applied: bool = False
+    """Whether the silhouette fit moved the object (refine: silhouette, and its IoU reached the minimum)."""
 
     def previews(self) -> dict[str, np.ndarray]:
         return {"placement": scatter_render([(self.P_contact, (40, 200, 40)), (self.P_obj_grip, (220, 40, 40)),

@@ -208,6 +208,14 @@ class PlaceObjectConfig(Section):
     anchor: Literal["rect_centre", "centroid"] = "rect_centre"
     """Which xy point of the real object goes over the target: the centre of its minimum-area bounding
     rectangle on the support plane (robust to the one-sided view) or its point centroid."""
+    refine: Literal["silhouette", "none"] = "silhouette"
+    """``silhouette``: then slide the object over the plane until its projected outline best matches the
+    goal mask (tasks/silhouette.py; removes the monocular depth's error along the rays). ``none``: the
+    footprint placement as is."""
+    silhouette_search_m: float = Field(0.06, gt=0, le=0.3)
+    """Half-width of the in-plane square searched by the silhouette fit, metres."""
+    min_silhouette_iou: float = Field(0.4, ge=0, le=1)
+    """The fit is used only when its best IoU reaches this (a poor goal mask says nothing reliable)."""
 
 
 # Stage sections that live beside their stage.

@@ -16,6 +16,10 @@ exactly on the support plane, and its anchor lies over the target in the plane:
   exactly the true centre). ``anchor: centroid`` takes the point centroid instead.
 - target: the footprint centre (``grounding="contact"``, the paper) or the centroid of ``P_obj_gen``
   projected on the plane (``grounding="centroid"``, the ablation).
+
+With ``refine: silhouette`` the object is then slid over the plane until its projected outline
+matches the goal mask best (tasks/silhouette.py): the mask is sharp in the image, while
+``P_obj_gen`` inherits the monocular depth's error along the camera rays.
 """
 
 from __future__ import annotations
@@ -23,10 +27,11 @@ from __future__ import annotations
 import numpy as np
 
 from artifacts.geometry import inv_T, make_T, rotation_about_axis, transform_points
-from artifacts.grounding import Clouds, ContactFootprint, Placement
+from artifacts.grounding import Clouds, ContactFootprint, Masks, Placement
 from artifacts.inputs import TaskInputs
 from tasks.config import PlaceObjectConfig
 from tasks.robot import T_world_ee_from_joints, load_robot
+from tasks.silhouette import fit_silhouette, silhouette_iou
 
 __all__ = ["place_object", "grip_transform", "plane_basis", "anchor_in_plane", "principal_yaw"]
 
@@ -69,9 +74,11 @@ def principal_yaw(P: np.ndarray, n: np.ndarray) -> float:
     return a - np.pi if a > np.pi / 2 else a + np.pi if a <= -np.pi / 2 else a
 
 
-def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, cfg: PlaceObjectConfig,
-                 grounding: str = "contact") -> Placement:
-    """Set the real object (P_obj, moved to the gripper) on the footprint; see the module docstring."""
+def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: Masks | None,
+                 cfg: PlaceObjectConfig, grounding: str = "contact") -> Placement:
+    """Set the real object (P_obj, moved to the gripper) on the footprint; see the module docstring.
+
+    ``masks`` (the goal mask) is needed only by ``refine: silhouette``; None skips the fit."""
     if grounding not in ("contact", "centroid"):
         raise ValueError(f"grounding must be 'contact' or 'centroid', got {grounding!r}")
     T_world_ee, T_move = grip_transform(task)
@@ -92,6 +99,20 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, cfg: Pl
     c_goal = t_plane + t_normal
     T_world_obj_goal = make_T(R_yaw @ T_world_obj_grip[:3, :3], c_goal)
     P_goal = transform_points(T_world_obj_goal @ inv_T(T_world_obj_grip), P_grip)
+    shift, iou, iou0, applied = np.zeros(3), float("nan"), float("nan"), False
+    if cfg.refine == "silhouette" and masks is not None and masks.goal_mask.any():
+        base = anchor_in_plane(P_goal, n, cfg.anchor) + fp.height_m * n
+        view = task.scene_view
+        fit = fit_silhouette(P_goal, base, n, masks.goal_mask, task.K, view.T_world_cam, view.depth,
+                             search_m=cfg.silhouette_search_m)
+        iou0 = fit.iou_start
+        if fit.iou >= cfg.min_silhouette_iou:
+            shift, applied = fit.shift, True
+            T_world_obj_goal = T_world_obj_goal.copy()
+            T_world_obj_goal[:3, 3] += shift
+            P_goal = P_goal + shift
+        iou = silhouette_iou(P_goal, masks.goal_mask, task.K, view.T_world_cam, view.depth)
     return Placement(T_world_ee=T_world_ee, P_obj_grip=P_grip, T_world_obj_grip=T_world_obj_grip,
                      T_world_obj_goal=T_world_obj_goal, P_obj_goal=P_goal, yaw_correction_rad=yaw,
-                     P_contact=fp.P_contact, grounding=grounding)
+                     P_contact=fp.P_contact, grounding=grounding, silhouette_shift=shift,
+                     silhouette_iou=float(iou), silhouette_iou_start=float(iou0), silhouette_applied=applied)

@@ -30,7 +30,7 @@ def _setup(rng, grasp_yaw=0.0):
 def test_grip_transform_round_trip():
     rng = np.random.default_rng(0)
     task, clouds, fp = _setup(rng)
-    out = place_object(fp, clouds, task, PlaceObjectConfig())
+    out = place_object(fp, clouds, task, None, PlaceObjectConfig())
     T_ee, T_move = grip_transform(task)
     np.testing.assert_allclose(out.T_world_ee, T_ee)
     # Back from the gripper to where the object view saw it.
@@ -47,7 +47,7 @@ def test_grip_transform_round_trip():
 def test_rests_on_plane_over_footprint_centre(grasp_yaw):
     rng = np.random.default_rng(0)
     task, clouds, fp = _setup(rng, grasp_yaw)
-    out = place_object(fp, clouds, task, PlaceObjectConfig())
+    out = place_object(fp, clouds, task, None, PlaceObjectConfig())
     assert out.P_obj_goal[:, 2].min() == pytest.approx(0.75, abs=0.002)
     # Orientation consistency: the goal keeps the gripped orientation.
     np.testing.assert_allclose(out.T_world_obj_goal[:3, :3], out.T_world_obj_grip[:3, :3], atol=1e-12)
@@ -63,15 +63,15 @@ def test_rests_on_plane_over_footprint_centre(grasp_yaw):
 def test_centroid_grounding_and_yaw_alignment():
     rng = np.random.default_rng(0)
     task, clouds, fp = _setup(rng, grasp_yaw=0.3)
-    out = place_object(fp, clouds, task, PlaceObjectConfig(yaw="align_to_generated"), grounding="centroid")
+    out = place_object(fp, clouds, task, None, PlaceObjectConfig(yaw="align_to_generated"), grounding="centroid")
     # anchor "centroid": the real cloud's centroid goes over P_obj_gen's centroid.
-    out = place_object(fp, clouds, task, PlaceObjectConfig(yaw="align_to_generated", anchor="centroid"),
+    out = place_object(fp, clouds, task, None, PlaceObjectConfig(yaw="align_to_generated", anchor="centroid"),
                        grounding="centroid")
     np.testing.assert_allclose(out.P_obj_goal[:, :2].mean(axis=0), clouds.P_obj_gen[:, :2].mean(axis=0), atol=1e-9)
     assert out.P_obj_goal[:, 2].min() == pytest.approx(0.75, abs=0.002)
     assert abs(out.yaw_correction_rad) > 0.05  # turned back towards the generated object's axes
     with pytest.raises(ValueError, match="grounding must be"):
-        place_object(fp, clouds, task, PlaceObjectConfig(), grounding="bogus")
+        place_object(fp, clouds, task, None, PlaceObjectConfig(), grounding="bogus")
 
 
 def test_toy_task_end_to_end_through_place_object(tmp_path, prefect_harness):

@@ -1,0 +1,137 @@
+"""Silhouette fit: slide the real object over its support plane until its outline matches the goal mask.
+
+The footprint from the goal image's monocular depth puts the object a few centimetres off along the
+camera rays (the depth model's warp), while the goal mask itself is sharp in the image. So the
+placement is refined in the image: the real object's points, resting on the support plane, are
+projected into the scene camera, their convex hull is the predicted silhouette, and the in-plane
+translation that maximises its IoU with the goal mask wins. Editors draw the object slightly larger
+or smaller and turned (DESIGN.md section 8), so scale (about the object's base point on the plane)
+and yaw are searched too, but only the translation is used: the real object keeps its own size and
+its gripper orientation. Scene surfaces nearer the camera than the object hide part of its
+silhouette in the goal image; such pixels are left out of both intersection and union.
+
+Frames: points in world metres; ``T_world_cam`` the scene camera (OpenCV axes); pixels on the scene grid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from artifacts.geometry import inv_T, rotation_about_axis, transform_points
+
+__all__ = ["SilhouetteFit", "fit_silhouette", "silhouette_iou"]
+
+
+@dataclass(frozen=True)
+class SilhouetteFit:
+    shift: np.ndarray
+    """(3,) world metres, in the support plane: move the object by this."""
+    iou: float
+    """IoU of the predicted silhouette with the goal mask at the optimum (visible pixels only)."""
+    iou_start: float
+    """The same at the starting placement (zero shift, scale 1, no turn)."""
+    scale: float
+    """Scale of the depicted object relative to the real one at the optimum (not applied)."""
+    yaw_rad: float
+    """Turn of the depicted object about the normal at the optimum (not applied)."""
+
+
+class _Scorer:
+    """IoU of the hull of projected points with a mask, inside a window around both (fast for many calls)."""
+
+    def __init__(self, mask: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, scene_depth: np.ndarray):
+        self.mask, self.K, self.T_cam_world, self.depth = mask, K, inv_T(T_world_cam), scene_depth
+        ys, xs = np.nonzero(mask)
+        self.box = (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1)
+
+    def __call__(self, P_world: np.ndarray) -> float:
+        import cv2
+
+        P = transform_points(self.T_cam_world, P_world)
+        P = P[P[:, 2] > 1e-3]
+        if len(P) < 3:
+            return 0.0
+        uv = (P[:, :2] / P[:, 2:3]) * np.array([self.K[0, 0], self.K[1, 1]]) + self.K[:2, 2]
+        h, w = self.mask.shape
+        x0 = int(max(min(self.box[0], np.floor(uv[:, 0].min())) - 2, 0))
+        y0 = int(max(min(self.box[1], np.floor(uv[:, 1].min())) - 2, 0))
+        x1 = int(min(max(self.box[2], np.ceil(uv[:, 0].max())) + 2, w))
+        y1 = int(min(max(self.box[3], np.ceil(uv[:, 1].max())) + 2, h))
+        if x1 <= x0 or y1 <= y0:
+            return 0.0
+        hull = cv2.convexHull(np.round(uv - [x0, y0]).astype(np.int32))
+        pred = np.zeros((y1 - y0, x1 - x0), np.uint8)
+        cv2.fillConvexPoly(pred, hull, 1)
+        pred = pred > 0
+        m = self.mask[y0:y1, x0:x1]
+        d = self.depth[y0:y1, x0:x1]
+        # Scene surfaces clearly nearer than the object's nearest point hide it in the goal image.
+        hidden = (d > 0) & (d < float(P[:, 2].min()) - 0.02) & ~m
+        pred &= ~hidden
+        union = np.count_nonzero(pred | m)
+        return float(np.count_nonzero(pred & m) / union) if union else 0.0
+
+
+def silhouette_iou(P_world: np.ndarray, mask: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
+                   scene_depth: np.ndarray) -> float:
+    """IoU of the convex hull of ``P_world`` (N, 3) projected into the camera with ``mask`` (H, W) bool."""
+    return _Scorer(mask, K, T_world_cam, scene_depth)(P_world)
+
+
+def fit_silhouette(P_goal: np.ndarray, base: np.ndarray, n: np.ndarray, mask: np.ndarray, K: np.ndarray,
+                   T_world_cam: np.ndarray, scene_depth: np.ndarray, search_m: float = 0.06,
+                   scales: tuple[float, ...] = (0.8, 0.9, 1.0, 1.1, 1.2),
+                   yaws_deg: tuple[float, ...] = (-10.0, -5.0, 0.0, 5.0, 10.0), max_points: int = 600) -> SilhouetteFit:
+    """The in-plane shift of ``P_goal`` that best matches ``mask``; see the module docstring.
+
+    Coarse to fine: a 1 cm grid over +-``search_m`` at scale 1, then scale x yaw x a 5 mm grid around
+    the best, then a 2 mm grid. Deterministic.
+
+    Args:
+        P_goal: (N, 3) world metres, the real object resting on the plane.
+        base: (3,) its base point on the plane (scale and yaw are about it).
+        n: (3,) unit support normal.
+        mask: (H, W) bool goal mask on the scene grid; K (3, 3); T_world_cam (4, 4) scene camera;
+            scene_depth (H, W) metres (0 = invalid).
+    """
+    from tasks.place_object import plane_basis
+
+    if len(P_goal) > max_points:  # the hull needs the outline, not every point
+        P_goal = P_goal[np.linspace(0, len(P_goal) - 1, max_points).astype(int)]
+    score = _Scorer(mask, K, T_world_cam, scene_depth)
+    e1, e2 = plane_basis(n)
+    rel = P_goal - base
+    poses = {}
+
+    def shaped(s: float, yaw: float) -> np.ndarray:
+        key = (s, yaw)
+        if key not in poses:
+            poses[key] = base + s * rel @ rotation_about_axis(n, np.radians(yaw)).T
+        return poses[key]
+
+    def best_on_grid(P: np.ndarray, centre: np.ndarray, half: float, step: float) -> tuple[float, np.ndarray]:
+        k = np.arange(-half, half + 1e-9, step)
+        best = (-1.0, centre)
+        for a in k:
+            for b in k:
+                t = centre + a * e1 + b * e2
+                v = score(P + t)
+                if v > best[0]:
+                    best = (v, t)
+        return best
+
+    iou0 = score(P_goal)
+    iou, t = best_on_grid(shaped(1.0, 0.0), np.zeros(3), search_m, 0.01)
+    s_best, yaw_best = 1.0, 0.0
+    for s in scales:
+        for yaw in yaws_deg:
+            v, tt = best_on_grid(shaped(s, yaw), t, 0.01, 0.005)
+            if v > iou:
+                iou, t, s_best, yaw_best = v, tt, s, yaw
+    v, tt = best_on_grid(shaped(s_best, yaw_best), t, 0.004, 0.002)
+    if v > iou:
+        iou, t = v, tt
+    return SilhouetteFit(shift=t, iou=float(iou), iou_start=float(iou0), scale=float(s_best),
+                         yaw_rad=float(np.radians(yaw_best)))

@@ -1,0 +1,77 @@
+"""Silhouette fit: a box placed 5 cm off slides back under its goal mask, also when partly hidden."""
+
+import cv2
+import numpy as np
+
+from artifacts.geometry import inv_T, make_T, transform_points
+from tasks.silhouette import fit_silhouette, silhouette_iou
+from tests.tasks.test_footprint import box_surface
+
+H, W = 240, 320
+K = np.array([[300.0, 0, 159.5], [0, 300.0, 119.5], [0, 0, 1]])
+PLANE_Z = 0.75
+TRUE_XY = np.array([0.02, -0.01])
+
+
+def _camera(eye=(0.0, -1.2, 1.6), target=(0.0, 0.0, PLANE_Z)):
+    """T_world_cam (OpenCV axes: z forward, x right, y down) looking from ``eye`` at ``target``."""
+    eye, target = np.asarray(eye), np.asarray(target)
+    z = (target - eye) / np.linalg.norm(target - eye)
+    x = np.cross(z, [0, 0, 1.0])
+    x /= np.linalg.norm(x)
+    return make_T(np.stack([x, np.cross(z, x), z], axis=1), eye)
+
+
+def _mask_of(P_world, T_world_cam):
+    P = transform_points(inv_T(T_world_cam), P_world)
+    uv = P[:, :2] / P[:, 2:3] * K[[0, 1], [0, 1]] + K[:2, 2]
+    m = np.zeros((H, W), np.uint8)
+    cv2.fillConvexPoly(m, cv2.convexHull(np.round(uv).astype(np.int32)), 1)
+    return m > 0
+
+
+def _case(scale=1.1):
+    rng = np.random.default_rng(0)
+    T_world_cam = _camera()
+    size = np.array([0.08, 0.06, 0.12])
+    # What the editor drew: the whole box, 10 % larger, standing on the plane at TRUE_XY.
+    drawn = box_surface((0, 0), size * scale, 0.0, rng, faces=("top", "-x", "-y")) * 1.0
+    drawn = np.concatenate([drawn, drawn * [-1, -1, 1]]) + [*TRUE_XY, PLANE_Z]
+    mask = _mask_of(drawn, T_world_cam)
+    # The real object as placed from a wrong footprint: 5 cm and 3 cm off, one-sided cloud.
+    P_goal = box_surface((0.05 + TRUE_XY[0], 0.03 + TRUE_XY[1]), size, PLANE_Z, rng)
+    base = np.array([0.05 + TRUE_XY[0], 0.03 + TRUE_XY[1], PLANE_Z])
+    return P_goal, base, mask, T_world_cam
+
+
+def test_fit_recovers_the_depicted_position_despite_size_error():
+    P_goal, base, mask, T_world_cam = _case()
+    depth = np.zeros((H, W), np.float32)
+    fit = fit_silhouette(P_goal, base, np.array([0, 0, 1.0]), mask, K, T_world_cam, depth)
+    placed = base + fit.shift
+    assert np.linalg.norm(placed[:2] - TRUE_XY) < 0.004
+    assert abs(fit.shift[2]) < 1e-9  # in the plane: still resting on it
+    assert fit.iou > 0.8 > fit.iou_start
+    assert abs(fit.scale - 1.1) <= 0.1
+
+
+def test_fit_ignores_pixels_hidden_by_a_nearer_scene_surface():
+    P_goal, base, mask, T_world_cam = _case(scale=1.0)
+    # A wall in front hides the lower 40 % of the object's rows in the goal image (and the goal mask).
+    ys = np.nonzero(mask.any(axis=1))[0]
+    cut = int(ys.min() + 0.6 * (ys.max() - ys.min()))
+    depth = np.zeros((H, W), np.float32)
+    depth[cut:] = 0.5
+    hidden_mask = mask.copy()
+    hidden_mask[cut:] = False
+    fit = fit_silhouette(P_goal, base, np.array([0, 0, 1.0]), hidden_mask, K, T_world_cam, depth)
+    assert np.linalg.norm(base[:2] + fit.shift[:2] - TRUE_XY) < 0.006
+    # Without the depth the fit would have to shrink the outline into the visible part: a worse IoU.
+    blind = fit_silhouette(P_goal, base, np.array([0, 0, 1.0]), hidden_mask, K, T_world_cam, np.zeros_like(depth))
+    assert fit.iou > blind.iou
+
+
+def test_iou_is_one_for_the_own_outline():
+    P_goal, base, mask, T_world_cam = _case(scale=1.0)
+    own = _mask_of(P_goal, T_world_cam)
+    assert silhouette_iou(P_goal, own, K, T_world_cam, np.zeros((H, W), np.float32)) > 0.97
