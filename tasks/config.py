@@ -208,7 +208,7 @@ class PlaceObjectConfig(Section):
     anchor: Literal["rect_centre", "centroid"] = "rect_centre"
     """Which xy point of the real object goes over the target: the centre of its minimum-area bounding
     rectangle on the support plane (robust to the one-sided view) or its point centroid."""
-    refine: Literal["silhouette", "none"] = "silhouette"
+    refine: Literal["silhouette", "none"] = "none"
     """``silhouette``: then slide the object over the plane until its projected outline best matches the
     goal mask (tasks/silhouette.py; removes the monocular depth's error along the rays). ``none``: the
     footprint placement as is."""

@@ -178,7 +178,8 @@ def normalise_colour(goal: np.ndarray, scene: np.ndarray, valid: np.ndarray) -> 
     """(H, W, 3) uint8: the registered goal mapped into the scene's colours.
 
     Editors shift brightness and colour globally (DESIGN.md section 8); a per-channel gain and offset,
-    fitted robustly (three rounds of least squares dropping large residuals) on every 7th covered pixel,
+    fitted robustly on every 7th covered pixel (three rounds of least squares dropping large residuals,
+    started from all pixels and from those nearly unchanged),
     undoes that, so the change test and the colour model compare like with like. The placed object
     and recoloured regions are a small part of the image and fall out as residuals."""
     g = goal.reshape(-1, 3).astype(np.float32)
@@ -187,14 +188,21 @@ def normalise_colour(goal: np.ndarray, scene: np.ndarray, valid: np.ndarray) -> 
     out = g.copy()
     for c in range(3):
         x, y = g[idx, c], s[idx, c]
-        keep = np.ones(len(x), bool)
-        for _ in range(3):
-            if keep.sum() < 10:
-                break
-            a, b = np.linalg.lstsq(np.stack([x[keep], np.ones(int(keep.sum()))], 1), y[keep], rcond=None)[0]
-            r = np.abs(a * x + b - y)
-            keep = r < max(3.0 * float(np.median(r)), 4.0)
-        out[:, c] = a * g[:, c] + b
+        fits = []
+        for keep in (np.ones(len(x), bool), np.abs(x - y) < max(3.0 * float(np.median(np.abs(x - y))), 4.0)):
+            a, b = 1.0, 0.0
+            for _ in range(3):
+                if keep.sum() < 10:
+                    break
+                a, b = np.linalg.lstsq(np.stack([x[keep], np.ones(int(keep.sum()))], 1), y[keep], rcond=None)[0]
+                r = np.abs(a * x + b - y)
+                keep = r < max(3.0 * float(np.median(r)), 4.0)
+            fits.append((int(np.count_nonzero(np.abs(a * x + b - y) < 6.0)), a, b))
+        # The fit from all pixels, unless the one from the unchanged pixels explains far more of them (a large
+        # recoloured surface pulled the first one off).
+        _, a, b = fits[1] if fits[1][0] > 1.25 * fits[0][0] else fits[0]
+        if 0.6 < a < 1.6:  # else degenerate (a nearly flat channel): leave the channel as it is
+            out[:, c] = a * g[:, c] + b
     return np.clip(out, 0, 255).reshape(goal.shape).astype(np.uint8)
 
 
@@ -252,6 +260,23 @@ def _shadow_mask(goal: np.ndarray, scene: np.ndarray) -> np.ndarray:
     ratio = g / s
     mean = ratio.mean(axis=-1)
     return (mean < 0.92) & (ratio.max(axis=-1) - ratio.min(axis=-1) < 0.12 * mean)
+
+
+def recolour_mask(goal: np.ndarray, scene: np.ndarray, region: np.ndarray, step: float = 0.08,
+                  tol: float = 0.15) -> np.ndarray:
+    """(H, W) bool: the part of ``region`` that looks like a recoloured surface rather than a new object.
+
+    An editor's texture change multiplies a surface's colour by a constant per channel, shading and
+    texture are kept: ``log(goal / scene)`` is then the same over the whole surface. The most common
+    log ratio (quantised by ``step``) of the region is taken, and pixels within ``tol`` of it in every
+    channel returned (none when that ratio is no colour change). A new object on a plain surface can
+    look like this too, so this is used only to trim a candidate that is far too large."""
+    lr = np.log((goal.astype(np.float32) + 4.0) / (scene.astype(np.float32) + 4.0))
+    keys, counts = np.unique(np.round(lr[region] / step).astype(np.int32), axis=0, return_counts=True)
+    mode = keys[np.argmax(counts)] * step
+    if np.abs(mode).max() < tol:
+        return np.zeros(region.shape, bool)
+    return region & (np.abs(lr - mode).max(axis=-1) < tol)
 
 
 def expected_area_m2(task: TaskInputs, obj_mask: np.ndarray) -> float | None:
@@ -360,6 +385,16 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
         why = f"; rejected look-alike regions: {', '.join(rejected)}" if rejected else ""
         raise SegmentationFailed(f"no changed region of the goal image looks like the object "
                                  f"({int(changed.sum())} changed px, {n - 1} object-coloured changed regions){why}")
+    if best_expected is not None and best.sum() > 2 * cfg.max_growth * best_expected:
+        # Far too large: the object merged with a neighbour the editor recoloured in the object's colour
+        # (an object stacked on a box turned the same red). Trim the recoloured surface away.
+        trimmed = best & ~recolour_mask(goal, scene_rgb, best)
+        trimmed = cv2.morphologyEx(trimmed.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        k, lab_t, st, _ = cv2.connectedComponentsWithStats(trimmed, connectivity=8)
+        if k > 1:
+            j = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
+            if st[j, cv2.CC_STAT_AREA] >= 0.3 * best_expected:
+                best = lab_t == j
     mask = best
     if cfg.grabcut_goal_iterations > 0:
         grown = _grow_goal_candidate(goal, best, changed, cfg.grabcut_goal_iterations)

@@ -117,3 +117,34 @@ def test_object_on_a_stand_above_a_dominant_floor_with_specular_dropouts():
     m = segment(reg, task, SegmentConfig(grabcut_iterations=0))
     iou = (m.obj_mask & box).sum() / (m.obj_mask | box).sum()
     assert iou > 0.8, iou
+
+
+def test_object_on_a_neighbour_recoloured_in_its_colour_is_trimmed_to_the_object():
+    """Stacking: the editor turned the green box under the placed red box red as well. The changed,
+    red-looking region is then several times the object's expected size; the recoloured surface (same
+    goal/scene colour ratio everywhere, its texture kept) is trimmed away."""
+    rng = np.random.default_rng(0)
+    scene, goal, obj, obj_mask, reg = _scenes(rng)
+    scene = scene.copy()
+    top = np.zeros((H, W), bool)
+    top[75:115, 30:130] = True
+    shade = np.where((np.arange(W)[None, :] // 20 + np.arange(H)[:, None] // 20) % 2 == 0, 1.0, 0.92)
+    green = np.array(GREEN, np.float32) * shade[..., None]
+    scene[top] = green[top].astype(np.uint8)
+    goal = scene.copy()
+    goal[top] = np.clip(green[top] * (np.array(RED, np.float32) / np.array(GREEN, np.float32)), 0, 255).astype(np.uint8)
+    placed = np.zeros((H, W), bool)
+    placed[54:77, 70:90] = True  # standing on the far edge of the box top, seen against the wall behind
+    goal[placed] = RED
+    obj_mask = np.zeros((H, W), bool)
+    obj_mask[50:73, 70:90] = True  # the object view: as large as the placed box will look
+    obj = _background(rng)
+    obj[obj_mask] = RED
+    reg = GoalRegistration(H_scene_goal=np.eye(3), model="homography", rgb=goal, valid=np.ones((H, W), bool),
+                           n_matches=100, n_inliers=100, reproj_error_px=0.5)
+    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_mask=obj_mask, scene_depth=np.ones((H, W), np.float32))
+    m = segment(reg, task, SegmentConfig())
+    iou = (m.goal_mask & placed).sum() / (m.goal_mask | placed).sum()
+    assert iou > 0.7, iou
+    # Without the size prior's trimming the mask would hold the box top too.
+    assert m.goal_mask[100:115].sum() == 0
