@@ -208,13 +208,16 @@ class PlaceObjectConfig(Section):
     anchor: Literal["rect_centre", "centroid"] = "rect_centre"
     """Which xy point of the real object goes over the target: the centre of its minimum-area bounding
     rectangle on the support plane (robust to the one-sided view) or its point centroid."""
-    refine: Literal["silhouette", "none"] = "none"
-    """``silhouette``: then slide the object over the plane until its projected outline best matches the
-    goal mask (tasks/silhouette.py; removes the monocular depth's error along the rays). ``none``: the
+    refine: Literal["silhouette", "none"] = "silhouette"
+    """``silhouette``: also fit the object's box to the goal mask in the image and move part of the way
+    there (tasks/silhouette.py; its error is independent of the monocular depth's). ``none``: the
     footprint placement as is."""
-    silhouette_search_m: float = Field(0.06, gt=0, le=0.3)
+    silhouette_weight: float = Field(0.5, ge=0, le=1)
+    """Fraction of the silhouette fit's shift applied (1: the silhouette alone; 0.5 averages the two
+    estimates, which measured best on the seed-0 benchmark)."""
+    silhouette_search_m: float = Field(0.08, gt=0, le=0.3)
     """Half-width of the in-plane square searched by the silhouette fit, metres."""
-    min_silhouette_iou: float = Field(0.4, ge=0, le=1)
+    min_silhouette_iou: float = Field(0.25, ge=0, le=1)
     """The fit is used only when its best IoU reaches this (a poor goal mask says nothing reliable)."""
 
 

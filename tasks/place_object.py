@@ -17,9 +17,11 @@ exactly on the support plane, and its anchor lies over the target in the plane:
 - target: the footprint centre (``grounding="contact"``, the paper) or the centroid of ``P_obj_gen``
   projected on the plane (``grounding="centroid"``, the ablation).
 
-With ``refine: silhouette`` the object is then slid over the plane until its projected outline
+With ``refine: silhouette`` the object's box is also slid over the plane until its projected outline
 matches the goal mask best (tasks/silhouette.py): the mask is sharp in the image, while
-``P_obj_gen`` inherits the monocular depth's error along the camera rays.
+``P_obj_gen`` inherits the monocular depth's error along the camera rays. The two estimates have
+different errors (depth warp vs. the editor's size error and a box for the true shape), so the
+placement moves ``silhouette_weight`` of the way from the footprint's answer to the silhouette's.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from artifacts.grounding import Clouds, ContactFootprint, Masks, Placement
 from artifacts.inputs import TaskInputs
 from tasks.config import PlaceObjectConfig
 from tasks.robot import T_world_ee_from_joints, load_robot
-from tasks.silhouette import fit_silhouette, silhouette_iou
+from tasks.silhouette import box_outline, fit_silhouette, silhouette_iou
 
 __all__ = ["place_object", "grip_transform", "plane_basis", "anchor_in_plane", "principal_yaw"]
 
@@ -103,15 +105,15 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     if cfg.refine == "silhouette" and masks is not None and masks.goal_mask.any():
         base = anchor_in_plane(P_goal, n, cfg.anchor) + fp.height_m * n
         view = task.scene_view
-        fit = fit_silhouette(P_goal, base, n, masks.goal_mask, task.K, view.T_world_cam, view.depth,
-                             search_m=cfg.silhouette_search_m)
+        fit = fit_silhouette(box_outline(P_goal, n), base, n, masks.goal_mask, task.K, view.T_world_cam,
+                             view.depth, search_m=cfg.silhouette_search_m)
         iou0 = fit.iou_start
         if fit.iou >= cfg.min_silhouette_iou:
-            shift, applied = fit.shift, True
+            shift, applied = cfg.silhouette_weight * fit.shift, True
             T_world_obj_goal = T_world_obj_goal.copy()
             T_world_obj_goal[:3, 3] += shift
             P_goal = P_goal + shift
-        iou = silhouette_iou(P_goal, masks.goal_mask, task.K, view.T_world_cam, view.depth)
+        iou = silhouette_iou(box_outline(P_goal, n), masks.goal_mask, task.K, view.T_world_cam, view.depth)
     return Placement(T_world_ee=T_world_ee, P_obj_grip=P_grip, T_world_obj_grip=T_world_obj_grip,
                      T_world_obj_goal=T_world_obj_goal, P_obj_goal=P_goal, yaw_correction_rad=yaw,
                      P_contact=fp.P_contact, grounding=grounding, silhouette_shift=shift,

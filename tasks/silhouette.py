@@ -2,8 +2,8 @@
 
 The footprint from the goal image's monocular depth puts the object a few centimetres off along the
 camera rays (the depth model's warp), while the goal mask itself is sharp in the image. So the
-placement is refined in the image: the real object's points, resting on the support plane, are
-projected into the scene camera, their convex hull is the predicted silhouette, and the in-plane
+placement is refined in the image: the real object's box (``box_outline``), resting on the support
+plane, is projected into the scene camera, its convex hull is the predicted silhouette, and the in-plane
 translation that maximises its IoU with the goal mask wins. Editors draw the object slightly larger
 or smaller and turned (DESIGN.md section 8), so scale (about the object's base point on the plane)
 and yaw are searched too, but only the translation is used: the real object keeps its own size and
@@ -21,7 +21,7 @@ import numpy as np
 
 from artifacts.geometry import inv_T, rotation_about_axis, transform_points
 
-__all__ = ["SilhouetteFit", "fit_silhouette", "silhouette_iou"]
+__all__ = ["SilhouetteFit", "box_outline", "fit_silhouette", "silhouette_iou"]
 
 
 @dataclass(frozen=True)
@@ -72,6 +72,24 @@ class _Scorer:
         pred &= ~hidden
         union = np.count_nonzero(pred | m)
         return float(np.count_nonzero(pred & m) / union) if union else 0.0
+
+
+def box_outline(P: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """(8, 3) corners of the box around ``P`` (N, 3): its minimum-area rectangle in the plane of the unit
+    normal ``n`` times its extent along ``n``.
+
+    The object cloud is one-sided (seen from the object camera); the scene camera may see the other
+    side, so the hull of the points themselves misses the near part of the outline. Its top is seen
+    whole from above, so the box is a fair stand-in for a convex-ish object's silhouette."""
+    import cv2
+
+    from tasks.place_object import plane_basis
+
+    B = plane_basis(n)
+    rect = cv2.minAreaRect((P @ B.T).astype(np.float32))
+    corners = cv2.boxPoints(rect).astype(np.float64) @ B
+    z = P @ n
+    return np.array([c + h * n for c in corners for h in (z.min(), z.max())])
 
 
 def silhouette_iou(P_world: np.ndarray, mask: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,

@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 
 from artifacts.geometry import inv_T, make_T, transform_points
-from tasks.silhouette import fit_silhouette, silhouette_iou
+from tasks.silhouette import box_outline, fit_silhouette, silhouette_iou
 from tests.tasks.test_footprint import box_surface
 
 H, W = 240, 320
@@ -75,3 +75,14 @@ def test_iou_is_one_for_the_own_outline():
     P_goal, base, mask, T_world_cam = _case(scale=1.0)
     own = _mask_of(P_goal, T_world_cam)
     assert silhouette_iou(P_goal, own, K, T_world_cam, np.zeros((H, W), np.float32)) > 0.97
+
+
+def test_box_outline_of_a_one_sided_cloud_spans_the_whole_box():
+    rng = np.random.default_rng(1)
+    P = box_surface((0.3, -0.2), (0.08, 0.06, 0.12), PLANE_Z, rng, step=0.004)  # top, -x and -y faces only
+    C = box_outline(P, np.array([0, 0, 1.0]))
+    assert C.shape == (8, 3)
+    np.testing.assert_allclose(np.sort(np.unique(np.round(C[:, 2], 2))), [PLANE_Z, PLANE_Z + 0.12], atol=0.005)
+    ext = np.ptp(C[:, :2], axis=0)
+    np.testing.assert_allclose(sorted(ext), [0.06, 0.08], atol=0.006)
+    np.testing.assert_allclose(C[:, :2].mean(axis=0), [0.3, -0.2], atol=0.003)
