@@ -112,14 +112,28 @@ def _grabcut(rgb: np.ndarray, seed: np.ndarray, iterations: int) -> np.ndarray:
     return (gc == cv2.GC_FGD) | (gc == cv2.GC_PR_FGD)
 
 
-def _object_above(plane, P_world, uv, shape, cfg: SegmentConfig) -> np.ndarray | None:
+def _height_threshold(height: np.ndarray, z_cam: np.ndarray, cfg: SegmentConfig) -> np.ndarray:
+    """(N,) per-point height (m) above which a point stands *on* the plane rather than being part of it.
+
+    Depth noise grows with range (about quadratically for stereo and structured light), so the far end
+    of a stand top scatters above a fixed threshold and would join the object. The noise scale ``a``
+    of ``sigma(z) = a z^2`` is measured on the points near the plane (robustly, 1.4826 x median |h| / z^2);
+    the threshold is 3 sigma(z), at least ``above_plane_m``."""
+    near = np.abs(height) < 2 * cfg.plane_dist_m
+    if near.sum() < 20:
+        return np.full(len(height), cfg.above_plane_m)
+    a = 1.4826 * float(np.median(np.abs(height[near]) / np.maximum(z_cam[near], 0.1) ** 2))
+    return np.maximum(cfg.above_plane_m, 3.0 * a * z_cam ** 2)
+
+
+def _object_above(plane, P_world, P_cam_z, uv, shape, cfg: SegmentConfig) -> np.ndarray | None:
     """Mask (H, W) of the object standing on ``plane`` (n, d): the component nearest the image centre of
     what lies above it, or None when that is not object-sized (e.g. the stand seen above the floor)."""
     import cv2
 
     n, d = plane
     height = P_world @ n - d
-    above = (height > cfg.above_plane_m) & (height < cfg.max_object_height_m)
+    above = (height > _height_threshold(height, P_cam_z, cfg)) & (height < cfg.max_object_height_m)
     cand = np.zeros(shape, bool)
     cand[uv[above, 1], uv[above, 0]] = True
     # Closing first: specular surfaces drop depth pixels at random (salt and pepper), which an opening
@@ -158,7 +172,8 @@ def segment_object_view(task: TaskInputs, cfg: SegmentConfig) -> tuple[np.ndarra
     planes = horizontal_planes(P_world, cfg, rng)
     if not planes:
         raise SegmentationFailed("no near-horizontal support plane found in the object view depth")
-    comps = [c for c in (_object_above(p, P_world, uv, view.depth.shape, cfg) for p in planes) if c is not None]
+    comps = [c for c in (_object_above(p, P_world, P_cam[:, 2], uv, view.depth.shape, cfg) for p in planes)
+             if c is not None]
     if not comps:
         raise SegmentationFailed(f"nothing object-sized stands more than {cfg.above_plane_m * 100:.1f} cm above "
                                  f"any of the {len(planes)} support planes in the object view")
