@@ -199,6 +199,11 @@ class FootprintConfig(Section):
     """The dense footprint is the support under P_obj_gen's xy hull grown by this, metres."""
     min_support_points: int = Field(5, ge=3)
     """Fewer matched support points than this: NoSupportFound."""
+    height_ratio_range: tuple[float, float] = (0.3, 1.6)
+    """The generated object's height above the support (95th percentile of P_obj_gen) over the real
+    object's (P_obj's extent along world z) must lie in this range, else GroundingInconsistent. Editors
+    draw objects up to ~25% off in size; a mask on a flat recoloured patch or on half the object is
+    far outside."""
 
 
 class PlaceObjectConfig(Section):

@@ -4,8 +4,8 @@
 from __future__ import annotations
 
 __all__ = ["AeroplaceError", "TaskFormatError", "ConfigError", "RegistrationFailed", "SegmentationFailed",
-           "NoSupportFound", "PlanningFailed", "UnsafeTrajectory", "TransientError", "TRANSIENT_ERRORS",
-           "is_transient"]
+           "NoSupportFound", "GroundingInconsistent", "PlanningFailed", "UnsafeTrajectory", "TransientError",
+           "TRANSIENT_ERRORS", "is_transient"]
 
 
 class AeroplaceError(Exception):
@@ -30,6 +30,11 @@ class SegmentationFailed(AeroplaceError):
 
 class NoSupportFound(AeroplaceError):
     """No support surface matches the placed object's contact candidates."""
+
+
+class GroundingInconsistent(AeroplaceError):
+    """The object in the goal image and the real object disagree (e.g. in height): one of the masks is
+    not the object, and placing by it would put the object somewhere the image does not show."""
 
 
 class PlanningFailed(AeroplaceError):

@@ -14,9 +14,9 @@ import numpy as np
 
 from artifacts.grounding import Clouds, ContactFootprint
 from tasks.config import FootprintConfig
-from tasks.errors import NoSupportFound
+from tasks.errors import GroundingInconsistent, NoSupportFound
 
-__all__ = ["footprint", "contact_candidates", "fit_plane_robust", "inside_convex_hull_xy"]
+__all__ = ["footprint", "contact_candidates", "fit_plane_robust", "inside_convex_hull_xy", "check_heights"]
 
 
 def contact_candidates(P_gen: np.ndarray, cfg: FootprintConfig) -> np.ndarray:
@@ -93,6 +93,25 @@ def inside_convex_hull_xy(P: np.ndarray, Q: np.ndarray, margin_m: float = 0.0) -
     return np.all(cross >= -margin_m * e_len[None], axis=1)
 
 
+def check_heights(P_obj: np.ndarray, P_gen: np.ndarray, n: np.ndarray, h: float, cfg: FootprintConfig) -> float:
+    """Ratio of the generated object's height above the support plane (n, h) to the real object's height;
+    raise ``GroundingInconsistent`` outside ``cfg.height_ratio_range``.
+
+    The real object stands upright in the object view (world z up) and keeps that orientation in the
+    gripper and at the goal (orientation consistency), so the two heights are comparable."""
+    lo_z, hi_z = np.percentile(P_obj[:, 2], [2, 98])
+    h_real = float(hi_z - lo_z)
+    h_gen = float(np.percentile(P_gen @ n, 95) - h)
+    ratio = h_gen / max(h_real, 1e-3)
+    lo, hi = cfg.height_ratio_range
+    if not lo <= ratio <= hi:
+        raise GroundingInconsistent(
+            f"the object in the goal image stands {h_gen * 100:.1f} cm above its support but the real object is "
+            f"{h_real * 100:.1f} cm tall (ratio {ratio:.2f}, allowed {lo}-{hi}): the goal mask or the object-view "
+            f"mask is not the object")
+    return ratio
+
+
 def footprint(clouds: Clouds, cfg: FootprintConfig) -> ContactFootprint:
     """Contact footprint of the placed object; raise ``NoSupportFound`` when no support surface matches."""
     P_gen, P_world, N_world = clouds.P_obj_gen, clouds.P_world, clouds.N_world
@@ -113,6 +132,7 @@ def footprint(clouds: Clouds, cfg: FootprintConfig) -> ContactFootprint:
     on_plane = np.abs(P_sup @ n - h) < cfg.plane_dist_m
     under = on_plane & inside_convex_hull_xy(P_sup, P_gen, cfg.hull_margin_m)
     P_contact = P_sup[under] if under.sum() >= 3 else P_sup[matched][inl]
+    check_heights(clouds.P_obj, P_gen, n, h, cfg)
     c = P_contact.mean(axis=0)
     centre = c - (n @ c - h) * n  # onto the plane
     return ContactFootprint(P_contact=P_contact, normal=n, height_m=h, centre=centre, n_candidates=int(len(cands)),

@@ -5,7 +5,7 @@ import pytest
 
 from artifacts.grounding import Clouds
 from tasks.config import FootprintConfig
-from tasks.errors import NoSupportFound
+from tasks.errors import GroundingInconsistent, NoSupportFound
 from tasks.footprint import footprint
 
 
@@ -63,3 +63,20 @@ def test_no_support_raises():
     P_gen = box_surface((0.2, 0.1), (0.08, 0.06, 0.1), 0.9, rng)  # floating 40 cm above the plane
     with pytest.raises(NoSupportFound, match="upward-facing support surface"):
         footprint(clouds(P_gen, plane(0.5, rng)), FootprintConfig())
+
+
+def test_goal_object_much_taller_or_flatter_than_the_real_one_is_inconsistent():
+    """A goal mask on a flat recoloured patch (or an object-view mask on half the object) gives heights
+    that disagree; placing by it would be wrong, so it is an error, not a placement."""
+    rng = np.random.default_rng(0)
+    P_gen = box_surface((0.2, 0.1), (0.08, 0.06, 0.1), 0.5, rng)
+    flat_real = box_surface((0.0, 0.0), (0.08, 0.06, 0.02), 0.0, rng)  # 2 cm tall vs 10 cm in the goal
+    c = Clouds(P_obj=flat_real, P_obj_gen=P_gen, P_world=plane(0.5, rng), N_world=np.tile([0, 0, 1.0], (10201, 1)),
+               voxel_m=0.005, world_voxel_m=0.01)
+    msg = r"stands 10\.. cm above its support but the real object is 2\.. cm"
+    with pytest.raises(GroundingInconsistent, match=msg):
+        footprint(c, FootprintConfig())
+    real = box_surface((0.0, 0.0), (0.08, 0.06, 0.11), 0.0, rng)  # the editor drew it 10% smaller: fine
+    fp = footprint(Clouds(P_obj=real, P_obj_gen=P_gen, P_world=c.P_world, N_world=c.N_world, voxel_m=0.005,
+                          world_voxel_m=0.01), FootprintConfig())
+    assert fp.height_m == pytest.approx(0.5, abs=0.002)
