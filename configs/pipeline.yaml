@@ -65,8 +65,8 @@ execute:
     kv: [20.0, 20.0, 20.0]
     ki: 15.0
     ki_max_n: 6.0
-    kR: [9.0, 9.0, 2.0]
-    kW: [1.3, 1.3, 0.8]
+    kR: [15.0, 15.0, 2.0]
+    kW: [2.4, 2.4, 0.8]
     kiR: 10.0
     kiR_max_nm: 3.0
     max_tilt_rad: 0.5
@@ -81,12 +81,14 @@ execute:
   flight:
     control_hz: 250.0
     arm_hz: 50.0
+    arm_ramp: true
     telemetry_hz: 50.0
     settle_min_s: 1.5
     settle_max_s: 5.0
     settle_tol_m: 0.01
     hold_s: 0.6
     open_s: 0.4
+    release_open_m: 0.03
     release_clearance_m: 0.003
     retreat_m: 0.15
     retreat_s: 1.2

@@ -16,7 +16,8 @@ about it (6-vector gear), with first-order lag (``dyntype=filter``, time constan
 Contact filtering: AM geoms have ``contype=2 conaffinity=1``: they collide with the scene and the
 object (both ``contype=conaffinity=1``) but never with each other.
 
-The object is held by contact and friction (force-limited position-controlled fingers). The weld
+The object is held by contact and friction (force-limited position-controlled fingers, coupled like a
+parallel-jaw gripper's by a joint equality ``am_finger_coupling``). The weld
 constraint ``am_grip_weld`` (EE to object) exists only when ``grip="weld"``: a documented idealisation.
 """
 
@@ -31,12 +32,13 @@ from artifacts.geometry import quat_wxyz_from_matrix
 from tasks.config_io import Section
 
 __all__ = ["AMModelConfig", "ROTORS", "allocation_matrix", "am_mjcf", "compose_world", "AM_BASE", "AM_EE",
-           "FINGER_JOINTS", "ARM_JOINTS"]
+           "FINGER_JOINTS", "FINGER_COUPLING", "ARM_JOINTS"]
 
 AM_BASE = "am_base"
 AM_EE = "am_ee"
 ARM_JOINTS = ("am_j1", "am_j2", "am_j3")
 FINGER_JOINTS = ("am_finger_l", "am_finger_r")
+FINGER_COUPLING = "am_finger_coupling"
 
 # (azimuth of the rotor arm in the body frame, spin: +1 CCW seen from above, -1 CW).
 ROTORS = ((-np.pi / 4, +1), (3 * np.pi / 4, +1), (np.pi / 4, -1), (-3 * np.pi / 4, -1))
@@ -61,7 +63,7 @@ class AMModelConfig(Section):
     finger_force_n: float = Field(8.0, gt=0)
     """Finger force limit (the squeeze of each finger when closed on an object), N."""
     finger_friction: float = Field(1.5, gt=0)
-    """Sliding friction of the finger pads (MuJoCo takes the larger of the two geoms')."""
+    """Sliding friction of the finger pads (the pads' contact parameters win over the object's: priority)."""
     grip: Literal["contact", "weld"] = "contact"
     """How the object is held: ``contact`` (friction of the fingers; default) or ``weld`` (an
     equality constraint, EE to object, switched off at release; an idealisation for debugging)."""
@@ -151,9 +153,11 @@ def am_mjcf(robot, cfg: AMModelConfig, T_world_base: np.ndarray, chase_offset=(-
         out.append(f'<geom name="am/link{k + 1}" type="capsule" fromto="{_f(np.zeros(3))} {_f(end)}" size="{r}" '
                    f'rgba="0.9 0.9 0.92 1" mass="{mk:.6g}" {am}/>')
     # Stiff pad contacts: with MuJoCo's default soft contact the squeeze would sink the pads into a
-    # light object by centimetres.
+    # light object by centimetres. ``priority`` makes MuJoCo use the pads' parameters as they are;
+    # without it solref/solimp are averaged with the object's soft defaults (0.012 s instead of 0.004 s)
+    # and a held object swings about the finger axis and creeps down in the fingers.
     fr = (f'friction="{cfg.finger_friction:.3g} 0.03 0.0001" condim="4" solref="0.004 1" '
-          f'solimp="0.95 0.99 0.001"')
+          f'solimp="0.95 0.99 0.001" priority="1"')
     gmax = robot.gripper.max_opening_m / 2
     L = robot.gripper.finger_length_m
     # Finger pads span EE x in [-(L - 0.015), 0.015]: mostly above the EE origin (x points down at
@@ -184,9 +188,13 @@ def am_mjcf(robot, cfg: AMModelConfig, T_world_base: np.ndarray, chase_offset=(-
         # Commanding below 0 (the joint's closed stop) saturates the force: a constant squeeze.
         act.append(f'<position name="{name}" joint="{name}" kp="{cfg.finger_kp:.6g}" kv="3" ctrlrange="-0.05 {gmax:.4g}" '
                    f'forcerange="{-cfg.finger_force_n:.6g} {cfg.finger_force_n:.6g}"/>')
-    eq = ""
+    # A parallel-jaw gripper: the fingers move together (a rack and pinion), so a held object cannot
+    # drift along the closing axis with the pair. The constant term (an off-centre grasp) is set when the
+    # fingers close on the object (``tasks.sim.flight.AMSim.close_fingers_on_object``).
+    eq = f'<joint name="{FINGER_COUPLING}" joint1="{FINGER_JOINTS[0]}" joint2="{FINGER_JOINTS[1]}" polycoef="0 1 0 0 0"/>'
     if cfg.grip == "weld":
-        eq = f'<equality><weld name="am_grip_weld" body1="{AM_EE}" body2="object"/></equality>'
+        eq += f'<weld name="am_grip_weld" body1="{AM_EE}" body2="object"/>'
+    eq = f"<equality>{eq}</equality>"
     return {"body": "\n".join(out), "actuator": "<actuator>" + "\n".join(act) + "</actuator>", "equality": eq}
 
 

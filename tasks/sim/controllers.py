@@ -41,10 +41,13 @@ class ControllerConfig(Section):
     """Position integral gain, N/(m s)."""
     ki_max_n: float = Field(6.0, ge=0)
     """Bound on the integral force, N."""
-    kR: tuple[float, float, float] = (9.0, 9.0, 2.0)
+    kR: tuple[float, float, float] = (15.0, 15.0, 2.0)
     """Attitude gains about body x, y, z, N m/rad."""
-    kW: tuple[float, float, float] = (1.3, 1.3, 0.8)
-    """Angular-rate gains about body x, y, z, N m s/rad."""
+    kW: tuple[float, float, float] = (2.4, 2.4, 0.8)
+    """Angular-rate gains about body x, y, z, N m s/rad. Roll and pitch are stiff and damped for the
+    loaded AM (arm and object add about as much pitch inertia as the base has): with kR 9, kW 1.3 the
+    attitude loop and the arm's compensation of it rang at about 2 Hz, up to 17 degrees, and shook the
+    held object loose."""
     kiR: float = Field(10.0, ge=0)
     """Attitude integral gain (arm centre-of-mass offset), N m/(rad s)."""
     kiR_max_nm: float = Field(3.0, ge=0)

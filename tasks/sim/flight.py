@@ -16,7 +16,7 @@ from pydantic import Field
 
 from artifacts.geometry import make_T, matrix_from_quat_wxyz, quat_wxyz_from_matrix
 from tasks.config_io import Section
-from tasks.sim.am_model import AM_BASE, AM_EE, ARM_JOINTS, FINGER_JOINTS, allocation_matrix
+from tasks.sim.am_model import AM_BASE, AM_EE, ARM_JOINTS, FINGER_COUPLING, FINGER_JOINTS, allocation_matrix
 from tasks.sim.controllers import ControllerConfig, ReferenceTrajectory, SE3Controller, arm_ik, base_target_from_ee
 
 __all__ = ["RealismConfig", "FlightConfig", "AMSim", "Telemetry", "fly_placement", "judge_placement", "Goal",
@@ -51,6 +51,9 @@ class FlightConfig(Section):
     """Base controller rate, Hz (a multiple of the physics step is used)."""
     arm_hz: float = Field(50.0, gt=0)
     """Arm IK rate, Hz."""
+    arm_ramp: bool = True
+    """Ramp the arm servo command from one IK solution to the next over an arm period, at the control
+    rate (False: a step every arm period, which kicks the held object at ``arm_hz``)."""
     telemetry_hz: float = Field(50.0, gt=0)
     """Telemetry sample rate, Hz."""
     settle_min_s: float = Field(1.5, ge=0)
@@ -63,6 +66,9 @@ class FlightConfig(Section):
     """Hold at the trajectory's end before opening, seconds."""
     open_s: float = Field(0.4, ge=0)
     """Time for the fingers to open before the retreat, seconds."""
+    release_open_m: float = Field(0.03, gt=0)
+    """At the release the fingers open this much wider than they hold the object (up to the gripper's
+    largest opening), metres."""
     release_clearance_m: float = Field(0.003, ge=0)
     """During the hold the EE aims this far above the trajectory's end (no pressing on the support), metres."""
     retreat_m: float = Field(0.15, ge=0)
@@ -168,6 +174,7 @@ class AMSim:
         self.wind = np.zeros(3)
         self.arm_root = model.body("am_mount").id
         self.arm_mass = float(model.body_subtreemass[self.arm_root])
+        self.coupling = model.equality(FINGER_COUPLING).id
         self.weld = -1
         if grip == "weld":
             self.weld = model.equality("am_grip_weld").id
@@ -180,6 +187,7 @@ class AMSim:
         self.d.qpos[self.qadr_arm] = q
         self.d.ctrl[self.act_arm] = q
         self.d.qpos[self.qadr_fing] = self.robot.gripper.max_opening_m / 2
+        self.m.eq_data[self.coupling, 0] = 0.0
         self.mj.mj_forward(self.m, self.d)
         # Hover thrust already spun up (the rotors' filter state).
         hover = self.m.body_subtreemass[self.base] * 9.81 / 4 + (self._obj_mass() * 9.81 / 4)
@@ -211,6 +219,8 @@ class AMSim:
                         best = yc if best is None else max(best, yc)
             qs.append(0.0 if best is None else max(best - squeeze_m, 0.0))
         self.d.qpos[self.qadr_fing] = qs
+        # The coupled fingers keep this grasp's offset from the centre: q_l = (q_l0 - q_r0) + q_r.
+        self.m.eq_data[self.coupling, 0] = qs[0] - qs[1]
         self.mj.mj_forward(self.m, self.d)
         return float(sum(qs))
 
@@ -298,6 +308,7 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
     tel = Telemetry()
     q_cmd = np.asarray(q0, float).copy()
     q_int = np.zeros_like(q_cmd)
+    q_prev = q_new = q_cmd.copy()
     rel0 = _obj_rel(sim) if sim.obj >= 0 else None
     phase, t_phase = 0, 0.0
     T_ee_d, p_d, v_d, a_d, yaw_d = T_ee_start, p_b0, np.zeros(3), np.zeros(3), yaw0
@@ -334,7 +345,8 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
                 if t - t_phase >= fc.hold_s:
                     phase, t_phase = 3, t
                     tel.t_release = float(t)
-                    d.ctrl[sim.act_fing] = gmax
+                    # Open only a little wider than the object: a wall or a neighbour may stand beside it.
+                    d.ctrl[sim.act_fing] = np.minimum(d.qpos[sim.qadr_fing] + fc.release_open_m / 2, gmax)
                     if sim.weld >= 0:
                         d.eq_active[sim.weld] = 0
             elif phase == 3 and t - t_phase >= fc.open_s:
@@ -356,10 +368,15 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
             f, M, _ = sim.ctrl.update(x, v, R, W, p_d, v_d, a_d, yaw_d, n_ctrl * dt, M_ff)
             thr = sim.apply(f, M, n_ctrl * dt)
             if step % n_arm == 0:
+                q_prev = q_new
                 q_cmd = arm_ik(make_T(R, x), q_cmd, T_ee_d, robot, sim.cfg)
                 # Servo integrator on the encoder error: removes the gravity sag of the stiff servos.
-                q_int = np.clip(q_int + sim.cfg.arm_ki * (q_cmd - d.qpos[sim.qadr_arm]) * n_arm * dt, -0.15, 0.15)
-                d.ctrl[sim.act_arm] = q_cmd + q_int
+                # It freezes with the base's once the object may meet its support (contact would wind it up).
+                if phase < 2:
+                    q_int = np.clip(q_int + sim.cfg.arm_ki * (q_cmd - d.qpos[sim.qadr_arm]) * n_arm * dt, -0.15, 0.15)
+                q_new = q_cmd + q_int
+            s_arm = ((step % n_arm) + n_ctrl) / n_arm if fc.arm_ramp else 1.0
+            d.ctrl[sim.act_arm] = q_prev + s_arm * (q_new - q_prev)
             # -- divergence --
             xt, _, Rt, _ = sim.true_state()
             if (not np.all(np.isfinite(d.qpos)) or np.arccos(np.clip(Rt[2, 2], -1, 1)) > fc.max_tilt_rad
