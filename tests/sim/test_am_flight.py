@@ -77,8 +77,9 @@ def test_grasped_box_survives_1mps2_manoeuvre():
     A = tel.arrays()
     acc = np.gradient(np.gradient(A["ee_target"][:, 0], A["t"]), A["t"])
     assert np.abs(acc).max() > 1.0
-    # Known: MuJoCo's soft friction lets the box creep-rotate a few degrees about the finger axis.
-    assert tel.max_slip_m < 0.02, tel.max_slip_m
+    # The pads' stiff contact (priority over the box's soft defaults) and the coupled fingers hold it to
+    # about a millimetre; with the averaged soft contact it crept and swung about the finger axis.
+    assert tel.max_slip_m < 0.004, tel.max_slip_m
     assert not tel.diverged
 
 
