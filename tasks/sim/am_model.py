@@ -191,7 +191,8 @@ def am_mjcf(robot, cfg: AMModelConfig, T_world_base: np.ndarray, chase_offset=(-
     # A parallel-jaw gripper: the fingers move together (a rack and pinion), so a held object cannot
     # drift along the closing axis with the pair. The constant term (an off-centre grasp) is set when the
     # fingers close on the object (``tasks.sim.flight.AMSim.close_fingers_on_object``).
-    eq = f'<joint name="{FINGER_COUPLING}" joint1="{FINGER_JOINTS[0]}" joint2="{FINGER_JOINTS[1]}" polycoef="0 1 0 0 0"/>'
+    fl, fr_ = FINGER_JOINTS
+    eq = f'<joint name="{FINGER_COUPLING}" joint1="{fl}" joint2="{fr_}" polycoef="0 1 0 0 0"/>'
     if cfg.grip == "weld":
         eq += f'<weld name="am_grip_weld" body1="{AM_EE}" body2="object"/>'
     eq = f"<equality>{eq}</equality>"

@@ -4,8 +4,8 @@ a manoeuvre and a slow set-down, and a release that opens only a little."""
 from __future__ import annotations
 
 import numpy as np
-
 from am_support import level_base, line
+
 from artifacts.geometry import matrix_from_quat_wxyz
 from tasks.robot import T_world_ee_from_joints, load_robot
 from tasks.sim.am_model import FINGER_JOINTS, AMModelConfig, compose_world, tiny_world_xml
