@@ -189,6 +189,16 @@ class AMSim:
         self.d.qpos[self.qadr_fing] = self.robot.gripper.max_opening_m / 2
         self.m.eq_data[self.coupling, 0] = 0.0
         self.mj.mj_forward(self.m, self.d)
+        if self.weld >= 0:
+            # The weld holds the object where it is now (MuJoCo's default would be the pose at qpos0, with
+            # the arm's joints at 0: the object was dragged half a metre to it). eq_data: anchor (3, in the
+            # object), relpose = T_ee_obj (position, quaternion wxyz), torque scale.
+            R_e, p_e = self.d.xmat[self.ee].reshape(3, 3), self.d.xpos[self.ee]
+            R_o, p_o = self.d.xmat[self.obj].reshape(3, 3), self.d.xpos[self.obj]
+            self.m.eq_data[self.weld, 0:3] = 0.0
+            self.m.eq_data[self.weld, 3:6] = R_e.T @ (p_o - p_e)
+            self.m.eq_data[self.weld, 6:10] = quat_wxyz_from_matrix(R_e.T @ R_o)
+            self.d.eq_active[self.weld] = 1
         # Hover thrust already spun up (the rotors' filter state).
         hover = self.m.body_subtreemass[self.base] * 9.81 / 4 + (self._obj_mass() * 9.81 / 4)
         if self.m.na:

@@ -102,3 +102,18 @@ def test_release_opens_only_a_little():
     # The coupled fingers open symmetrically about the box.
     q = sim.d.qpos[sim.qadr_fing]
     assert abs(q[0] - q[1]) < 1e-3
+
+
+def test_weld_option_holds_the_object_where_it_starts():
+    import mujoco
+
+    q0 = Q0 + np.array([0.12, -0.1, -0.02])  # arm away from 0: MuJoCo's default weld pose (qpos0) is wrong
+    Tb, T_ee, T_box = _start(q0)
+    xml = tiny_world_xml(table_top_z=TABLE, box_half=BOX, box_pose=T_box, box_mass=MASS)
+    m = mujoco.MjModel.from_xml_string(compose_world(xml, ROBOT, AMModelConfig(grip="weld"), Tb))
+    sim = AMSim(m, ROBOT, ControllerConfig(), RealismConfig(enabled=False), grip="weld")
+    T1 = T_ee.copy()
+    T1[:2, 3] += [0.2, 0.1]
+    fc = FlightConfig(video=False, settle_min_s=1.0, hold_s=0.1, open_s=0.1, after_release_s=0.2, retreat_s=0.2)
+    tel = fly_placement(sim, *line(T_ee, T1, 1.5), Tb, q0, fc)
+    assert tel.max_slip_m < 0.002, tel.max_slip_m
