@@ -160,13 +160,19 @@ def _sample_goal(rng, spec, sc, obj, support, shape, tries=60):
     return None
 
 
+def grasp_point_obj(obj) -> np.ndarray:
+    """(3,) object-frame point the EE centres on for a top grasp: over ``obj.grasp_xy`` (default the
+    centroid), 3 cm below the top (at least 60% of the height up)."""
+    xy = obj.true_centroid_obj()[:2] if obj.grasp_xy is None else np.asarray(obj.grasp_xy, float)
+    h = obj.height
+    return np.array([xy[0], xy[1], max(0.6 * h, h - 0.03)])
+
+
 def _top_grasp(rng, obj, T_world_obj, robot):
     """A top grasp: (T_world_ee, T_world_base, q) with FK(T_world_base, q) == T_world_ee."""
     q = np.array([rng.uniform(0.2, 0.7), rng.uniform(0.5, 1.0), 0.0])
     q[2] = np.pi / 2 - q[0] - q[1]  # the last link points straight down: the gripper approaches from above
-    c = obj.true_centroid_obj()
-    h = obj.height
-    p_obj = np.array([c[0], c[1], max(0.6 * h, h - 0.03)])
+    p_obj = grasp_point_obj(obj)
     axis = 0 if obj.grasp_axis == "y" else 1  # the base x axis runs along the object axis the fingers do not close on
     x_dir = T_world_obj[:3, axis] * rng.choice([-1.0, 1.0])
     yaw = float(np.arctan2(x_dir[1], x_dir[0]))

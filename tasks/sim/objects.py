@@ -62,6 +62,9 @@ class ObjectSpec:
     """Sliding friction coefficient."""
     grasp_axis: str = "y"
     """Object-frame horizontal axis the fingers close along for a top grasp (the narrow one)."""
+    grasp_xy: tuple[float, float] | None = None
+    """Object-frame xy the fingers centre on for a top grasp, metres; None: over the centroid (for an
+    L-bracket that is empty space, so it is grasped by its upright plate)."""
     materials: tuple[dict, ...] = field(default=())
     """Texture/material definitions this object needs (``{name, texture{...}, ...}``)."""
 
@@ -241,7 +244,8 @@ def _build() -> dict[str, ObjectSpec]:
                    _box(0.003, 0.06, 0.015, -0.107, 0, rgba=grey)), 0.30, 0.7))
     steel = (0.7, 0.72, 0.75, 1)
     add(ObjectSpec("l_bracket", "steel L-bracket", (_box(0.06, 0.025, 0.003, rgba=steel, specular=True),
-                   _box(0.003, 0.025, 0.04, -0.057, 0, 0.006, rgba=steel, specular=True)), 0.20, 0.5))
+                   _box(0.003, 0.025, 0.04, -0.057, 0, 0.006, rgba=steel, specular=True)), 0.20, 0.5,
+                   grasp_xy=(-0.057, 0.0)))
     add(ObjectSpec("multimeter", "yellow multimeter", (_box(0.075, 0.04, 0.0225, rgba=(0.95, 0.75, 0.1, 1)),
                    _box(0.03, 0.025, 0.001, -0.035, 0, 0.045, rgba=(0.1, 0.2, 0.15, 1)),
                    Geom("cylinder", (0.015, 0.003), (0.035, 0, 0.048), rgba=(0.1, 0.1, 0.1, 1))), 0.35, 0.8))

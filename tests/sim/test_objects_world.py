@@ -30,6 +30,21 @@ def test_library_sizes_and_grasp():
         get_object("nope")
 
 
+def test_top_grasp_point_has_material_between_the_fingers():
+    """The fingers (pads about 2 cm wide, 3 cm tall) close along grasp_axis at the grasp point: there must
+    be object surface on both sides of it within the opening, in the pads' slab. An L-bracket grasped
+    over its centroid closes on air (the benchmark's first grasp did)."""
+    from tasks.bench.tasks_gen import grasp_point_obj
+
+    rng = np.random.default_rng(0)
+    for o in OBJECTS.values():
+        g = grasp_point_obj(o)
+        P = sample_surface_points(o, 6000, rng, outer_only=False) - g
+        close, slide = (1, 0) if o.grasp_axis == "y" else (0, 1)
+        slab = (np.abs(P[:, slide]) < 0.01) & (np.abs(P[:, 2]) < 0.015) & (np.abs(P[:, close]) < 0.07)
+        assert (slab & (P[:, close] < 0)).any() and (slab & (P[:, close] > 0)).any(), o.id
+
+
 def test_centroid_and_mass_match_mujoco():
     import mujoco
 
