@@ -49,7 +49,7 @@ seed_path: {planner: RRTConnect, state_space: xyz_yaw, try_straight_line: true, 
   descent_height_m: 0.1, descent_poses: 6, support_grow_m: 0.03, check_resolution_m: 0.01,
   yaw_weight_m: 0.1, yaw_margin_rad: 0.8, bounds_margin_m: 0.6, start_recovery: true,
   start_escape_m: 0.15, grid_res_m: 0.02}
-refine_flow: {n_waypoints: 64, descent_waypoints: 8, max_iterations: 15, solver: osqp,
+refine_flow: {n_waypoints: 64, descent_waypoints: 8, max_iterations: 15, solver: piqp,
   clearance_m: 0.02, goal_clearance_m: 0.005, envelope: full, envelope_clearance_m: 0.03,
   collision_voxel_m: 0.015, max_collision_points: 256, support_grow_m: 0.03, grid_res_m: 0.02,
   activation_m: 0.04, constraints_per_waypoint: 12, w_accel: 1.0, w_jerk: 0.0001,

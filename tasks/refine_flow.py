@@ -3,7 +3,7 @@
 Variables: T waypoints of the object position and yaw, ``y_k = (p_k, w * yaw_k)`` (yaw scaled by
 ``yaw_weight_m`` so everything is metres); the rotation is ``Rz(yaw_k) @ Q_k`` with ``Q_k`` the seed's
 orientation less its yaw, so a full SE(3) seed keeps its tilt. Each iteration solves one sparse QP
-(CasADi ``conic``, OSQP by default) of fixed structure:
+(CasADi ``conic``, PIQP by default; the solver is built once per shape) of fixed structure:
 
 - cost: squared accelerations and jerks of ``y`` over a unit-time path, plus ``penalty`` times the
   slack of each clearance row (exact l1 penalty: the QP is always feasible);
@@ -45,8 +45,9 @@ class RefineFlowConfig(Section):
     """Final waypoints on the descent line above the goal (pre-goal and goal included)."""
     max_iterations: int = Field(15, ge=1)
     """Sequential convex iterations at most."""
-    solver: Literal["osqp", "qpoases", "ipopt"] = "osqp"
-    """QP solver behind casadi.conic (ipopt through casadi's nlpsol QP wrapper)."""
+    solver: Literal["piqp", "osqp", "qpoases", "ipopt"] = "piqp"
+    """QP solver behind casadi.conic (ipopt through casadi's nlpsol QP wrapper); PIQP is the fastest here
+    (timings at ``_QP_PLUGINS``)."""
     clearance_m: float = Field(0.02, ge=0)
     """Object points' clearance, metres (at most seed_path's, so the seed is feasible)."""
     goal_clearance_m: float = Field(0.005, ge=0)
@@ -120,19 +121,84 @@ def resample_seed(seed: SeedPath, n: int, n_descent: int, w: float) -> tuple[np.
     return np.concatenate(parts), n_esc
 
 
+_QP_PLUGINS = {
+    # Measured on the QPs of real tasks (T=64, 12 rows per waypoint, this 2-core machine): PIQP ~2 ms a solve,
+    # feasibility error 1e-16; OSQP (eps 1e-5, polished) 13 ms median and up to 130 ms at its iteration limit
+    # ("solved inaccurate"), leaving slacks near -1e-7 (the QP's cost is O(1e-6), below OSQP's absolute
+    # tolerance); HiGHS ~50 ms, ProxQP ~30 ms, qpOASES ~3.6 s.
+    "piqp": ("piqp", {"error_on_fail": False}),
+    "osqp": ("osqp", {"osqp": {"verbose": False, "eps_abs": 1e-5, "eps_rel": 1e-5, "max_iter": 4000,
+                               "polishing": True}, "error_on_fail": False}),
+    "qpoases": ("qpoases", {"printLevel": "none", "error_on_fail": False}),
+    "ipopt": ("nlpsol", {"nlpsol": "ipopt", "error_on_fail": False, "nlpsol_options": {
+        "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}}),
+}
+
+
+class _QPShape:
+    """The fixed parts of the SCP's QP for one shape (T waypoints, m rows per waypoint, n_desc descent
+    waypoints, smoothness weights, solver): Hessian, constraint pattern and the casadi solver. Built once per
+    shape and process (``_qp_shape``); the solver keeps no state between calls (each call passes all data)."""
+
+    def __init__(self, solver: str, T: int, m: int, n_desc: int, w_accel: float, w_jerk: float):
+        import casadi as ca
+
+        self.nx, self.nr = 4 * T, T * m
+        nx, nr = self.nx, self.nr
+        # Smoothness over the unit-time path (accel D2 / h^2, jerk D3 / h^3, integrated with step h), divided by
+        # T^3 so the Hessian stays O(1) whatever T is; ``penalty`` is relative to it.
+        h = 1.0 / (T - 1)
+        D2, D3 = np.diff(np.eye(T), 2, axis=0), np.diff(np.eye(T), 3, axis=0)
+        Hs = 2 * (w_accel * D2.T @ D2 / h ** 3 + w_jerk * D3.T @ D3 / h ** 5) / (T - 1) ** 3
+        self.Hs = np.kron(Hs, np.eye(4))
+        hr, hc = np.nonzero(self.Hs)
+        self.H = ca.DM.triplet(hr.tolist(), hc.tolist(), ca.DM(self.Hs[hr, hc]), nx + nr, nx + nr)
+        # Clearance row r (waypoint r // m): the waypoint's 4 coordinates and the row's own slack.
+        r = np.arange(nr)
+        rows = [np.repeat(r, 5)]
+        cols = [np.c_[4 * (r // m)[:, None] + np.arange(4), nx + r].ravel()]
+        # Descent-line rows: two in-plane directions of the support normal per free descent waypoint (the goal is
+        # fixed), on the waypoint's 3 position coordinates.
+        self.dk = np.arange(T - n_desc, T - 1)
+        rows.append(nr + np.repeat(np.arange(2 * len(self.dk)), 3))
+        cols.append((4 * np.repeat(self.dk, 2)[:, None] + np.arange(3)).ravel())
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        self.na, self.nnz = nr + 2 * len(self.dk), len(rows)
+        # casadi stores nonzeros column-major: ``perm`` maps the (row-major) value vector onto that order.
+        tag = ca.DM.triplet(rows.tolist(), cols.tolist(), ca.DM(np.arange(1.0, self.nnz + 1)), self.na, nx + nr)
+        self.A_sp = tag.sparsity()
+        self.perm = np.asarray(tag.nonzeros(), np.int64) - 1
+        plugin, opts = _QP_PLUGINS[solver]
+        self.solver = ca.conic("S", plugin, {"h": self.H.sparsity(), "a": self.A_sp}, opts)
+        self.ca = ca
+
+    def A(self, vals: np.ndarray):
+        """casadi matrix of the constraint pattern with values ``vals`` (nnz,) in row-major order."""
+        return self.ca.DM(self.A_sp, self.ca.DM(vals[self.perm]))
+
+
+_QP_SHAPES: dict[tuple, _QPShape] = {}
+
+
+def _qp_shape(solver: str, T: int, m: int, n_desc: int, w_accel: float, w_jerk: float) -> _QPShape:
+    key = (solver, T, m, n_desc, float(w_accel), float(w_jerk))
+    if key not in _QP_SHAPES:
+        _QP_SHAPES[key] = _QPShape(*key)
+    return _QP_SHAPES[key]
+
+
 class _Problem:
     """The fixed-structure QP of one SCP iteration and the merit of the flow."""
 
     def __init__(self, world: FlowWorld, Ts0: np.ndarray, n_esc: int, n_desc: int, cfg: RefineFlowConfig):
-        import casadi as ca
-
-        self.ca, self.world, self.cfg = ca, world, cfg
+        self.world, self.cfg = world, cfg
         self.T, self.w, self.m = len(Ts0), cfg.yaw_weight_m, cfg.constraints_per_waypoint
         yaw = np.unwrap([yaw_between(T[:3, :3], Ts0[0][:3, :3]) for T in Ts0])
-        self.Q = np.stack([Rz(-a) @ T[:3, :3] for a, T in zip(yaw, Ts0)])
+        self.Q = _Rz_batch(-yaw) @ Ts0[:, :3, :3]
         self.y0 = np.c_[Ts0[:, :3, 3], self.w * yaw]
         T, m = self.T, self.m
-        self.nx, self.nr = 4 * T, T * m
+        self.qp = _qp_shape(cfg.solver, T, m, n_desc, cfg.w_accel, cfg.w_jerk)
+        self.nx, self.nr, self.na, self.Hs = self.qp.nx, self.qp.nr, self.qp.na, self.qp.Hs
         # Which waypoints are checked, and with which object margin (smaller on the descent).
         self.checked = np.ones(T, bool)
         self.checked[: max(n_esc, 1)] = False  # the given start and the escape out of contact are not enforced
@@ -146,48 +212,33 @@ class _Problem:
         self.fixed[: max(n_esc, 1)] = True
         self.fixed[-1] = True
         self.fixed[self.desc, 3] = True
-        # Smoothness over the unit-time path (accel D2 / h^2, jerk D3 / h^3, integrated with step h), divided by
-        # T^3 so the Hessian stays O(1) and OSQP well conditioned whatever T is; ``penalty`` is relative to it.
-        h = 1.0 / (T - 1)
-        D2, D3 = np.diff(np.eye(T), 2, axis=0), np.diff(np.eye(T), 3, axis=0)
-        Hs = 2 * (cfg.w_accel * D2.T @ D2 / h ** 3 + cfg.w_jerk * D3.T @ D3 / h ** 5) / (T - 1) ** 3
-        self.Hs = np.kron(Hs, np.eye(4))
-        hr, hc = np.nonzero(self.Hs)
-        self.H = ca.DM.triplet(hr.tolist(), hc.tolist(), ca.DM(self.Hs[hr, hc]), self.nx + self.nr, self.nx + self.nr)
         # Descent-line rows: two in-plane directions of the support normal, per free descent waypoint.
         nrm = world.normal
         ref = np.array([1.0, 0, 0]) if abs(nrm[0]) < 0.9 else np.array([0, 1.0, 0])
         e1 = np.cross(nrm, ref)
         e1 /= np.linalg.norm(e1)
         self.E = np.stack([e1, np.cross(nrm, e1)])
-        rows, cols = [], []
-        for r in range(self.nr):
-            k = r // m
-            rows += [r] * 5
-            cols += [4 * k, 4 * k + 1, 4 * k + 2, 4 * k + 3, self.nx + r]
-        self.dk = [k for k in self.desc[:-1]]
-        for i, k in enumerate(self.dk):
-            for j in range(2):
-                rows += [self.nr + 2 * i + j] * 3
-                cols += [4 * k, 4 * k + 1, 4 * k + 2]
-        self.rows, self.cols, self.na = rows, cols, self.nr + 2 * len(self.dk)
-        A = ca.DM.triplet(rows, cols, ca.DM(np.ones(len(rows))), self.na, self.nx + self.nr)
-        opts = {"osqp": {"opts": {"osqp": {"verbose": False, "eps_abs": 1e-5, "eps_rel": 1e-5, "max_iter": 4000,
-                                           "polishing": True}, "error_on_fail": False}, "plugin": "osqp"},
-                "qpoases": {"opts": {"printLevel": "none", "error_on_fail": False}, "plugin": "qpoases"},
-                "ipopt": {"opts": {"nlpsol": "ipopt", "error_on_fail": False, "nlpsol_options": {
-                    "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}}, "plugin": "nlpsol"}}[cfg.solver]
-        self.solver = ca.conic("S", opts["plugin"], {"h": self.H.sparsity(), "a": A.sparsity()}, opts["opts"])
         self.p_goal = self.y0[-1, :3]
+        self._memo: tuple | None = None
 
     def poses(self, y: np.ndarray) -> np.ndarray:
         """(T, 4, 4) poses of the waypoint variables ``y`` (T, 4)."""
         out = np.zeros((self.T, 4, 4))
         out[:, 3, 3] = 1.0
-        for k in range(self.T):
-            out[k, :3, :3] = Rz(y[k, 3] / self.w) @ self.Q[k]
+        out[:, :3, :3] = _Rz_batch(y[:, 3] / self.w) @ self.Q
         out[:, :3, 3] = y[:, :3]
         return out
+
+    def _query(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World points (T, M, 3), distances (T, M) and gradients (T, M, 3) at ``y``; the last query is kept, so
+        the step after an accepted iterate reuses the merit's query."""
+        key = y.tobytes()
+        if self._memo is None or self._memo[0] != key:
+            Ts = self.poses(y)
+            Pw = self.world.body.P_obj @ np.swapaxes(Ts[:, :3, :3], 1, 2) + Ts[:, None, :3, 3]
+            d, G = self.world.scene.distances_gradients(Pw.reshape(-1, 3))
+            self._memo = (key, Pw, d.reshape(self.T, -1), G.reshape(self.T, -1, 3))
+        return self._memo[1:]
 
     def smooth(self, y: np.ndarray) -> float:
         v = y.reshape(-1)
@@ -195,10 +246,7 @@ class _Problem:
 
     def violations(self, y: np.ndarray) -> np.ndarray:
         """(T, M) margin minus distance of every carried point (unchecked waypoints: -inf)."""
-        Ts = self.poses(y)
-        Pw = np.einsum("kij,mj->kmi", Ts[:, :3, :3], self.world.body.P_obj) + Ts[:, None, :3, 3]
-        d = self.world.scene.distances(Pw.reshape(-1, 3)).reshape(self.T, -1)
-        v = self.marg - d
+        v = self.marg - self._query(y)[1]
         v[~self.checked] = -np.inf
         return v
 
@@ -208,47 +256,56 @@ class _Problem:
 
     def step(self, y: np.ndarray, trust: float) -> tuple[np.ndarray, float, float]:
         """Solve the QP around ``y``: the new iterate, the model's value at ``y`` and at the new iterate."""
-        ca, T, m, w = self.ca, self.T, self.m, self.w
-        Ts = self.poses(y)
-        Pw = np.einsum("kij,mj->kmi", Ts[:, :3, :3], self.world.body.P_obj) + Ts[:, None, :3, 3]
-        d, G = self.world.scene.distances_gradients(Pw.reshape(-1, 3))
-        d, G = d.reshape(T, -1), G.reshape(T, -1, 3)
+        T, m, w, qp = self.T, self.m, self.w, self.qp
+        Pw, d, G = self._query(y)
         slack = d - self.marg
-        vals = np.zeros(len(self.rows))
-        lba, uba = np.full(self.na, -np.inf), np.full(self.na, np.inf)
-        hinge_at_y = 0.0
-        for k in np.flatnonzero(self.checked):
-            cand = np.flatnonzero(slack[k] < self.cfg.activation_m)
-            if not len(cand):
-                continue
-            cand = cand[np.argsort(slack[k, cand])[:m]]
-            for i, j in enumerate(cand):
-                r = k * m + i
-                g = G[k, j]
-                dyaw = g @ np.cross([0.0, 0.0, 1.0], Pw[k, j] - y[k, :3]) / w
-                c = np.r_[g, dyaw]
-                vals[5 * r: 5 * r + 5] = np.r_[c, 1.0]
-                lba[r] = self.marg[k, j] - d[k, j] + c @ y[k]
-                hinge_at_y += max(0.0, -slack[k, j])
-        base = 5 * self.nr
-        for i in range(len(self.dk)):
-            for j in range(2):
-                vals[base + 6 * i + 3 * j: base + 6 * i + 3 * j + 3] = self.E[j]
-                lba[self.nr + 2 * i + j] = uba[self.nr + 2 * i + j] = self.E[j] @ self.p_goal
-        A = ca.DM.triplet(self.rows, self.cols, ca.DM(vals), self.na, self.nx + self.nr)
+        # Each checked waypoint's (at most m) points closest to their margin within the activation distance,
+        # in increasing slack: row k * m + i holds waypoint k's i-th.
+        S = np.where(self.checked[:, None] & (slack < self.cfg.activation_m), slack, np.inf)
+        mm = min(m, S.shape[1])
+        j = np.argsort(S, axis=1, kind="stable")[:, :mm]
+        on = np.zeros((T, m), bool)
+        on[:, :mm] = np.isfinite(np.take_along_axis(S, j, 1))
+        jj = np.zeros((T, m), np.int64)
+        jj[:, :mm] = j
+        kk = np.broadcast_to(np.arange(T)[:, None], (T, m))
+        g = G[kk, jj]  # (T, m, 3)
+        arm = Pw[kk, jj] - y[:, None, :3]
+        # d/dyaw_scaled of the distance: the gradient along z x (point - waypoint), per yaw_weight metre.
+        dyaw = (g[..., 1] * arm[..., 0] - g[..., 0] * arm[..., 1]) / w
+        c = np.concatenate([g, dyaw[..., None]], axis=-1)  # (T, m, 4)
+        c[~on] = 0.0
+        vals = np.zeros(qp.nnz)
+        vals[: 5 * self.nr] = np.concatenate([c, on[..., None].astype(float)], axis=-1).reshape(-1)
+        vals[5 * self.nr:] = np.tile(self.E.reshape(-1), len(qp.dk))
+        marg_sel, d_sel = self.marg[kk, jj], d[kk, jj]
+        # An unused row reads 0 >= -1: always met, and finite (PIQP warns about rows unbounded on both sides).
+        lba_r = np.where(on, marg_sel - d_sel + np.einsum("kij,kj->ki", c, y), -1.0).reshape(-1)
+        hinge_at_y = float(np.maximum(0.0, -slack[kk, jj])[on].sum())
+        desc_rhs = np.tile(self.E @ self.p_goal, len(qp.dk))
+        lba = np.r_[lba_r, desc_rhs]
+        uba = np.r_[np.full(self.nr, np.inf), desc_rhs]
         lo, hi = y - trust, y + trust
         lo[self.fixed], hi[self.fixed] = self.y0[self.fixed], self.y0[self.fixed]
         lbx = np.r_[lo.reshape(-1), np.zeros(self.nr)]
         ubx = np.r_[hi.reshape(-1), np.full(self.nr, np.inf)]
         g = np.r_[np.zeros(self.nx), np.full(self.nr, self.cfg.penalty)]
         x0 = np.r_[y.reshape(-1), np.zeros(self.nr)]
-        sol = self.solver(h=self.H, g=g, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx, x0=x0)
+        sol = qp.solver(h=qp.H, g=g, a=qp.A(vals), lba=lba, uba=uba, lbx=lbx, ubx=ubx, x0=x0)
         z = np.asarray(sol["x"]).reshape(-1)
         if not np.all(np.isfinite(z)):
             return y, 0.0, 0.0
         y_new = np.clip(z[: self.nx].reshape(T, 4), lo, hi)
         model_new = self.smooth(y_new) + self.cfg.penalty * float(np.maximum(z[self.nx:], 0).sum())
         return y_new, self.smooth(y) + self.cfg.penalty * hinge_at_y, model_new
+
+
+def _Rz_batch(yaw: np.ndarray) -> np.ndarray:
+    """(K, 3, 3) rotations about world z by ``yaw`` (K,) radians."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    R = np.zeros((len(yaw), 3, 3))
+    R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
+    return R
 
 
 def _scp(prob: _Problem) -> tuple[np.ndarray, int, bool]:

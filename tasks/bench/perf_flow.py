@@ -151,7 +151,7 @@ def main(reps: int = 5) -> None:
                      max(2, reps // 2))[0] for T in (32, 64, 128)]
         print(f"N={N:<5} " + "  ".join(f"T={T}: {v:.3f}" for T, v in zip((32, 64, 128), row)))
     print("\nQP solver, shelf case, T=64, p50 s")
-    for solver in ("osqp", "qpoases", "ipopt"):
+    for solver in ("piqp", "osqp", "qpoases", "ipopt"):
         cfg = RefineFlowConfig(envelope="gripper", solver=solver)
         print(f"{solver:<8} {_time(lambda: refine_flow(sp, pl, cl, task, cfg), max(2, reps // 2))[0]:.3f}")  # noqa: B023
     print("\nscene distance query of 300 points (shelf scene)")

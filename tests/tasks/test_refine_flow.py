@@ -30,7 +30,7 @@ def test_flow_shapes_and_exact_ends(solved):
     # Object rigid in the gripper at every step.
     T_obj_ee = inv_T(pl.T_world_obj_grip) @ pl.T_world_ee
     assert np.allclose(fl.Ts_world_ee, fl.Ts_world_obj @ T_obj_ee)
-    assert fl.flow_valid and fl.solver == "osqp" and fl.n_iterations >= 1
+    assert fl.flow_valid and fl.solver == RCFG.solver and fl.n_iterations >= 1
     img = fl.previews()["flow"]
     assert img.dtype == np.uint8 and img.ndim == 3
 
@@ -84,3 +84,24 @@ def test_start_in_contact_flow_keeps_escape():
     assert e >= 2 and fl.flow_valid
     assert np.allclose(fl.Ts_world_obj[:e, :2, 3], pl.T_world_obj_grip[:2, 3])
     assert np.all(np.diff(fl.Ts_world_obj[:e, 2, 3]) > 0)
+
+
+def test_cached_qp_solver_gives_the_fresh_result():
+    import tasks.refine_flow as rf
+
+    pl, cl, task = gap_case(512)
+    sp = seed_path(pl, cl, task, SCFG)
+    rf._QP_SHAPES.clear()
+    fresh = refine_flow(sp, pl, cl, task, RCFG)
+    assert len(rf._QP_SHAPES) == 1
+    cached = refine_flow(sp, pl, cl, task, RCFG)
+    assert len(rf._QP_SHAPES) == 1  # same shape: the solver is reused, not rebuilt
+    assert np.array_equal(fresh.Ts_world_obj, cached.Ts_world_obj) and fresh.n_iterations == cached.n_iterations
+
+
+@pytest.mark.parametrize("solver", ["osqp", "piqp"])
+def test_solvers_agree_on_the_gap(solver):
+    pl, cl, task = gap_case(512)
+    sp = seed_path(pl, cl, task, SCFG)
+    fl = refine_flow(sp, pl, cl, task, RefineFlowConfig(envelope="gripper", solver=solver))
+    assert fl.flow_valid and fl.solver == solver and fl.min_clearance_m >= RCFG.goal_clearance_m - RCFG.dense_tol_m
