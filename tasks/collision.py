@@ -43,52 +43,51 @@ def voxel_downsample(P: np.ndarray, voxel_m: float, max_points: int | None = Non
     return Q
 
 
-class SceneIndex:
-    """Exact nearest-scene-point distances of query points, with a conservative near-grid prefilter."""
+def _near_grid(P: np.ndarray, flag_radius: float, res: float) -> tuple[np.ndarray, np.ndarray]:
+    """Origin (3,) and boolean grid of ``res`` cells flagged within a cube of half-width
+    ``ceil((flag_radius + res * sqrt(3)) / res)`` cells of a cell holding one of the points ``P`` (S, 3)."""
+    r = flag_radius + res * np.sqrt(3.0)
+    ncell = int(np.ceil(r / res))
+    if not len(P):
+        return np.zeros(3), np.zeros((1, 1, 1), bool)
+    lo = P.min(axis=0) - (ncell + 1) * res
+    hi = P.max(axis=0) + (ncell + 1) * res
+    dims = np.ceil((hi - lo) / res).astype(np.int64) + 1
+    occ = np.floor((P - lo) / res).astype(np.int64)
+    near = np.zeros(dims, bool)
+    near[occ[:, 0], occ[:, 1], occ[:, 2]] = True
+    # Dilate by a cube of half-width ncell (it contains the ball of radius r): separable, one axis at a time,
+    # and per axis in doubling steps (1, 2, 4, ...: dilating a set of reach r0 by +-s gives reach r0 + s), so
+    # it costs 3 * log2(ncell) shifted ORs of the grid instead of 3 * ncell; the same cells either way.
+    for ax in range(3):
+        done, s = 0, 1
+        while done < ncell:
+            s = min(s, ncell - done)
+            src = near.copy()
+            a = [slice(None)] * 3
+            b = [slice(None)] * 3
+            a[ax], b[ax] = slice(s, None), slice(None, -s)
+            near[tuple(a)] |= src[tuple(b)]
+            near[tuple(b)] |= src[tuple(a)]
+            done, s = done + s, 2 * s
+    return lo, near
 
-    def __init__(self, P_world: np.ndarray, N_world: np.ndarray | None = None, flag_radius_m: float = 0.1,
-                 res_m: float = 0.02):
-        """``P_world`` (S, 3) world metres, ``N_world`` (S, 3) unit normals or None; queries farther than
-        ``flag_radius_m`` from the scene are answered by the grid alone (grid cell ``res_m`` metres)."""
+
+class _Exact:
+    """Exact nearest neighbours (open3d tensor KNN) among points ``P`` (S, 3), with their near grid."""
+
+    def __init__(self, P: np.ndarray, flag_radius: float, res: float):
         import open3d as o3d
 
-        self.P = np.ascontiguousarray(P_world, np.float64).reshape(-1, 3)
-        self.N = None if N_world is None else np.asarray(N_world, np.float64).reshape(-1, 3)
-        self.flag_radius = float(flag_radius_m)
-        self.res = float(res_m)
         self._o3c = o3d.core
-        self._nns = None
-        if len(self.P):
-            self._nns = o3d.core.nns.NearestNeighborSearch(o3d.core.Tensor(self.P))
-            self._nns.knn_index()
-        self._build_grid()
-
-    def _build_grid(self) -> None:
-        r = self.flag_radius + self.res * np.sqrt(3.0)
-        ncell = int(np.ceil(r / self.res))
-        if not len(self.P):
-            self.lo, self.near = np.zeros(3), np.zeros((1, 1, 1), bool)
-            return
-        self.lo = self.P.min(axis=0) - (ncell + 1) * self.res
-        hi = self.P.max(axis=0) + (ncell + 1) * self.res
-        dims = np.ceil((hi - self.lo) / self.res).astype(np.int64) + 1
-        occ = np.floor((self.P - self.lo) / self.res).astype(np.int64)
-        near = np.zeros(dims, bool)
-        near[occ[:, 0], occ[:, 1], occ[:, 2]] = True
-        # Dilate by a cube of half-width ncell (it contains the ball of radius r): separable, one axis at a
-        # time, so it costs 3 * ncell shifted ORs of the grid instead of one write per (point, ball offset).
-        for ax in range(3):
-            src = near.copy()
-            for s in range(1, ncell + 1):
-                a = [slice(None)] * 3
-                b = [slice(None)] * 3
-                a[ax], b[ax] = slice(s, None), slice(None, -s)
-                near[tuple(a)] |= src[tuple(b)]
-                near[tuple(b)] |= src[tuple(a)]
-        self.near = near
+        self.nns = None
+        if len(P):
+            self.nns = o3d.core.nns.NearestNeighborSearch(o3d.core.Tensor(np.ascontiguousarray(P)))
+            self.nns.knn_index()
+        self.lo, self.near = _near_grid(P, flag_radius, res)
+        self.res = res
 
     def near_mask(self, Q: np.ndarray) -> np.ndarray:
-        """(M,) bool: query points (M, 3) that may lie within ``flag_radius_m`` of the scene."""
         idx = np.floor((Q - self.lo) / self.res).astype(np.int64)
         inside = np.all((idx >= 0) & (idx < np.array(self.near.shape)), axis=1)
         out = np.zeros(len(Q), bool)
@@ -97,31 +96,117 @@ class SceneIndex:
         return out
 
     def nearest(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self.nns is None or not len(Q):
+            return np.full(len(Q), np.inf), np.zeros(len(Q), np.int64)
+        idx, d2 = self.nns.knn_search(self._o3c.Tensor(np.ascontiguousarray(Q)), 1)
+        return np.sqrt(d2.numpy()[:, 0]), idx.numpy()[:, 0].astype(np.int64)
+
+
+class SceneIndex:
+    """Exact nearest-scene-point distances of query points, with a conservative near-grid prefilter.
+
+    With a ``region`` (lo, hi) box where the queries are expected, the KNN tree and the near grid hold only the
+    scene points within ``pad = flag_radius_m + res_m`` of the box (a few percent of a room scan around one
+    flow, so building them costs milliseconds instead of ~60 ms): for a query in the box every scene point within
+    ``pad`` of it is among them, so its distance is exact whenever the subset's answer is at most ``pad``; other
+    queries (outside the box, or farther than ``pad`` where :meth:`nearest` must be exact) go to an index of
+    the whole scene, built on first use. Answers are the same as without a region.
+    """
+
+    def __init__(self, P_world: np.ndarray, N_world: np.ndarray | None = None, flag_radius_m: float = 0.1,
+                 res_m: float = 0.02, region: tuple[np.ndarray, np.ndarray] | None = None):
+        """``P_world`` (S, 3) world metres, ``N_world`` (S, 3) unit normals or None; queries farther than
+        ``flag_radius_m`` from the scene are answered by the grid alone (grid cell ``res_m`` metres);
+        ``region``: optional (lo (3,), hi (3,)) box of the expected queries, world metres."""
+        self.P = np.ascontiguousarray(P_world, np.float64).reshape(-1, 3)
+        self.N = None if N_world is None else np.asarray(N_world, np.float64).reshape(-1, 3)
+        self.flag_radius = float(flag_radius_m)
+        self.res = float(res_m)
+        self.pad = self.flag_radius + self.res
+        self._full: _Exact | None = None
+        if region is None:
+            self.region, self._core_ids = None, None
+            self._core = self._full = _Exact(self.P, self.flag_radius, self.res)
+        else:
+            self.region = (np.asarray(region[0], np.float64), np.asarray(region[1], np.float64))
+            sel = np.all((self.P >= self.region[0] - self.pad) & (self.P <= self.region[1] + self.pad), axis=1)
+            self._core_ids = np.flatnonzero(sel)
+            self._core = _Exact(self.P[self._core_ids], self.flag_radius, self.res)
+
+    def _whole(self) -> _Exact:
+        if self._full is None:
+            self._full = _Exact(self.P, self.flag_radius, self.res)
+        return self._full
+
+    def _in_region(self, Q: np.ndarray) -> np.ndarray | None:
+        """(M,) bool: queries inside the region box; None without a region (everything is)."""
+        if self.region is None:
+            return None
+        return np.all((Q >= self.region[0]) & (Q <= self.region[1]), axis=1)
+
+    def near_mask(self, Q: np.ndarray) -> np.ndarray:
+        """(M,) bool: query points (M, 3) that may lie within ``flag_radius_m`` of the scene."""
+        Q = np.asarray(Q, np.float64).reshape(-1, 3)
+        inb = self._in_region(Q)
+        if inb is None:
+            return self._core.near_mask(Q)
+        out = np.zeros(len(Q), bool)
+        out[inb] = self._core.near_mask(Q[inb])
+        if not inb.all():
+            out[~inb] = self._whole().near_mask(Q[~inb])
+        return out
+
+    def _nearest(self, Q: np.ndarray, exact_beyond_pad: bool) -> tuple[np.ndarray, np.ndarray]:
+        inb = self._in_region(Q)
+        if inb is None:
+            return self._core.nearest(Q)
+        d, i = np.full(len(Q), np.inf), np.zeros(len(Q), np.int64)
+        m = np.flatnonzero(inb)
+        if len(m):
+            dm, im = self._core.nearest(Q[m])
+            d[m], i[m] = dm, self._core_ids[im] if len(self._core_ids) else im
+        redo = ~inb | (d > self.pad) if exact_beyond_pad else ~inb
+        if redo.any():
+            d[redo], i[redo] = self._whole().nearest(Q[redo])
+        return d, i
+
+    def nearest(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Exact nearest scene point of each query (M, 3): distances (M,) metres and indices (M,) into P_world."""
         Q = np.ascontiguousarray(Q, np.float64).reshape(-1, 3)
-        if self._nns is None or not len(Q):
+        if not len(self.P) or not len(Q):
             return np.full(len(Q), np.inf), np.zeros(len(Q), np.int64)
-        idx, d2 = self._nns.knn_search(self._o3c.Tensor(Q), 1)
-        return np.sqrt(d2.numpy()[:, 0]), idx.numpy()[:, 0].astype(np.int64)
+        return self._nearest(Q, True)
+
+    def min_distance(self, Q: np.ndarray) -> float:
+        """Exact smallest distance of the queries (M, 3) to the scene, metres (inf without either)."""
+        Q = np.ascontiguousarray(Q, np.float64).reshape(-1, 3)
+        if not len(self.P) or not len(Q):
+            return float("inf")
+        d = self._nearest(Q, False)[0]
+        # Subset answers at most ``pad`` are exact, and a larger one means the true distance exceeds ``pad`` too.
+        if d.min() <= self.pad or self.region is None:
+            return float(d.min())
+        return float(self.nearest(Q)[0].min())
 
     def distances(self, Q: np.ndarray) -> np.ndarray:
         """(M,) distances of queries (M, 3) to the scene, exact up to ``flag_radius_m``; farther points read
-        ``inf`` (their true distance is larger than ``flag_radius_m``)."""
+        more than ``flag_radius_m`` (exact, an upper bound, or ``inf``), never less than their true distance."""
         Q = np.asarray(Q, np.float64).reshape(-1, 3)
         d = np.full(len(Q), np.inf)
         m = self.near_mask(Q)
-        if m.any():
-            d[m] = self.nearest(Q[m])[0]
+        if m.any() and len(self.P):
+            d[m] = self._nearest(Q[m], False)[0]
         return d
 
     def distances_gradients(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Distances (M,) and their gradients (M, 3) w.r.t. the query points (unit vectors pointing away from the
-        nearest scene point; the scene normal where the query sits on the point). Far points: inf, zero gradient."""
+        """Distances (M,) as :meth:`distances` and their gradients (M, 3) w.r.t. the query points (unit vectors
+        pointing away from the nearest scene point; the scene normal where the query sits on the point). Far
+        points: inf, zero gradient."""
         Q = np.asarray(Q, np.float64).reshape(-1, 3)
         d, G = np.full(len(Q), np.inf), np.zeros((len(Q), 3))
         m = np.flatnonzero(self.near_mask(Q))
-        if len(m):
-            dm, im = self.nearest(Q[m])
+        if len(m) and len(self.P):
+            dm, im = self._nearest(Q[m], False)
             v = Q[m] - self.P[im]
             on = dm < 1e-6  # the direction is undefined on the point itself: fall back on its normal
             G[m[~on]] = v[~on] / dm[~on, None]

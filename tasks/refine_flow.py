@@ -27,7 +27,7 @@ import numpy as np
 from pydantic import Field
 
 from artifacts.flow import ObjectFlow, SeedPath
-from artifacts.geometry import inv_T, make_T, transform_points
+from artifacts.geometry import inv_T, make_T, quat_wxyz_from_matrix, transform_points
 from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import TaskInputs
 from tasks.config_io import Section
@@ -136,55 +136,50 @@ _QP_PLUGINS = {
 
 
 class _QPShape:
-    """The fixed parts of the SCP's QP for one shape (T waypoints, m rows per waypoint, n_desc descent
-    waypoints, smoothness weights, solver): Hessian, constraint pattern and the casadi solver. Built once per
-    shape and process (``_qp_shape``); the solver keeps no state between calls (each call passes all data)."""
+    """The fixed parts of the SCP's QP for one shape (T waypoints, n_desc descent waypoints, smoothness weights):
+    the Hessian and the descent rows' pattern, built once per shape and process (``_qp_shape``)."""
 
-    def __init__(self, solver: str, T: int, m: int, n_desc: int, w_accel: float, w_jerk: float):
-        import casadi as ca
-
-        self.nx, self.nr = 4 * T, T * m
-        nx, nr = self.nx, self.nr
+    def __init__(self, T: int, n_desc: int, w_accel: float, w_jerk: float):
+        self.nx = 4 * T
         # Smoothness over the unit-time path (accel D2 / h^2, jerk D3 / h^3, integrated with step h), divided by
         # T^3 so the Hessian stays O(1) whatever T is; ``penalty`` is relative to it.
         h = 1.0 / (T - 1)
         D2, D3 = np.diff(np.eye(T), 2, axis=0), np.diff(np.eye(T), 3, axis=0)
         Hs = 2 * (w_accel * D2.T @ D2 / h ** 3 + w_jerk * D3.T @ D3 / h ** 5) / (T - 1) ** 3
         self.Hs = np.kron(Hs, np.eye(4))
-        hr, hc = np.nonzero(self.Hs)
-        self.H = ca.DM.triplet(hr.tolist(), hc.tolist(), ca.DM(self.Hs[hr, hc]), nx + nr, nx + nr)
-        # Clearance row r (waypoint r // m): the waypoint's 4 coordinates and the row's own slack.
-        r = np.arange(nr)
-        rows = [np.repeat(r, 5)]
-        cols = [np.c_[4 * (r // m)[:, None] + np.arange(4), nx + r].ravel()]
+        self.hr, self.hc = (a.tolist() for a in np.nonzero(self.Hs))
+        self.hv = self.Hs[np.nonzero(self.Hs)]
         # Descent-line rows: two in-plane directions of the support normal per free descent waypoint (the goal is
         # fixed), on the waypoint's 3 position coordinates.
         self.dk = np.arange(T - n_desc, T - 1)
-        rows.append(nr + np.repeat(np.arange(2 * len(self.dk)), 3))
-        cols.append((4 * np.repeat(self.dk, 2)[:, None] + np.arange(3)).ravel())
-        rows, cols = np.concatenate(rows), np.concatenate(cols)
-        self.na, self.nnz = nr + 2 * len(self.dk), len(rows)
-        # casadi stores nonzeros column-major: ``perm`` maps the (row-major) value vector onto that order.
-        tag = ca.DM.triplet(rows.tolist(), cols.tolist(), ca.DM(np.arange(1.0, self.nnz + 1)), self.na, nx + nr)
-        self.A_sp = tag.sparsity()
-        self.perm = np.asarray(tag.nonzeros(), np.int64) - 1
-        plugin, opts = _QP_PLUGINS[solver]
-        self.solver = ca.conic("S", plugin, {"h": self.H.sparsity(), "a": self.A_sp}, opts)
-        self.ca = ca
-
-    def A(self, vals: np.ndarray):
-        """casadi matrix of the constraint pattern with values ``vals`` (nnz,) in row-major order."""
-        return self.ca.DM(self.A_sp, self.ca.DM(vals[self.perm]))
+        self.d_rows = np.repeat(np.arange(2 * len(self.dk)), 3)
+        self.d_cols = (4 * np.repeat(self.dk, 2)[:, None] + np.arange(3)).ravel()
 
 
 _QP_SHAPES: dict[tuple, _QPShape] = {}
+_SOLVERS: dict[tuple, object] = {}  # casadi conic per (solver, QP sparsity): reused while the active rows repeat
 
 
-def _qp_shape(solver: str, T: int, m: int, n_desc: int, w_accel: float, w_jerk: float) -> _QPShape:
-    key = (solver, T, m, n_desc, float(w_accel), float(w_jerk))
+def _qp_shape(T: int, n_desc: int, w_accel: float, w_jerk: float) -> _QPShape:
+    key = (T, n_desc, float(w_accel), float(w_jerk))
     if key not in _QP_SHAPES:
         _QP_SHAPES[key] = _QPShape(*key)
     return _QP_SHAPES[key]
+
+
+def _conic(solver: str, T: int, row_k: np.ndarray, qp: _QPShape, H, A):
+    """The casadi conic of this sparsity (rows' waypoints ``row_k``), built on first use; it keeps no state
+    between calls (every call passes all the data and x0). At most 64 are kept."""
+    import casadi as ca
+
+    key = (solver, T, len(qp.dk), row_k.tobytes())
+    S = _SOLVERS.get(key)
+    if S is None:
+        if len(_SOLVERS) >= 64:
+            _SOLVERS.pop(next(iter(_SOLVERS)))
+        plugin, opts = _QP_PLUGINS[solver]
+        S = _SOLVERS[key] = ca.conic("S", plugin, {"h": H.sparsity(), "a": A.sparsity()}, opts)
+    return S
 
 
 class _Problem:
@@ -197,8 +192,8 @@ class _Problem:
         self.Q = _Rz_batch(-yaw) @ Ts0[:, :3, :3]
         self.y0 = np.c_[Ts0[:, :3, 3], self.w * yaw]
         T, m = self.T, self.m
-        self.qp = _qp_shape(cfg.solver, T, m, n_desc, cfg.w_accel, cfg.w_jerk)
-        self.nx, self.nr, self.na, self.Hs = self.qp.nx, self.qp.nr, self.qp.na, self.qp.Hs
+        self.qp = _qp_shape(T, n_desc, cfg.w_accel, cfg.w_jerk)
+        self.nx, self.Hs = self.qp.nx, self.qp.Hs
         # Which waypoints are checked, and with which object margin (smaller on the descent).
         self.checked = np.ones(T, bool)
         self.checked[: max(n_esc, 1)] = False  # the given start and the escape out of contact are not enforced
@@ -255,48 +250,51 @@ class _Problem:
         return self.smooth(y) + self.cfg.penalty * float(np.maximum(v, 0).sum()), float(v.max())
 
     def step(self, y: np.ndarray, trust: float) -> tuple[np.ndarray, float, float]:
-        """Solve the QP around ``y``: the new iterate, the model's value at ``y`` and at the new iterate."""
-        T, m, w, qp = self.T, self.m, self.w, self.qp
+        """Solve the QP around ``y``: the new iterate, the model's value at ``y`` and at the new iterate.
+
+        Only the active clearance rows (and one slack each) enter the QP: each checked waypoint's (at most
+        ``m``) points closest to their margin within the activation distance, in increasing slack."""
+        import casadi as ca
+
+        T, m, w, qp, nx = self.T, self.m, self.w, self.qp, self.nx
         Pw, d, G = self._query(y)
         slack = d - self.marg
-        # Each checked waypoint's (at most m) points closest to their margin within the activation distance,
-        # in increasing slack: row k * m + i holds waypoint k's i-th.
         S = np.where(self.checked[:, None] & (slack < self.cfg.activation_m), slack, np.inf)
-        mm = min(m, S.shape[1])
-        j = np.argsort(S, axis=1, kind="stable")[:, :mm]
-        on = np.zeros((T, m), bool)
-        on[:, :mm] = np.isfinite(np.take_along_axis(S, j, 1))
-        jj = np.zeros((T, m), np.int64)
-        jj[:, :mm] = j
-        kk = np.broadcast_to(np.arange(T)[:, None], (T, m))
-        g = G[kk, jj]  # (T, m, 3)
-        arm = Pw[kk, jj] - y[:, None, :3]
+        j = np.argsort(S, axis=1, kind="stable")[:, :m]
+        on = np.isfinite(np.take_along_axis(S, j, 1))
+        kk, ii = np.nonzero(on)  # row a: waypoint kk[a], its ii[a]-th closest point
+        jj = j[kk, ii]
+        na = len(kk)
+        g = G[kk, jj]  # (na, 3)
+        arm = Pw[kk, jj] - y[kk, :3]
         # d/dyaw_scaled of the distance: the gradient along z x (point - waypoint), per yaw_weight metre.
-        dyaw = (g[..., 1] * arm[..., 0] - g[..., 0] * arm[..., 1]) / w
-        c = np.concatenate([g, dyaw[..., None]], axis=-1)  # (T, m, 4)
-        c[~on] = 0.0
-        vals = np.zeros(qp.nnz)
-        vals[: 5 * self.nr] = np.concatenate([c, on[..., None].astype(float)], axis=-1).reshape(-1)
-        vals[5 * self.nr:] = np.tile(self.E.reshape(-1), len(qp.dk))
-        marg_sel, d_sel = self.marg[kk, jj], d[kk, jj]
-        # An unused row reads 0 >= -1: always met, and finite (PIQP warns about rows unbounded on both sides).
-        lba_r = np.where(on, marg_sel - d_sel + np.einsum("kij,kj->ki", c, y), -1.0).reshape(-1)
-        hinge_at_y = float(np.maximum(0.0, -slack[kk, jj])[on].sum())
+        dyaw = (g[:, 1] * arm[:, 0] - g[:, 0] * arm[:, 1]) / w
+        c = np.c_[g, dyaw]  # (na, 4)
+        nd = 2 * len(qp.dk)
+        rows = np.r_[np.repeat(np.arange(na), 5), na + qp.d_rows]
+        cols = np.r_[np.c_[4 * kk[:, None] + np.arange(4), nx + np.arange(na)].ravel(), qp.d_cols]
+        vals = np.r_[np.c_[c, np.ones(na)].ravel(), np.tile(self.E.reshape(-1), len(qp.dk))]
+        nz = nx + na
+        A = ca.DM.triplet(rows.tolist(), cols.tolist(), ca.DM(vals), na + nd, nz)
+        H = ca.DM.triplet(qp.hr, qp.hc, ca.DM(qp.hv), nz, nz)
+        lba_r = self.marg[kk, jj] - d[kk, jj] + np.einsum("ai,ai->a", c, y[kk])
+        hinge_at_y = float(np.maximum(0.0, -slack[kk, jj]).sum())
         desc_rhs = np.tile(self.E @ self.p_goal, len(qp.dk))
         lba = np.r_[lba_r, desc_rhs]
-        uba = np.r_[np.full(self.nr, np.inf), desc_rhs]
+        uba = np.r_[np.full(na, np.inf), desc_rhs]
         lo, hi = y - trust, y + trust
         lo[self.fixed], hi[self.fixed] = self.y0[self.fixed], self.y0[self.fixed]
-        lbx = np.r_[lo.reshape(-1), np.zeros(self.nr)]
-        ubx = np.r_[hi.reshape(-1), np.full(self.nr, np.inf)]
-        g = np.r_[np.zeros(self.nx), np.full(self.nr, self.cfg.penalty)]
-        x0 = np.r_[y.reshape(-1), np.zeros(self.nr)]
-        sol = qp.solver(h=qp.H, g=g, a=qp.A(vals), lba=lba, uba=uba, lbx=lbx, ubx=ubx, x0=x0)
+        lbx = np.r_[lo.reshape(-1), np.zeros(na)]
+        ubx = np.r_[hi.reshape(-1), np.full(na, np.inf)]
+        gq = np.r_[np.zeros(nx), np.full(na, self.cfg.penalty)]
+        x0 = np.r_[y.reshape(-1), np.zeros(na)]
+        solver = _conic(self.cfg.solver, T, kk.astype(np.int32), qp, H, A)
+        sol = solver(h=H, g=gq, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx, x0=x0)
         z = np.asarray(sol["x"]).reshape(-1)
         if not np.all(np.isfinite(z)):
             return y, 0.0, 0.0
-        y_new = np.clip(z[: self.nx].reshape(T, 4), lo, hi)
-        model_new = self.smooth(y_new) + self.cfg.penalty * float(np.maximum(z[self.nx:], 0).sum())
+        y_new = np.clip(z[:nx].reshape(T, 4), lo, hi)
+        model_new = self.smooth(y_new) + self.cfg.penalty * float(np.maximum(z[nx:], 0).sum())
         return y_new, self.smooth(y) + self.cfg.penalty * hinge_at_y, model_new
 
 
@@ -373,41 +371,99 @@ def time_stamps(P_ee: np.ndarray, yaw: np.ndarray, v_max: float, a_max: float, w
     return np.r_[0.0, np.cumsum(dt * scale)]
 
 
+def _slerp_batch(Ra: np.ndarray, Rb: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """(K, 3, 3) rotations a fraction ``s`` (K,) of the way from ``Ra`` to ``Rb`` (3, 3), as seed_path.slerp."""
+    q0, q1 = quat_wxyz_from_matrix(Ra), quat_wxyz_from_matrix(Rb)
+    if q0 @ q1 < 0:
+        q1 = -q1
+    th = np.arccos(float(np.clip(q0 @ q1, -1.0, 1.0)))
+    s = s[:, None]
+    q = (1 - s) * q0 + s * q1 if th < 1e-6 else (np.sin((1 - s) * th) * q0 + np.sin(s * th) * q1) / np.sin(th)
+    w, x, y, z = (q / np.linalg.norm(q, axis=1, keepdims=True)).T
+    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+                     np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+                     np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)
+
+
 def dense_check(world: FlowWorld, Ts: np.ndarray, checked: np.ndarray, marg_desc_from: int, cfg: RefineFlowConfig
                 ) -> tuple[float, float]:
     """Worst margin violation (metres) and smallest object clearance over poses densely interpolated between
-    waypoints ``Ts`` (T, 4, 4); segment k is checked when ``checked[k + 1]``; object margin ``goal_clearance_m``
-    from waypoint ``marg_desc_from`` on."""
-    obj = world.body.kind == 0
-    poses, desc = [], []
-    for k in range(len(Ts) - 1):
-        if not checked[k + 1]:
-            continue
+    waypoints ``Ts`` (T, 4, 4) (every ``dense_step_m``, yaw weighted); segment k is checked when
+    ``checked[k + 1]``; object margin ``goal_clearance_m`` from waypoint ``marg_desc_from`` on.
+
+    The clearance is exact; the violation is exact when positive (else an upper bound <= 0). Between two
+    waypoints a carried point at r from the object origin moves at most ``D = |dt| + angle * |r|`` (linear
+    position, slerp rotation), and the distance to the scene is 1-Lipschitz, so at fraction s it is at least
+    ``max(d_a - s D, d_b - (1 - s) D)``: only points this bound cannot clear of their margin (or of the
+    smallest object clearance found so far) are queried at the interpolated poses.
+    """
+    body, scene = world.body, world.scene
+    P, obj, flag = body.P_obj, body.kind == 0, scene.flag_radius
+    segs = np.array([k for k in range(len(Ts) - 1) if checked[k + 1]], np.int64)
+    if not len(segs):
+        return -np.inf, np.inf
+    ends = np.unique(np.r_[segs, segs + 1])
+    Pw = np.zeros((len(Ts), len(P), 3))
+    Pw[ends] = P @ np.swapaxes(Ts[ends, :3, :3], 1, 2) + Ts[ends, None, :3, 3]
+    d_wp = np.full((len(Ts), len(P)), np.inf)
+    d_wp[ends] = scene.distances(Pw[ends].reshape(-1, 3)).reshape(len(ends), -1)
+    lb_wp = np.minimum(d_wp, flag)  # a distance read beyond the flag radius is only known to exceed it
+    marg = np.tile(body.margins, (len(Ts), 1))
+    marg[marg_desc_from:, body.kind <= 1] = cfg.goal_clearance_m  # set-down, as in seed_path
+    worst = float((marg[segs + 1] - d_wp[segs + 1]).max())
+    best = float(d_wp[segs + 1][:, obj].min())  # upper bound of the object clearance (reads are never low)
+    rn = np.linalg.norm(P, axis=1)
+    Qs, Ds, Ms, Os = [], [], [], []
+    for k in segs:
         a, b = Ts[k], Ts[k + 1]
         ang = np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2, -1, 1))
-        n = int(np.ceil((np.linalg.norm(b[:3, 3] - a[:3, 3]) + cfg.yaw_weight_m * ang) / cfg.dense_step_m)) + 1
-        poses.append(interp_poses(a, b, max(n, 2))[1:])
-        desc += [k + 1 >= marg_desc_from] * (max(n, 2) - 1)
-    if not poses:
-        return -np.inf, np.inf
-    Tp = np.concatenate(poses)
-    # One batched query for every interpolated pose (the scene index is fastest on large batches).
-    Pw = np.einsum("kij,mj->kmi", Tp[:, :3, :3], world.body.P_obj) + Tp[:, None, :3, 3]
-    d = world.scene.distances(Pw.reshape(-1, 3)).reshape(len(Tp), -1)
-    marg = np.tile(world.body.margins, (len(Tp), 1))
-    marg[np.ix_(np.asarray(desc, bool), world.body.kind <= 1)] = cfg.goal_clearance_m  # set-down, as in seed_path
-    worst = float((marg - d).max())
-    clear = float(world.scene.nearest(Pw[:, obj].reshape(-1, 3))[0].min())
-    return worst, clear
+        dt = float(np.linalg.norm(b[:3, 3] - a[:3, 3]))
+        n = max(int(np.ceil((dt + cfg.yaw_weight_m * ang) / cfg.dense_step_m)) + 1, 2)
+        if n <= 2:
+            continue  # no interpolated pose between the two waypoints
+        s = np.arange(1, n - 1) / (n - 1)
+        D = dt + ang * rn
+        lb = np.maximum(lb_wp[k] - s[:, None] * D, lb_wp[k + 1] - (1 - s[:, None]) * D)  # (n - 2, M)
+        mk = marg[k + 1]
+        need = (lb < mk) | (obj & (lb < best))
+        if not need.any():
+            worst = max(worst, float((mk - lb).max()))
+            continue
+        worst = max(worst, float(np.where(need, -np.inf, mk - lb).max()))
+        i, j = np.nonzero(need)
+        R = _slerp_batch(a[:3, :3], b[:3, :3], s[np.unique(i)])
+        ri = np.searchsorted(np.unique(i), i)
+        Qs.append(np.einsum("kab,kb->ka", R[ri], P[j]) + (1 - s[i, None]) * a[:3, 3] + s[i, None] * b[:3, 3])
+        Ms.append(mk[j])
+        Os.append(obj[j])
+    if Qs:
+        Q, M, O = np.concatenate(Qs), np.concatenate(Ms), np.concatenate(Os)
+        d = scene.distances(Q)
+        worst = max(worst, float((M - d).max()))
+        if O.any():
+            best = min(best, float(d[O].min()))
+    if best > flag:  # no object point read within the flag radius: the exact answer is a plain KNN
+        Pd = [Pw[segs + 1][:, obj].reshape(-1, 3)]
+        for k in segs:
+            a, b = Ts[k], Ts[k + 1]
+            ang = np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2, -1, 1))
+            dt = float(np.linalg.norm(b[:3, 3] - a[:3, 3]))
+            n = max(int(np.ceil((dt + cfg.yaw_weight_m * ang) / cfg.dense_step_m)) + 1, 2)
+            Tp = interp_poses(a, b, n)[1:-1]
+            Pd.append((P[obj] @ np.swapaxes(Tp[:, :3, :3], 1, 2) + Tp[:, None, :3, 3]).reshape(-1, 3))
+        best = scene.min_distance(np.concatenate(Pd))
+    return worst, best
 
 
 def refine_flow(seed: SeedPath, placement: Placement, clouds: Clouds, task: TaskInputs, cfg: RefineFlowConfig
                 ) -> ObjectFlow:
     """Refine ``seed`` into the object flow (module docstring); PlanningFailed / UnsafeTrajectory on failure."""
+    Ts0, n_esc = resample_seed(seed, cfg.n_waypoints, cfg.descent_waypoints, cfg.yaw_weight_m)
+    # The scene is indexed around the seed's sweep (grown by the usual distance the SCP moves it); iterates
+    # leaving it are answered exactly all the same (tasks.collision.SceneIndex).
     world = flow_world(placement, clouds, task, cfg.clearance_m, cfg.envelope, cfg.envelope_clearance_m,
                        cfg.collision_voxel_m, cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m,
-                       extra_flag_m=cfg.activation_m + 0.01)
-    Ts0, n_esc = resample_seed(seed, cfg.n_waypoints, cfg.descent_waypoints, cfg.yaw_weight_m)
+                       extra_flag_m=cfg.activation_m + 0.01, region_poses=Ts0, region_grow_m=0.1, preview=False)
     prob = _Problem(world, Ts0, n_esc, cfg.descent_waypoints, cfg)
     y, iters, converged = _scp(prob)
     Ts = prob.poses(y)

@@ -23,7 +23,7 @@ import numpy as np
 from pydantic import Field
 
 from artifacts.flow import SeedPath
-from artifacts.geometry import make_T, matrix_from_quat_wxyz, quat_wxyz_from_matrix
+from artifacts.geometry import make_T, matrix_from_quat_wxyz, quat_wxyz_from_matrix, transform_points
 from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import TaskInputs
 from tasks.collision import CarriedBody, SceneIndex, carried_body, support_patch_mask, voxel_downsample
@@ -108,16 +108,25 @@ def support_plane(P_contact: np.ndarray, T_world_obj_goal: np.ndarray) -> tuple[
 
 def flow_world(placement: Placement, clouds: Clouds, task: TaskInputs, clearance_m: float, envelope: str,
                envelope_clearance_m: float, voxel_m: float, max_points: int, support_grow_m: float,
-               grid_res_m: float, extra_flag_m: float = 0.06) -> FlowWorld:
-    """Scene index (without the goal's support patch) and carried body of a placement."""
+               grid_res_m: float, extra_flag_m: float = 0.06, region_poses: np.ndarray | None = None,
+               region_grow_m: float = 0.05, preview: bool = True) -> FlowWorld:
+    """Scene index (without the goal's support patch) and carried body of a placement.
+
+    ``region_poses`` (K, 4, 4): object poses the queries will be near; the scene index then holds the scene
+    around the carried body at those poses (grown by ``region_grow_m``) and the rest only on demand
+    (tasks.collision.SceneIndex, same answers). ``preview``: also the downsampled scene for the previews."""
     n, h = support_plane(np.asarray(placement.P_contact, np.float64), placement.T_world_obj_goal)
     body = carried_body(placement.P_obj_grip, placement.T_world_obj_grip, placement.T_world_ee,
                         load_robot(task.robot), voxel_m, max_points, clearance_m, envelope, envelope_clearance_m)
     patch = support_patch_mask(clouds.P_world, placement.P_obj_goal, n, h, support_grow_m)
     keep = ~patch
+    region = None
+    if region_poses is not None:
+        Pr = body.P_obj @ np.swapaxes(region_poses[:, :3, :3], 1, 2) + region_poses[:, None, :3, 3]
+        region = (Pr.min(axis=(0, 1)) - region_grow_m, Pr.max(axis=(0, 1)) + region_grow_m)
     scene = SceneIndex(clouds.P_world[keep], clouds.N_world[keep], float(body.margins.max()) + extra_flag_m,
-                       grid_res_m)
-    return FlowWorld(scene, body, n, h, voxel_downsample(clouds.P_world, 0.03, 4000))
+                       grid_res_m, region)
+    return FlowWorld(scene, body, n, h, voxel_downsample(clouds.P_world, 0.03, 4000) if preview else None)
 
 
 def Rz(yaw: float) -> np.ndarray:
@@ -249,11 +258,20 @@ def _ompl_plan(world: FlowWorld, T_a: np.ndarray, T_b: np.ndarray, cfg: SeedPath
 def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedPathConfig) -> SeedPath:
     """Plan the object pose from ``T_world_obj_grip`` to ``T_world_obj_goal`` (see the module docstring)."""
     t0 = time.perf_counter()
-    world = flow_world(placement, clouds, task, cfg.clearance_m, cfg.envelope, cfg.envelope_clearance_m,
-                       cfg.collision_voxel_m, cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m,
-                       extra_flag_m=0.005)  # validity needs exact distances only up to the largest margin
     T_start = np.asarray(placement.T_world_obj_grip, np.float64)
     T_goal = np.asarray(placement.T_world_obj_goal, np.float64)
+    # Index the scene around the straight line (start escape and descent heights included); an OMPL plan
+    # leaving it is still answered exactly, by the whole scene's index built when first needed.
+    T_up = T_start.copy()
+    T_up[2, 3] += cfg.start_escape_m
+    T_pre_z = T_goal.copy()
+    T_pre_z[2, 3] += cfg.descent_height_m
+    region = np.concatenate([interp_poses(T_start, T_up, 2), interp_poses(T_up, T_pre_z, 9),
+                             interp_poses(T_pre_z, T_goal, 2)])
+    world = flow_world(placement, clouds, task, cfg.clearance_m, cfg.envelope, cfg.envelope_clearance_m,
+                       cfg.collision_voxel_m, cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m,
+                       extra_flag_m=0.005,  # validity needs exact distances only up to the largest margin
+                       region_poses=region)
     n = world.normal
     R_pre = Rz(yaw_between(T_goal[:3, :3], T_start[:3, :3])) @ T_start[:3, :3] if cfg.state_space == "xyz_yaw" \
         else T_goal[:3, :3]
@@ -290,8 +308,9 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
     else:
         middle, planner = _ompl_plan(world, T_a, T_pre, cfg), cfg.planner
     Ts = np.stack(escape[:-1] + middle[:-1] + list(descent))
-    clear = [object_clearance(world, T) for T in Ts[len(escape) - 1:]]
+    P_obj = body.P_obj[body.kind == 0]
+    clear = world.scene.min_distance(np.concatenate([transform_points(T, P_obj) for T in Ts[len(escape) - 1:]]))
     return SeedPath(Ts_world_obj=Ts, planner=planner, planning_time_s=time.perf_counter() - t0,
-                    straight_line_valid=bool(straight_ok and len(escape) == 1), min_clearance_m=float(min(clear)),
+                    straight_line_valid=bool(straight_ok and len(escape) == 1), min_clearance_m=clear,
                     n_escape=len(escape) - 1, n_descent=len(descent), descent_normal=n,
                     P_world_preview=world.P_world_preview)

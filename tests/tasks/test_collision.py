@@ -60,3 +60,29 @@ def test_voxel_downsample_keeps_the_first_point_of_each_cell():
     _, first = np.unique(np.floor(P / 0.1).astype(np.int64), axis=0, return_index=True)
     np.testing.assert_array_equal(voxel_downsample(P, 0.1), P[np.sort(first)])
     assert len(voxel_downsample(P, 0.1, max_points=50)) == 50
+
+
+def test_region_index_answers_as_the_whole_scene():
+    rng = np.random.default_rng(0)
+    P, N = box_surface((0, 0, 0), (1.5, 1.0, 0.1), 0.02, rng)
+    Q = rng.uniform(-0.3, 1.8, (3000, 3))
+    Q[:, 2] = rng.uniform(-0.2, 0.4, 3000)
+    whole = SceneIndex(P, N, flag_radius_m=0.08, res_m=0.02)
+    region = SceneIndex(P, N, flag_radius_m=0.08, res_m=0.02, region=(np.array([0.2, 0.2, -0.1]),
+                                                                       np.array([0.6, 0.5, 0.3])))
+    assert len(region._core_ids) < len(P) / 4  # the region holds a small part of the scene
+    inside = np.all((Q >= region.region[0]) & (Q <= region.region[1]), axis=1)
+    d_in = region.distances(Q[inside])
+    assert region._full is None  # queries inside the region never build the whole scene's index
+    brute = np.concatenate([np.sqrt(((q[:, None] - P[None]) ** 2).sum(-1)).min(1) for q in np.array_split(Q, 30)])
+    near = brute[inside] <= 0.08
+    assert region.near_mask(Q[inside])[near].all()  # conservative: nothing within the flag radius is missed
+    assert np.allclose(d_in[near], brute[inside][near]) and np.all(d_in[~near] > 0.08)
+    assert region.min_distance(Q[inside]) == whole.min_distance(Q[inside]) == brute[inside].min()
+    # Outside the region (and exact nearest beyond the pad) the whole scene's index answers.
+    d, i = region.nearest(Q)
+    assert np.allclose(d, brute) and np.array_equal(d, whole.nearest(Q)[0])
+    dg, G = region.distances_gradients(Q)
+    dw, Gw = whole.distances_gradients(Q)
+    m = brute <= 0.08
+    assert np.allclose(dg[m], dw[m]) and np.allclose(G[m], Gw[m]) and np.all(dg[~m] > 0.08)

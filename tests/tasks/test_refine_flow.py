@@ -7,7 +7,7 @@ import pytest
 
 from artifacts.geometry import inv_T
 from tasks.bench.perf_flow import gap_case, make_case, shelf_case
-from tasks.refine_flow import RefineFlowConfig, refine_flow, time_stamps
+from tasks.refine_flow import RefineFlowConfig, dense_check, refine_flow, time_stamps
 from tasks.robot import load_robot
 from tasks.seed_path import SeedPathConfig, flow_world, interp_poses, pose_clearance, seed_path
 
@@ -92,10 +92,12 @@ def test_cached_qp_solver_gives_the_fresh_result():
     pl, cl, task = gap_case(512)
     sp = seed_path(pl, cl, task, SCFG)
     rf._QP_SHAPES.clear()
+    rf._SOLVERS.clear()
     fresh = refine_flow(sp, pl, cl, task, RCFG)
-    assert len(rf._QP_SHAPES) == 1
+    n_solvers = len(rf._SOLVERS)
+    assert len(rf._QP_SHAPES) == 1 and n_solvers >= 1
     cached = refine_flow(sp, pl, cl, task, RCFG)
-    assert len(rf._QP_SHAPES) == 1  # same shape: the solver is reused, not rebuilt
+    assert len(rf._QP_SHAPES) == 1 and len(rf._SOLVERS) == n_solvers  # reused, not rebuilt
     assert np.array_equal(fresh.Ts_world_obj, cached.Ts_world_obj) and fresh.n_iterations == cached.n_iterations
 
 
@@ -105,3 +107,42 @@ def test_solvers_agree_on_the_gap(solver):
     sp = seed_path(pl, cl, task, SCFG)
     fl = refine_flow(sp, pl, cl, task, RefineFlowConfig(envelope="gripper", solver=solver))
     assert fl.flow_valid and fl.solver == solver and fl.min_clearance_m >= RCFG.goal_clearance_m - RCFG.dense_tol_m
+
+
+def _dense_reference(world, Ts, checked, desc_from, cfg):
+    """Every interpolated pose queried in full (what dense_check's bounds must reproduce)."""
+    obj, poses, desc = world.body.kind == 0, [], []
+    for k in range(len(Ts) - 1):
+        if checked[k + 1]:
+            a, b = Ts[k], Ts[k + 1]
+            ang = np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2, -1, 1))
+            n = max(int(np.ceil((np.linalg.norm(b[:3, 3] - a[:3, 3]) + cfg.yaw_weight_m * ang) / cfg.dense_step_m))
+                    + 1, 2)
+            poses.append(interp_poses(a, b, n)[1:])
+            desc += [k + 1 >= desc_from] * (n - 1)
+    Tp = np.concatenate(poses)
+    Pw = world.body.P_obj @ np.swapaxes(Tp[:, :3, :3], 1, 2) + Tp[:, None, :3, 3]
+    d = world.scene.nearest(Pw.reshape(-1, 3))[0].reshape(len(Tp), -1)
+    marg = np.tile(world.body.margins, (len(Tp), 1))
+    marg[np.ix_(np.asarray(desc, bool), world.body.kind <= 1)] = cfg.goal_clearance_m
+    return float((marg - d).max()), float(d[:, obj].min())
+
+
+def test_dense_check_bounds_match_checking_every_pose(solved):
+    pl, cl, task, sp, fl = solved
+    c = RCFG
+    world = flow_world(pl, cl, task, c.clearance_m, c.envelope, c.envelope_clearance_m, c.collision_voxel_m,
+                       c.max_collision_points, c.support_grow_m, c.grid_res_m, extra_flag_m=c.activation_m + 0.01,
+                       region_poses=fl.Ts_world_obj, region_grow_m=0.1)
+    T = len(fl.Ts_world_obj)
+    checked = np.ones(T, bool)
+    checked[: max(fl.n_fixed_start, 1)] = False
+    # The refined flow (clear) and the straight line from start to goal (through the shelf board / the wall).
+    straight = interp_poses(pl.T_world_obj_grip, pl.T_world_obj_goal, T)
+    for Ts in (fl.Ts_world_obj, straight):
+        worst, clear = dense_check(world, Ts, checked, T - fl.n_descent, c)
+        ref_worst, ref_clear = _dense_reference(world, Ts, checked, T - fl.n_descent, c)
+        assert clear == pytest.approx(ref_clear, abs=1e-9)
+        assert worst >= ref_worst - 1e-9 and (worst > c.dense_tol_m) == (ref_worst > c.dense_tol_m)
+        if ref_worst > 0:
+            assert worst == pytest.approx(ref_worst, abs=1e-9)  # a violation is reported exactly
