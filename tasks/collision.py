@@ -35,8 +35,16 @@ def voxel_downsample(P: np.ndarray, voxel_m: float, max_points: int | None = Non
     V = np.floor(P / voxel_m).astype(np.int64)
     V -= V.min(axis=0)
     dims = V.max(axis=0) + 1
-    # One int64 key per cell: np.unique on a 1-D key is ~10x faster than on rows (axis=0), same cells.
-    _, first = np.unique((V[:, 0] * dims[1] + V[:, 1]) * dims[2] + V[:, 2], return_index=True)
+    # One int64 key per cell: np.unique on a 1-D key is ~10x faster than on rows (axis=0), same cells; when the
+    # cells are few enough for a dense table, the first index per cell by np.minimum.at is twice as fast again.
+    key = (V[:, 0] * dims[1] + V[:, 1]) * dims[2] + V[:, 2]
+    ncell = int(dims.prod())
+    if ncell <= 16 * len(P) + 1024:
+        first = np.full(ncell, len(P), np.int64)
+        np.minimum.at(first, key, np.arange(len(P)))
+        first = first[first < len(P)]
+    else:
+        _, first = np.unique(key, return_index=True)
     Q = P[np.sort(first)]
     if max_points is not None and len(Q) > max_points:
         Q = Q[np.sort(np.random.default_rng(seed).choice(len(Q), max_points, replace=False))]
@@ -74,25 +82,30 @@ def _near_grid(P: np.ndarray, flag_radius: float, res: float) -> tuple[np.ndarra
 
 
 class _Exact:
-    """Exact nearest neighbours (open3d tensor KNN) among points ``P`` (S, 3), with their near grid."""
+    """Exact nearest neighbours (open3d tensor KNN) among points ``P`` (S, 3), with their near grids (one per
+    flag radius asked for, built on first use)."""
 
     def __init__(self, P: np.ndarray, flag_radius: float, res: float):
         import open3d as o3d
 
         self._o3c = o3d.core
+        self.P, self.res, self.flag_radius = P, res, flag_radius
         self.nns = None
         if len(P):
             self.nns = o3d.core.nns.NearestNeighborSearch(o3d.core.Tensor(np.ascontiguousarray(P)))
             self.nns.knn_index()
-        self.lo, self.near = _near_grid(P, flag_radius, res)
-        self.res = res
+        self.grids = {flag_radius: _near_grid(P, flag_radius, res)}
 
-    def near_mask(self, Q: np.ndarray) -> np.ndarray:
-        idx = np.floor((Q - self.lo) / self.res).astype(np.int64)
-        inside = np.all((idx >= 0) & (idx < np.array(self.near.shape)), axis=1)
+    def near_mask(self, Q: np.ndarray, radius: float | None = None) -> np.ndarray:
+        radius = self.flag_radius if radius is None else radius
+        if radius not in self.grids:
+            self.grids[radius] = _near_grid(self.P, radius, self.res)
+        lo, near = self.grids[radius]
+        idx = np.floor((Q - lo) / self.res).astype(np.int64)
+        inside = np.all((idx >= 0) & (idx < np.array(near.shape)), axis=1)
         out = np.zeros(len(Q), bool)
         i = idx[inside]
-        out[inside] = self.near[i[:, 0], i[:, 1], i[:, 2]]
+        out[inside] = near[i[:, 0], i[:, 1], i[:, 2]]
         return out
 
     def nearest(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -133,6 +146,11 @@ class SceneIndex:
             self._core_ids = np.flatnonzero(sel)
             self._core = _Exact(self.P[self._core_ids], self.flag_radius, self.res)
 
+    def drop_region(self) -> None:
+        """Answer every query from the whole scene's index from now on (for queries spread over the scene, as an
+        OMPL search's, where splitting each batch between the two indices costs more than it saves)."""
+        self._core, self.region, self._core_ids = self._whole(), None, None
+
     def _whole(self) -> _Exact:
         if self._full is None:
             self._full = _Exact(self.P, self.flag_radius, self.res)
@@ -144,16 +162,36 @@ class SceneIndex:
             return None
         return np.all((Q >= self.region[0]) & (Q <= self.region[1]), axis=1)
 
-    def near_mask(self, Q: np.ndarray) -> np.ndarray:
-        """(M,) bool: query points (M, 3) that may lie within ``flag_radius_m`` of the scene."""
+    def _radii(self, upto: np.ndarray | float | None, n: int) -> np.ndarray | None:
+        """(n,) flag radii per query: ``upto`` rounded up to a whole grid cell (a few grids serve every margin),
+        at most ``flag_radius_m``; None: ``flag_radius_m`` for all."""
+        if upto is None:
+            return None
+        r = np.minimum(np.ceil(np.broadcast_to(np.asarray(upto, np.float64), (n,)) / self.res - 1e-9) * self.res,
+                       self.flag_radius)
+        return np.round(r, 9)
+
+    def near_mask(self, Q: np.ndarray, upto: np.ndarray | float | None = None) -> np.ndarray:
+        """(M,) bool: query points (M, 3) that may lie within ``flag_radius_m`` of the scene (within ``upto`` (M,)
+        or scalar metres, when given: then the rest lie farther than ``upto``)."""
         Q = np.asarray(Q, np.float64).reshape(-1, 3)
+        radii = self._radii(upto, len(Q))
+        if radii is None:
+            return self._near_mask_r(Q, None)
+        out = np.zeros(len(Q), bool)
+        for r in np.unique(radii):
+            m = radii == r
+            out[m] = self._near_mask_r(Q[m], float(r))
+        return out
+
+    def _near_mask_r(self, Q: np.ndarray, radius: float | None) -> np.ndarray:
         inb = self._in_region(Q)
         if inb is None:
-            return self._core.near_mask(Q)
+            return self._core.near_mask(Q, radius)
         out = np.zeros(len(Q), bool)
-        out[inb] = self._core.near_mask(Q[inb])
+        out[inb] = self._core.near_mask(Q[inb], radius)
         if not inb.all():
-            out[~inb] = self._whole().near_mask(Q[~inb])
+            out[~inb] = self._whole().near_mask(Q[~inb], radius)
         return out
 
     def _nearest(self, Q: np.ndarray, exact_beyond_pad: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -188,23 +226,25 @@ class SceneIndex:
             return float(d.min())
         return float(self.nearest(Q)[0].min())
 
-    def distances(self, Q: np.ndarray) -> np.ndarray:
-        """(M,) distances of queries (M, 3) to the scene, exact up to ``flag_radius_m``; farther points read
-        more than ``flag_radius_m`` (exact, an upper bound, or ``inf``), never less than their true distance."""
+    def distances(self, Q: np.ndarray, upto: np.ndarray | float | None = None) -> np.ndarray:
+        """(M,) distances of queries (M, 3) to the scene, exact up to ``flag_radius_m`` (or up to ``upto``, (M,) or
+        scalar metres at most ``flag_radius_m``, where only that matters: fewer exact queries); farther points
+        read more than that (exact, an upper bound, or ``inf``), never less than their true distance."""
         Q = np.asarray(Q, np.float64).reshape(-1, 3)
         d = np.full(len(Q), np.inf)
-        m = self.near_mask(Q)
+        m = self.near_mask(Q, upto)
         if m.any() and len(self.P):
             d[m] = self._nearest(Q[m], False)[0]
         return d
 
-    def distances_gradients(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def distances_gradients(self, Q: np.ndarray, upto: np.ndarray | float | None = None
+                            ) -> tuple[np.ndarray, np.ndarray]:
         """Distances (M,) as :meth:`distances` and their gradients (M, 3) w.r.t. the query points (unit vectors
         pointing away from the nearest scene point; the scene normal where the query sits on the point). Far
         points: inf, zero gradient."""
         Q = np.asarray(Q, np.float64).reshape(-1, 3)
         d, G = np.full(len(Q), np.inf), np.zeros((len(Q), 3))
-        m = np.flatnonzero(self.near_mask(Q))
+        m = np.flatnonzero(self.near_mask(Q, upto))
         if len(m) and len(self.P):
             dm, im = self._nearest(Q[m], False)
             v = Q[m] - self.P[im]
@@ -347,7 +387,14 @@ def support_patch_mask(P_world: np.ndarray, P_obj_goal: np.ndarray, normal: np.n
     if not len(cand) or not len(P_obj_goal):
         return out
     flat = lambda P: np.ascontiguousarray(P - np.outer(P @ n, n))  # noqa: E731  (project onto the plane)
-    nns = o3d.core.nns.NearestNeighborSearch(o3d.core.Tensor(flat(np.asarray(P_obj_goal, np.float64))))
+    F_goal = flat(np.asarray(P_obj_goal, np.float64))
+    # A candidate within grow_m of the footprint (in the plane) lies in its bounding box grown by grow_m: the
+    # rest of the support (most of a table) is dropped before the KNN.
+    F = flat(P_world[cand])
+    cand = cand[np.all((F >= F_goal.min(axis=0) - grow_m) & (F <= F_goal.max(axis=0) + grow_m), axis=1)]
+    if not len(cand):
+        return out
+    nns = o3d.core.nns.NearestNeighborSearch(o3d.core.Tensor(F_goal))
     nns.knn_index()
     _, d2 = nns.knn_search(o3d.core.Tensor(flat(P_world[cand])), 1)
     out[cand[np.sqrt(d2.numpy()[:, 0]) <= grow_m]] = True

@@ -27,13 +27,13 @@ import numpy as np
 from pydantic import Field
 
 from artifacts.flow import ObjectFlow, SeedPath
-from artifacts.geometry import inv_T, make_T, quat_wxyz_from_matrix, transform_points
+from artifacts.geometry import inv_T, make_T, transform_points
 from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import TaskInputs
 from tasks.config_io import Section
 from tasks.errors import PlanningFailed, UnsafeTrajectory
 from tasks.robot import load_robot
-from tasks.seed_path import FlowWorld, Rz, flow_world, interp_poses, slerp, yaw_between
+from tasks.seed_path import FlowWorld, Rz, flow_world, interp_poses, slerp, slerp_batch, yaw_between
 
 __all__ = ["RefineFlowConfig", "refine_flow", "resample_seed", "time_stamps", "dense_check"]
 
@@ -214,7 +214,8 @@ class _Problem:
         e1 /= np.linalg.norm(e1)
         self.E = np.stack([e1, np.cross(nrm, e1)])
         self.p_goal = self.y0[-1, :3]
-        self._memo: tuple | None = None
+        self._memo: dict[bytes, tuple] = {}
+        self._upto = (self.marg + cfg.activation_m).reshape(-1)
 
     def poses(self, y: np.ndarray) -> np.ndarray:
         """(T, 4, 4) poses of the waypoint variables ``y`` (T, 4)."""
@@ -225,15 +226,19 @@ class _Problem:
         return out
 
     def _query(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """World points (T, M, 3), distances (T, M) and gradients (T, M, 3) at ``y``; the last query is kept, so
-        the step after an accepted iterate reuses the merit's query."""
+        """World points (T, M, 3), distances (T, M) and gradients (T, M, 3) at ``y``; the last two queries are
+        kept, so the step after an accepted iterate reuses the merit's query, and the step after a rejected one
+        the iterate's."""
         key = y.tobytes()
-        if self._memo is None or self._memo[0] != key:
+        if key not in self._memo:
             Ts = self.poses(y)
             Pw = self.world.body.P_obj @ np.swapaxes(Ts[:, :3, :3], 1, 2) + Ts[:, None, :3, 3]
-            d, G = self.world.scene.distances_gradients(Pw.reshape(-1, 3))
-            self._memo = (key, Pw, d.reshape(self.T, -1), G.reshape(self.T, -1, 3))
-        return self._memo[1:]
+            # Exact distances matter up to margin + activation only (rows, violations), per point.
+            d, G = self.world.scene.distances_gradients(Pw.reshape(-1, 3), self._upto)
+            if len(self._memo) >= 2:  # the current iterate and the last trial step are what the SCP revisits
+                self._memo.pop(next(iter(self._memo)))
+            self._memo[key] = (Pw, d.reshape(self.T, -1), G.reshape(self.T, -1, 3))
+        return self._memo[key]
 
     def smooth(self, y: np.ndarray) -> float:
         v = y.reshape(-1)
@@ -332,7 +337,9 @@ def _scp(prob: _Problem) -> tuple[np.ndarray, int, bool]:
                 converged = True
                 break
         else:
-            trust *= 0.5
+            # Shrink below the step actually taken: when the box was not what limited the step, halving it alone
+            # would give the same QP solution (and the same rejection) again.
+            trust = 0.5 * min(trust, float(np.abs(y_new - y).max()))
     if best is None:
         return y, it, False
     return best[0], it, converged and best[1] <= prob.smooth(y) + 1e-12
@@ -369,20 +376,6 @@ def time_stamps(P_ee: np.ndarray, yaw: np.ndarray, v_max: float, a_max: float, w
     a = np.linalg.norm(np.diff(V, axis=0), axis=1) / tau
     scale = max(1.0, np.sqrt(a.max() / a_max) * (1 + 1e-9), (np.linalg.norm(V, axis=1).max() / v_max) * (1 + 1e-9))
     return np.r_[0.0, np.cumsum(dt * scale)]
-
-
-def _slerp_batch(Ra: np.ndarray, Rb: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """(K, 3, 3) rotations a fraction ``s`` (K,) of the way from ``Ra`` to ``Rb`` (3, 3), as seed_path.slerp."""
-    q0, q1 = quat_wxyz_from_matrix(Ra), quat_wxyz_from_matrix(Rb)
-    if q0 @ q1 < 0:
-        q1 = -q1
-    th = np.arccos(float(np.clip(q0 @ q1, -1.0, 1.0)))
-    s = s[:, None]
-    q = (1 - s) * q0 + s * q1 if th < 1e-6 else (np.sin((1 - s) * th) * q0 + np.sin(s * th) * q1) / np.sin(th)
-    w, x, y, z = (q / np.linalg.norm(q, axis=1, keepdims=True)).T
-    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-                     np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-                     np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)
 
 
 def dense_check(world: FlowWorld, Ts: np.ndarray, checked: np.ndarray, marg_desc_from: int, cfg: RefineFlowConfig
@@ -431,7 +424,7 @@ def dense_check(world: FlowWorld, Ts: np.ndarray, checked: np.ndarray, marg_desc
             continue
         worst = max(worst, float(np.where(need, -np.inf, mk - lb).max()))
         i, j = np.nonzero(need)
-        R = _slerp_batch(a[:3, :3], b[:3, :3], s[np.unique(i)])
+        R = slerp_batch(a[:3, :3], b[:3, :3], s[np.unique(i)])
         ri = np.searchsorted(np.unique(i), i)
         Qs.append(np.einsum("kab,kb->ka", R[ri], P[j]) + (1 - s[i, None]) * a[:3, 3] + s[i, None] * b[:3, 3])
         Ms.append(mk[j])

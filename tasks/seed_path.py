@@ -32,7 +32,7 @@ from tasks.errors import PlanningFailed
 from tasks.robot import load_robot
 
 __all__ = ["SeedPathConfig", "seed_path", "FlowWorld", "flow_world", "Rz", "yaw_between", "support_plane",
-           "slerp", "pose_clearance", "object_clearance", "interp_poses"]
+           "slerp", "slerp_batch", "pose_clearance", "object_clearance", "interp_poses"]
 
 
 _SEEDED: int | None = None  # the OMPL seed of this process, once set
@@ -162,12 +162,44 @@ def object_clearance(world: FlowWorld, T: np.ndarray) -> float:
     return float(world.scene.nearest(world.body.world(T)[world.body.kind == 0])[0].min())
 
 
+def slerp_batch(Ra: np.ndarray, Rb: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """(K, 3, 3) rotations a fraction ``s`` (K,) of the way from ``Ra`` to ``Rb`` (3, 3), as seed_path.slerp."""
+    q0, q1 = quat_wxyz_from_matrix(Ra), quat_wxyz_from_matrix(Rb)
+    if q0 @ q1 < 0:
+        q1 = -q1
+    th = np.arccos(float(np.clip(q0 @ q1, -1.0, 1.0)))
+    s = s[:, None]
+    q = (1 - s) * q0 + s * q1 if th < 1e-6 else (np.sin((1 - s) * th) * q0 + np.sin(s * th) * q1) / np.sin(th)
+    w, x, y, z = (q / np.linalg.norm(q, axis=1, keepdims=True)).T
+    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+                     np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+                     np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)
+
+
 def interp_poses(Ta: np.ndarray, Tb: np.ndarray, n: int) -> np.ndarray:
     """(n, 4, 4) poses from ``Ta`` to ``Tb``: positions linear, rotations by slerp."""
-    out = np.empty((n, 4, 4))
-    for i, s in enumerate(np.linspace(0.0, 1.0, n)):
-        out[i] = make_T(slerp(Ta[:3, :3], Tb[:3, :3], s), (1 - s) * Ta[:3, 3] + s * Tb[:3, 3])
+    s = np.linspace(0.0, 1.0, n)
+    out = np.zeros((n, 4, 4))
+    out[:, :3, :3] = slerp_batch(Ta[:3, :3], Tb[:3, :3], s)
+    out[:, :3, 3] = (1 - s)[:, None] * Ta[:3, 3] + s[:, None] * Tb[:3, 3]
+    out[:, 3, 3] = 1.0
     return out
+
+
+def _poses_free(world: FlowWorld, Ts: np.ndarray, object_margin: float | None = None, chunk: int = 16) -> bool:
+    """Whether every pose of ``Ts`` (K, 4, 4) is free (``pose_clearance >= 0``), checked ``chunk`` poses per
+    scene query (one batched query is far cheaper than one per pose) and stopping at the first chunk in contact."""
+    body = world.body
+    marg = body.margins.copy()
+    if object_margin is not None:
+        marg[body.kind <= 1] = np.minimum(marg[body.kind <= 1], object_margin)
+    for i in range(0, len(Ts), chunk):
+        C = Ts[i: i + chunk]
+        Pw = body.P_obj @ np.swapaxes(C[:, :3, :3], 1, 2) + C[:, None, :3, 3]
+        # Exact distances are needed only up to each point's margin.
+        if (marg - world.scene.distances(Pw.reshape(-1, 3), np.tile(marg, len(C))).reshape(len(C), -1)).max() > 0:
+            return False
+    return True
 
 
 def _segment_free(world: FlowWorld, Ta: np.ndarray, Tb: np.ndarray, step_m: float, yaw_w: float,
@@ -175,7 +207,44 @@ def _segment_free(world: FlowWorld, Ta: np.ndarray, Tb: np.ndarray, step_m: floa
     """Whether the interpolated motion ``Ta`` -> ``Tb`` is free, sampled at ``step_m`` (rotation by ``yaw_w``)."""
     ang = np.arccos(np.clip((np.trace(Ta[:3, :3].T @ Tb[:3, :3]) - 1) / 2, -1, 1))
     n = int(np.ceil((np.linalg.norm(Tb[:3, 3] - Ta[:3, 3]) + yaw_w * ang) / step_m)) + 1
-    return all(pose_clearance(world, T, object_margin) >= 0 for T in interp_poses(Ta, Tb, max(n, 2)))
+    return _poses_free(world, interp_poses(Ta, Tb, max(n, 2)), object_margin)
+
+
+def _motion_validator_class():
+    from ompl import base as ob
+
+    class BatchMotionValidator(ob.MotionValidator):
+        """OMPL's discrete motion check (the end state and the ``validSegmentCount`` evenly spaced states between,
+        each valid when ``pose_clearance >= 0``) on the xyz + scaled-yaw space, the states checked in batches of
+        16 poses per scene query instead of one Python callback and query per state: the same answers.
+
+        Only the two-state ``checkMotion`` (all that RRTConnect and the path simplifier call) is provided."""
+
+        def __init__(self, si, space, world: FlowWorld, R0: np.ndarray, w: float):
+            super().__init__(si)
+            self._space, self._world, self._R0, self._w = space, world, R0, w
+
+        def checkMotion(self, s1, s2, *last_valid):
+            if last_valid:
+                raise NotImplementedError("checkMotion with lastValid (not used by RRTConnect)")
+            a = np.array([s1[0], s1[1], s1[2], s1[3]])
+            b = np.array([s2[0], s2[1], s2[2], s2[3]])
+            nd = int(self._space.validSegmentCount(s1, s2))
+            t = np.arange(1, nd)[:, None] / nd
+            X = np.vstack([b[None], a + t * (b - a)])  # the end state first, as OMPL checks it first
+            Ts = np.zeros((len(X), 4, 4))
+            c, sn = np.cos(X[:, 3] / self._w), np.sin(X[:, 3] / self._w)
+            Rz_ = np.zeros((len(X), 3, 3))
+            Rz_[:, 0, 0], Rz_[:, 0, 1], Rz_[:, 1, 0], Rz_[:, 1, 1], Rz_[:, 2, 2] = c, -sn, sn, c, 1.0
+            Ts[:, :3, :3] = Rz_ @ self._R0
+            Ts[:, :3, 3], Ts[:, 3, 3] = X[:, :3], 1.0
+            return _poses_free(self._world, Ts)
+
+    return BatchMotionValidator
+
+
+def _BatchMotionValidator(si, space, world: FlowWorld, R0: np.ndarray, w: float):
+    return _motion_validator_class()(si, space, world, R0, w)
 
 
 def _ompl_plan(world: FlowWorld, T_a: np.ndarray, T_b: np.ndarray, cfg: SeedPathConfig) -> list[np.ndarray]:
@@ -232,9 +301,11 @@ def _ompl_plan(world: FlowWorld, T_a: np.ndarray, T_b: np.ndarray, cfg: SeedPath
             s[3] = w * yaw_between(T[:3, :3], R0)
 
     ss = og.SimpleSetup(space)
-    ss.setStateValidityChecker(lambda s: pose_clearance(world, to_T(s)) >= 0)
+    ss.setStateValidityChecker(lambda s: _poses_free(world, to_T(s)[None]))  # pose_clearance(...) >= 0
     si = ss.getSpaceInformation()
     si.setStateValidityCheckingResolution(cfg.check_resolution_m / space.getMaximumExtent())
+    if cfg.state_space == "xyz_yaw" and cfg.planner == "RRTConnect":
+        si.setMotionValidator(_BatchMotionValidator(si, space, world, R0, w))
     start, goal = space.allocState(), space.allocState()
     set_state(start, T_a)
     set_state(goal, T_b)
@@ -306,6 +377,7 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
     if straight_ok:
         middle, planner = [T_a, T_pre], "straight_line"
     else:
+        world.scene.drop_region()  # the planner samples the whole planning box
         middle, planner = _ompl_plan(world, T_a, T_pre, cfg), cfg.planner
     Ts = np.stack(escape[:-1] + middle[:-1] + list(descent))
     P_obj = body.P_obj[body.kind == 0]
