@@ -137,6 +137,7 @@ class SceneIndex:
         self.res = float(res_m)
         self.pad = self.flag_radius + self.res
         self._full: _Exact | None = None
+        self._groups: tuple | None = None
         if region is None:
             self.region, self._core_ids = None, None
             self._core = self._full = _Exact(self.P, self.flag_radius, self.res)
@@ -162,27 +163,35 @@ class SceneIndex:
             return None
         return np.all((Q >= self.region[0]) & (Q <= self.region[1]), axis=1)
 
-    def _radii(self, upto: np.ndarray | float | None, n: int) -> np.ndarray | None:
-        """(n,) flag radii per query: ``upto`` rounded up to a whole grid cell (a few grids serve every margin),
-        at most ``flag_radius_m``; None: ``flag_radius_m`` for all."""
-        if upto is None:
-            return None
-        r = np.minimum(np.ceil(np.broadcast_to(np.asarray(upto, np.float64), (n,)) / self.res - 1e-9) * self.res,
-                       self.flag_radius)
+    def _radii(self, upto) -> np.ndarray:
+        """Flag radii for ``upto`` (any shape): rounded up to a whole grid cell (a few grids serve every margin),
+        at most ``flag_radius_m``."""
+        r = np.minimum(np.ceil(np.asarray(upto, np.float64) / self.res - 1e-9) * self.res, self.flag_radius)
         return np.round(r, 9)
 
     def near_mask(self, Q: np.ndarray, upto: np.ndarray | float | None = None) -> np.ndarray:
-        """(M,) bool: query points (M, 3) that may lie within ``flag_radius_m`` of the scene (within ``upto`` (M,)
-        or scalar metres, when given: then the rest lie farther than ``upto``)."""
-        Q = np.asarray(Q, np.float64).reshape(-1, 3)
-        radii = self._radii(upto, len(Q))
-        if radii is None:
-            return self._near_mask_r(Q, None)
-        out = np.zeros(len(Q), bool)
-        for r in np.unique(radii):
-            m = radii == r
-            out[m] = self._near_mask_r(Q[m], float(r))
+        """Bool of shape ``Q.shape[:-1]``: query points (..., 3) that may lie within ``flag_radius_m`` of the scene
+        (within ``upto`` metres when given, broadcastable to ``Q.shape[:-1]``; the rest lie farther than that)."""
+        Q = np.asarray(Q, np.float64)
+        shape = Q.shape[:-1]
+        radii = None if upto is None else self._radii(upto)
+        if radii is None or radii.ndim == 0:
+            return self._near_mask_r(Q.reshape(-1, 3), None if radii is None else float(radii)).reshape(shape)
+        out = np.zeros(shape, bool)
+        for r, m in self._radius_groups(upto, radii, shape):
+            out[m] = self._near_mask_r(Q[m], r)
         return out
+
+    def _radius_groups(self, upto, radii: np.ndarray, shape: tuple) -> list[tuple[float, np.ndarray]]:
+        """(radius, bool mask of ``shape``) per distinct radius; the last grouping is kept while the caller
+        passes the same ``upto`` array again (the SCP does, every iteration; it never writes to it)."""
+        key = (shape, radii.shape)
+        if self._groups is not None and self._groups[0] is upto and self._groups[1] == key:
+            return self._groups[2]
+        rb = np.broadcast_to(radii, shape)
+        groups = [(float(r), rb == r) for r in np.unique(radii)]  # a few distinct radii
+        self._groups = (upto, key, groups)
+        return groups
 
     def _near_mask_r(self, Q: np.ndarray, radius: float | None) -> np.ndarray:
         inb = self._in_region(Q)
@@ -227,11 +236,12 @@ class SceneIndex:
         return float(self.nearest(Q)[0].min())
 
     def distances(self, Q: np.ndarray, upto: np.ndarray | float | None = None) -> np.ndarray:
-        """(M,) distances of queries (M, 3) to the scene, exact up to ``flag_radius_m`` (or up to ``upto``, (M,) or
-        scalar metres at most ``flag_radius_m``, where only that matters: fewer exact queries); farther points
-        read more than that (exact, an upper bound, or ``inf``), never less than their true distance."""
-        Q = np.asarray(Q, np.float64).reshape(-1, 3)
-        d = np.full(len(Q), np.inf)
+        """Distances (...) of queries (..., 3) to the scene, exact up to ``flag_radius_m`` (or up to ``upto``,
+        metres, broadcastable to ``Q.shape[:-1]``, at most ``flag_radius_m``, where only that matters: fewer exact
+        queries); farther points read more than that (exact, an upper bound, or ``inf``), never less than their
+        true distance."""
+        Q = np.asarray(Q, np.float64)
+        d = np.full(Q.shape[:-1], np.inf)
         m = self.near_mask(Q, upto)
         if m.any() and len(self.P):
             d[m] = self._nearest(Q[m], False)[0]
@@ -239,12 +249,13 @@ class SceneIndex:
 
     def distances_gradients(self, Q: np.ndarray, upto: np.ndarray | float | None = None
                             ) -> tuple[np.ndarray, np.ndarray]:
-        """Distances (M,) as :meth:`distances` and their gradients (M, 3) w.r.t. the query points (unit vectors
-        pointing away from the nearest scene point; the scene normal where the query sits on the point). Far
-        points: inf, zero gradient."""
+        """Distances (M,) as :meth:`distances` and their gradients (M, 3) w.r.t. the query points (..., 3) (unit
+        vectors pointing away from the nearest scene point; the scene normal where the query sits on the point),
+        flattened to M rows. Far points: inf, zero gradient."""
+        mask = self.near_mask(Q, upto).reshape(-1)
         Q = np.asarray(Q, np.float64).reshape(-1, 3)
         d, G = np.full(len(Q), np.inf), np.zeros((len(Q), 3))
-        m = np.flatnonzero(self.near_mask(Q, upto))
+        m = np.flatnonzero(mask)
         if len(m) and len(self.P):
             dm, im = self._nearest(Q[m], False)
             v = Q[m] - self.P[im]

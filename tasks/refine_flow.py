@@ -215,7 +215,7 @@ class _Problem:
         self.E = np.stack([e1, np.cross(nrm, e1)])
         self.p_goal = self.y0[-1, :3]
         self._memo: dict[bytes, tuple] = {}
-        self._upto = (self.marg + cfg.activation_m).reshape(-1)
+        self._upto = self.marg + cfg.activation_m  # (T, M), the same array every query
 
     def poses(self, y: np.ndarray) -> np.ndarray:
         """(T, 4, 4) poses of the waypoint variables ``y`` (T, 4)."""
@@ -234,7 +234,7 @@ class _Problem:
             Ts = self.poses(y)
             Pw = self.world.body.P_obj @ np.swapaxes(Ts[:, :3, :3], 1, 2) + Ts[:, None, :3, 3]
             # Exact distances matter up to margin + activation only (rows, violations), per point.
-            d, G = self.world.scene.distances_gradients(Pw.reshape(-1, 3), self._upto)
+            d, G = self.world.scene.distances_gradients(Pw, self._upto)
             if len(self._memo) >= 2:  # the current iterate and the last trial step are what the SCP revisits
                 self._memo.pop(next(iter(self._memo)))
             self._memo[key] = (Pw, d.reshape(self.T, -1), G.reshape(self.T, -1, 3))

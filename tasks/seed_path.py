@@ -197,7 +197,7 @@ def _poses_free(world: FlowWorld, Ts: np.ndarray, object_margin: float | None = 
         C = Ts[i: i + chunk]
         Pw = body.P_obj @ np.swapaxes(C[:, :3, :3], 1, 2) + C[:, None, :3, 3]
         # Exact distances are needed only up to each point's margin.
-        if (marg - world.scene.distances(Pw.reshape(-1, 3), np.tile(marg, len(C))).reshape(len(C), -1)).max() > 0:
+        if (marg - world.scene.distances(Pw, marg)).max() > 0:
             return False
     return True
 
