@@ -12,7 +12,10 @@ in an unflagged cell is provably
 farther than ``flag_radius`` from every scene point and skips the KNN. Measured on this 2-core
 machine (tasks/bench/perf_flow.py): the grid lookup of 300 points costs ~20 us, a batched KNN of
 300 points 0.2-0.7 ms (per-point ``KDTreeFlann`` calls from Python are slower still); most planner
-states are far from the scene, so the grid + KNN hybrid is the cheapest exact check there.
+states are far from the scene, so the grid + KNN hybrid is the cheapest exact check there. Two more
+savings keep every answer the same: a ``region`` box of the expected queries (the index then holds only
+the scene around it, the rest on demand), and per-query ``upto`` radii (a point needs an exact distance
+only up to its own margin: one near grid per radius).
 """
 
 from __future__ import annotations

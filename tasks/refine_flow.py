@@ -3,17 +3,19 @@
 Variables: T waypoints of the object position and yaw, ``y_k = (p_k, w * yaw_k)`` (yaw scaled by
 ``yaw_weight_m`` so everything is metres); the rotation is ``Rz(yaw_k) @ Q_k`` with ``Q_k`` the seed's
 orientation less its yaw, so a full SE(3) seed keeps its tilt. Each iteration solves one sparse QP
-(CasADi ``conic``, PIQP by default; the solver is built once per shape) of fixed structure:
+(CasADi ``conic``, PIQP by default; Hessian and descent rows built once per shape, a conic kept per
+sparsity):
 
 - cost: squared accelerations and jerks of ``y`` over a unit-time path, plus ``penalty`` times the
   slack of each clearance row (exact l1 penalty: the QP is always feasible);
-- clearance rows: for every waypoint, its ``constraints_per_waypoint`` carried points closest to
-  their margin, linearised ``d + grad d . J (y - y_bar) + s >= margin`` (distance and gradient from
-  the nearest scene point, tasks.collision.SceneIndex);
+- clearance rows: for every waypoint, its (at most) ``constraints_per_waypoint`` carried points closest
+  to their margin within ``activation_m`` of it, linearised ``d + grad d . J (y - y_bar) + s >= margin``
+  (distance and gradient from the nearest scene point, tasks.collision.SceneIndex, exact up to each
+  point's margin + activation);
 - equalities: start (and start escape) and goal fixed; descent waypoints on the line along the
   support normal above the goal with the goal's yaw;
 - a box trust region around the current iterate, grown / shrunk on the ratio of the true merit
-  decrease to the QP's predicted one.
+  decrease to the QP's predicted one (a rejected step shrinks it below the step taken).
 
 The speed and acceleration limits of the AM (robot ``limits``, end-effector speed, acceleration and
 yaw rate) are met exactly by the time parameterisation (``time_stamps``), not by the QP.
@@ -27,13 +29,13 @@ import numpy as np
 from pydantic import Field
 
 from artifacts.flow import ObjectFlow, SeedPath
-from artifacts.geometry import inv_T, make_T, transform_points
+from artifacts.geometry import inv_T, transform_points
 from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import TaskInputs
 from tasks.config_io import Section
 from tasks.errors import PlanningFailed, UnsafeTrajectory
 from tasks.robot import load_robot
-from tasks.seed_path import FlowWorld, Rz, flow_world, interp_poses, slerp, slerp_batch, yaw_between
+from tasks.seed_path import FlowWorld, flow_world, interp_poses, slerp_batch, yaw_between
 
 __all__ = ["RefineFlowConfig", "refine_flow", "resample_seed", "time_stamps", "dense_check"]
 
@@ -97,11 +99,16 @@ def _arclen_resample(Ts: np.ndarray, n: int, w: float) -> np.ndarray:
     seg = [np.linalg.norm(b[:3, 3] - a[:3, 3]) + w * np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2,
                                                                         -1, 1)) for a, b in zip(Ts[:-1], Ts[1:])]
     s = np.r_[0.0, np.cumsum(seg)]
-    out = np.empty((n, 4, 4))
-    for i, si in enumerate(np.linspace(0, s[-1], n)):
-        k = min(int(np.searchsorted(s, si, side="right")) - 1, len(Ts) - 2)
-        f = 0.0 if s[k + 1] - s[k] < 1e-12 else (si - s[k]) / (s[k + 1] - s[k])
-        out[i] = make_T(slerp(Ts[k][:3, :3], Ts[k + 1][:3, :3], f), (1 - f) * Ts[k][:3, 3] + f * Ts[k + 1][:3, 3])
+    si = np.linspace(0, s[-1], n)
+    k = np.minimum(np.searchsorted(s, si, side="right") - 1, len(Ts) - 2)
+    span = s[k + 1] - s[k]
+    f = np.where(span < 1e-12, 0.0, (si - s[k]) / np.where(span < 1e-12, 1.0, span))
+    out = np.zeros((n, 4, 4))
+    out[:, 3, 3] = 1.0
+    out[:, :3, 3] = (1 - f)[:, None] * Ts[k, :3, 3] + f[:, None] * Ts[k + 1, :3, 3]
+    for kk in np.unique(k):  # one batched slerp per seed segment
+        m = k == kk
+        out[m, :3, :3] = slerp_batch(Ts[kk][:3, :3], Ts[kk + 1][:3, :3], f[m])
     out[0], out[-1] = Ts[0], Ts[-1]
     return out
 
@@ -191,7 +198,7 @@ class _Problem:
         yaw = np.unwrap([yaw_between(T[:3, :3], Ts0[0][:3, :3]) for T in Ts0])
         self.Q = _Rz_batch(-yaw) @ Ts0[:, :3, :3]
         self.y0 = np.c_[Ts0[:, :3, 3], self.w * yaw]
-        T, m = self.T, self.m
+        T = self.T
         self.qp = _qp_shape(T, n_desc, cfg.w_accel, cfg.w_jerk)
         self.nx, self.Hs = self.qp.nx, self.qp.Hs
         # Which waypoints are checked, and with which object margin (smaller on the descent).
@@ -406,7 +413,7 @@ def dense_check(world: FlowWorld, Ts: np.ndarray, checked: np.ndarray, marg_desc
     worst = float((marg[segs + 1] - d_wp[segs + 1]).max())
     best = float(d_wp[segs + 1][:, obj].min())  # upper bound of the object clearance (reads are never low)
     rn = np.linalg.norm(P, axis=1)
-    Qs, Ds, Ms, Os = [], [], [], []
+    Qs, Ms, Os = [], [], []
     for k in segs:
         a, b = Ts[k], Ts[k + 1]
         ang = np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2, -1, 1))
@@ -430,11 +437,11 @@ def dense_check(world: FlowWorld, Ts: np.ndarray, checked: np.ndarray, marg_desc
         Ms.append(mk[j])
         Os.append(obj[j])
     if Qs:
-        Q, M, O = np.concatenate(Qs), np.concatenate(Ms), np.concatenate(Os)
+        Q, marg_q, is_obj = np.concatenate(Qs), np.concatenate(Ms), np.concatenate(Os)
         d = scene.distances(Q)
-        worst = max(worst, float((M - d).max()))
-        if O.any():
-            best = min(best, float(d[O].min()))
+        worst = max(worst, float((marg_q - d).max()))
+        if is_obj.any():
+            best = min(best, float(d[is_obj].min()))
     if best > flag:  # no object point read within the flag radius: the exact answer is a plain KNN
         Pd = [Pw[segs + 1][:, obj].reshape(-1, 3)]
         for k in segs:
