@@ -23,6 +23,7 @@ yaw rate) are met exactly by the time parameterisation (``time_stamps``), not by
 
 from __future__ import annotations
 
+import threading
 from typing import Literal
 
 import numpy as np
@@ -164,14 +165,16 @@ class _QPShape:
 
 
 _QP_SHAPES: dict[tuple, _QPShape] = {}
+_CACHE_LOCK = threading.Lock()
 _SOLVERS: dict[tuple, object] = {}  # casadi conic per (solver, QP sparsity): reused while the active rows repeat
 
 
 def _qp_shape(T: int, n_desc: int, w_accel: float, w_jerk: float) -> _QPShape:
     key = (T, n_desc, float(w_accel), float(w_jerk))
-    if key not in _QP_SHAPES:
-        _QP_SHAPES[key] = _QPShape(*key)
-    return _QP_SHAPES[key]
+    with _CACHE_LOCK:
+        if key not in _QP_SHAPES:
+            _QP_SHAPES[key] = _QPShape(*key)
+        return _QP_SHAPES[key]
 
 
 def _conic(solver: str, T: int, row_k: np.ndarray, qp: _QPShape, H, A):
@@ -180,12 +183,13 @@ def _conic(solver: str, T: int, row_k: np.ndarray, qp: _QPShape, H, A):
     import casadi as ca
 
     key = (solver, T, len(qp.dk), row_k.tobytes())
-    S = _SOLVERS.get(key)
-    if S is None:
-        if len(_SOLVERS) >= 64:
-            _SOLVERS.pop(next(iter(_SOLVERS)))
-        plugin, opts = _QP_PLUGINS[solver]
-        S = _SOLVERS[key] = ca.conic("S", plugin, {"h": H.sparsity(), "a": A.sparsity()}, opts)
+    with _CACHE_LOCK:  # stages may run in threads of one process
+        S = _SOLVERS.get(key)
+        if S is None:
+            if len(_SOLVERS) >= 64:
+                _SOLVERS.pop(next(iter(_SOLVERS)))
+            plugin, opts = _QP_PLUGINS[solver]
+            S = _SOLVERS[key] = ca.conic("S", plugin, {"h": H.sparsity(), "a": A.sparsity()}, opts)
     return S
 
 

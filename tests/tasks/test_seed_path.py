@@ -87,3 +87,48 @@ def test_se3_state_space():
     assert sp.planner == "RRTConnect"
     _segment_ok(pl, cl, task, sp.Ts_world_obj)
     assert np.allclose(sp.Ts_world_obj[-1], pl.T_world_obj_goal) and make_T is not None
+
+
+def test_batched_motion_validator_answers_as_ompl_discrete_one():
+    from ompl import base as ob
+
+    from tasks.seed_path import Rz, _BatchMotionValidator, _poses_free
+
+    pl, cl, task = gap_case(512)
+    w = flow_world(pl, cl, task, CFG.clearance_m, CFG.envelope, CFG.envelope_clearance_m, CFG.collision_voxel_m,
+                   CFG.max_collision_points, CFG.support_grow_m, CFG.grid_res_m, extra_flag_m=0.005)
+    R0, yw = pl.T_world_obj_grip[:3, :3], CFG.yaw_weight_m
+    space = ob.RealVectorStateSpace(4)
+    b = ob.RealVectorBounds(4)
+    lo, hi = [-0.5, -0.6, 0.7, -0.1], [0.5, 0.6, 1.3, 0.1]
+    for i in range(4):
+        b.setLow(i, lo[i])
+        b.setHigh(i, hi[i])
+    space.setBounds(b)
+
+    def to_T(s):
+        return make_T(Rz(s[3] / yw) @ R0, [s[0], s[1], s[2]])
+
+    def si_with(batched: bool):
+        si = ob.SpaceInformation(space)
+        si.setStateValidityChecker(lambda s: pose_clearance(w, to_T(s)) >= 0)
+        si.setStateValidityCheckingResolution(CFG.check_resolution_m / space.getMaximumExtent())
+        if batched:
+            si.setMotionValidator(_BatchMotionValidator(si, space, w, R0, yw))
+        si.setup()
+        return si
+
+    si_ref, si_new = si_with(False), si_with(True)
+    rng = np.random.default_rng(0)
+    s1, s2 = space.allocState(), space.allocState()
+    answers = []
+    for _ in range(60):
+        a, c = rng.uniform(lo, hi), rng.uniform(lo, hi)
+        c = a + (c - a) * rng.uniform(0.05, 0.6)  # short and long motions, some through the wall
+        for i in range(4):
+            s1[i], s2[i] = float(a[i]), float(c[i])
+        ref = si_ref.checkMotion(s1, s2)
+        assert si_new.checkMotion(s1, s2) == ref
+        assert _poses_free(w, to_T(s2)[None]) == (pose_clearance(w, to_T(s2)) >= 0)
+        answers.append(ref)
+    assert any(answers) and not all(answers)  # both outcomes exercised
