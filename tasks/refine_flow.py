@@ -3,17 +3,19 @@
 Variables: T waypoints of the object position and yaw, ``y_k = (p_k, w * yaw_k)`` (yaw scaled by
 ``yaw_weight_m`` so everything is metres); the rotation is ``Rz(yaw_k) @ Q_k`` with ``Q_k`` the seed's
 orientation less its yaw, so a full SE(3) seed keeps its tilt. Each iteration solves one sparse QP
-(CasADi ``conic``, OSQP by default) of fixed structure:
+(CasADi ``conic``, PIQP by default; Hessian and descent rows built once per shape, a conic kept per
+sparsity):
 
 - cost: squared accelerations and jerks of ``y`` over a unit-time path, plus ``penalty`` times the
   slack of each clearance row (exact l1 penalty: the QP is always feasible);
-- clearance rows: for every waypoint, its ``constraints_per_waypoint`` carried points closest to
-  their margin, linearised ``d + grad d . J (y - y_bar) + s >= margin`` (distance and gradient from
-  the nearest scene point, tasks.collision.SceneIndex);
+- clearance rows: for every waypoint, its (at most) ``constraints_per_waypoint`` carried points closest
+  to their margin within ``activation_m`` of it, linearised ``d + grad d . J (y - y_bar) + s >= margin``
+  (distance and gradient from the nearest scene point, tasks.collision.SceneIndex, exact up to each
+  point's margin + activation);
 - equalities: start (and start escape) and goal fixed; descent waypoints on the line along the
   support normal above the goal with the goal's yaw;
 - a box trust region around the current iterate, grown / shrunk on the ratio of the true merit
-  decrease to the QP's predicted one.
+  decrease to the QP's predicted one (a rejected step shrinks it below the step taken).
 
 The speed and acceleration limits of the AM (robot ``limits``, end-effector speed, acceleration and
 yaw rate) are met exactly by the time parameterisation (``time_stamps``), not by the QP.
@@ -21,19 +23,20 @@ yaw rate) are met exactly by the time parameterisation (``time_stamps``), not by
 
 from __future__ import annotations
 
+import threading
 from typing import Literal
 
 import numpy as np
 from pydantic import Field
 
 from artifacts.flow import ObjectFlow, SeedPath
-from artifacts.geometry import inv_T, make_T, transform_points
+from artifacts.geometry import inv_T, transform_points
 from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import TaskInputs
 from tasks.config_io import Section
 from tasks.errors import PlanningFailed, UnsafeTrajectory
 from tasks.robot import load_robot
-from tasks.seed_path import FlowWorld, Rz, flow_world, interp_poses, slerp, yaw_between
+from tasks.seed_path import FlowWorld, flow_world, interp_poses, slerp_batch, yaw_between
 
 __all__ = ["RefineFlowConfig", "refine_flow", "resample_seed", "time_stamps", "dense_check"]
 
@@ -45,8 +48,9 @@ class RefineFlowConfig(Section):
     """Final waypoints on the descent line above the goal (pre-goal and goal included)."""
     max_iterations: int = Field(15, ge=1)
     """Sequential convex iterations at most."""
-    solver: Literal["osqp", "qpoases", "ipopt"] = "osqp"
-    """QP solver behind casadi.conic (ipopt through casadi's nlpsol QP wrapper)."""
+    solver: Literal["piqp", "osqp", "qpoases", "ipopt"] = "piqp"
+    """QP solver behind casadi.conic (ipopt through casadi's nlpsol QP wrapper); PIQP is the fastest here
+    (timings at ``_QP_PLUGINS``)."""
     clearance_m: float = Field(0.02, ge=0)
     """Object points' clearance, metres (at most seed_path's, so the seed is feasible)."""
     goal_clearance_m: float = Field(0.005, ge=0)
@@ -96,11 +100,16 @@ def _arclen_resample(Ts: np.ndarray, n: int, w: float) -> np.ndarray:
     seg = [np.linalg.norm(b[:3, 3] - a[:3, 3]) + w * np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2,
                                                                         -1, 1)) for a, b in zip(Ts[:-1], Ts[1:])]
     s = np.r_[0.0, np.cumsum(seg)]
-    out = np.empty((n, 4, 4))
-    for i, si in enumerate(np.linspace(0, s[-1], n)):
-        k = min(int(np.searchsorted(s, si, side="right")) - 1, len(Ts) - 2)
-        f = 0.0 if s[k + 1] - s[k] < 1e-12 else (si - s[k]) / (s[k + 1] - s[k])
-        out[i] = make_T(slerp(Ts[k][:3, :3], Ts[k + 1][:3, :3], f), (1 - f) * Ts[k][:3, 3] + f * Ts[k + 1][:3, 3])
+    si = np.linspace(0, s[-1], n)
+    k = np.minimum(np.searchsorted(s, si, side="right") - 1, len(Ts) - 2)
+    span = s[k + 1] - s[k]
+    f = np.where(span < 1e-12, 0.0, (si - s[k]) / np.where(span < 1e-12, 1.0, span))
+    out = np.zeros((n, 4, 4))
+    out[:, 3, 3] = 1.0
+    out[:, :3, 3] = (1 - f)[:, None] * Ts[k, :3, 3] + f[:, None] * Ts[k + 1, :3, 3]
+    for kk in np.unique(k):  # one batched slerp per seed segment
+        m = k == kk
+        out[m, :3, :3] = slerp_batch(Ts[kk][:3, :3], Ts[kk + 1][:3, :3], f[m])
     out[0], out[-1] = Ts[0], Ts[-1]
     return out
 
@@ -120,19 +129,82 @@ def resample_seed(seed: SeedPath, n: int, n_descent: int, w: float) -> tuple[np.
     return np.concatenate(parts), n_esc
 
 
+_QP_PLUGINS = {
+    # Measured on the QPs of real tasks (T=64, 12 rows per waypoint, this 2-core machine): PIQP ~2 ms a solve,
+    # feasibility error 1e-16; OSQP (eps 1e-5, polished) 13 ms median and up to 130 ms at its iteration limit
+    # ("solved inaccurate"), leaving slacks near -1e-7 (the QP's cost is O(1e-6), below OSQP's absolute
+    # tolerance); HiGHS ~50 ms, ProxQP ~30 ms, qpOASES ~3.6 s.
+    "piqp": ("piqp", {"error_on_fail": False}),
+    "osqp": ("osqp", {"osqp": {"verbose": False, "eps_abs": 1e-5, "eps_rel": 1e-5, "max_iter": 4000,
+                               "polishing": True}, "error_on_fail": False}),
+    "qpoases": ("qpoases", {"printLevel": "none", "error_on_fail": False}),
+    "ipopt": ("nlpsol", {"nlpsol": "ipopt", "error_on_fail": False, "nlpsol_options": {
+        "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}}),
+}
+
+
+class _QPShape:
+    """The fixed parts of the SCP's QP for one shape (T waypoints, n_desc descent waypoints, smoothness weights):
+    the Hessian and the descent rows' pattern, built once per shape and process (``_qp_shape``)."""
+
+    def __init__(self, T: int, n_desc: int, w_accel: float, w_jerk: float):
+        self.nx = 4 * T
+        # Smoothness over the unit-time path (accel D2 / h^2, jerk D3 / h^3, integrated with step h), divided by
+        # T^3 so the Hessian stays O(1) whatever T is; ``penalty`` is relative to it.
+        h = 1.0 / (T - 1)
+        D2, D3 = np.diff(np.eye(T), 2, axis=0), np.diff(np.eye(T), 3, axis=0)
+        Hs = 2 * (w_accel * D2.T @ D2 / h ** 3 + w_jerk * D3.T @ D3 / h ** 5) / (T - 1) ** 3
+        self.Hs = np.kron(Hs, np.eye(4))
+        self.hr, self.hc = (a.tolist() for a in np.nonzero(self.Hs))
+        self.hv = self.Hs[np.nonzero(self.Hs)]
+        # Descent-line rows: two in-plane directions of the support normal per free descent waypoint (the goal is
+        # fixed), on the waypoint's 3 position coordinates.
+        self.dk = np.arange(T - n_desc, T - 1)
+        self.d_rows = np.repeat(np.arange(2 * len(self.dk)), 3)
+        self.d_cols = (4 * np.repeat(self.dk, 2)[:, None] + np.arange(3)).ravel()
+
+
+_QP_SHAPES: dict[tuple, _QPShape] = {}
+_CACHE_LOCK = threading.Lock()
+_SOLVERS: dict[tuple, object] = {}  # casadi conic per (solver, QP sparsity): reused while the active rows repeat
+
+
+def _qp_shape(T: int, n_desc: int, w_accel: float, w_jerk: float) -> _QPShape:
+    key = (T, n_desc, float(w_accel), float(w_jerk))
+    with _CACHE_LOCK:
+        if key not in _QP_SHAPES:
+            _QP_SHAPES[key] = _QPShape(*key)
+        return _QP_SHAPES[key]
+
+
+def _conic(solver: str, T: int, row_k: np.ndarray, qp: _QPShape, H, A):
+    """The casadi conic of this sparsity (rows' waypoints ``row_k``), built on first use; it keeps no state
+    between calls (every call passes all the data and x0). At most 64 are kept."""
+    import casadi as ca
+
+    key = (solver, T, len(qp.dk), row_k.tobytes())
+    with _CACHE_LOCK:  # stages may run in threads of one process
+        S = _SOLVERS.get(key)
+        if S is None:
+            if len(_SOLVERS) >= 64:
+                _SOLVERS.pop(next(iter(_SOLVERS)))
+            plugin, opts = _QP_PLUGINS[solver]
+            S = _SOLVERS[key] = ca.conic("S", plugin, {"h": H.sparsity(), "a": A.sparsity()}, opts)
+    return S
+
+
 class _Problem:
     """The fixed-structure QP of one SCP iteration and the merit of the flow."""
 
     def __init__(self, world: FlowWorld, Ts0: np.ndarray, n_esc: int, n_desc: int, cfg: RefineFlowConfig):
-        import casadi as ca
-
-        self.ca, self.world, self.cfg = ca, world, cfg
+        self.world, self.cfg = world, cfg
         self.T, self.w, self.m = len(Ts0), cfg.yaw_weight_m, cfg.constraints_per_waypoint
         yaw = np.unwrap([yaw_between(T[:3, :3], Ts0[0][:3, :3]) for T in Ts0])
-        self.Q = np.stack([Rz(-a) @ T[:3, :3] for a, T in zip(yaw, Ts0)])
+        self.Q = _Rz_batch(-yaw) @ Ts0[:, :3, :3]
         self.y0 = np.c_[Ts0[:, :3, 3], self.w * yaw]
-        T, m = self.T, self.m
-        self.nx, self.nr = 4 * T, T * m
+        T = self.T
+        self.qp = _qp_shape(T, n_desc, cfg.w_accel, cfg.w_jerk)
+        self.nx, self.Hs = self.qp.nx, self.qp.Hs
         # Which waypoints are checked, and with which object margin (smaller on the descent).
         self.checked = np.ones(T, bool)
         self.checked[: max(n_esc, 1)] = False  # the given start and the escape out of contact are not enforced
@@ -146,48 +218,38 @@ class _Problem:
         self.fixed[: max(n_esc, 1)] = True
         self.fixed[-1] = True
         self.fixed[self.desc, 3] = True
-        # Smoothness over the unit-time path (accel D2 / h^2, jerk D3 / h^3, integrated with step h), divided by
-        # T^3 so the Hessian stays O(1) and OSQP well conditioned whatever T is; ``penalty`` is relative to it.
-        h = 1.0 / (T - 1)
-        D2, D3 = np.diff(np.eye(T), 2, axis=0), np.diff(np.eye(T), 3, axis=0)
-        Hs = 2 * (cfg.w_accel * D2.T @ D2 / h ** 3 + cfg.w_jerk * D3.T @ D3 / h ** 5) / (T - 1) ** 3
-        self.Hs = np.kron(Hs, np.eye(4))
-        hr, hc = np.nonzero(self.Hs)
-        self.H = ca.DM.triplet(hr.tolist(), hc.tolist(), ca.DM(self.Hs[hr, hc]), self.nx + self.nr, self.nx + self.nr)
         # Descent-line rows: two in-plane directions of the support normal, per free descent waypoint.
         nrm = world.normal
         ref = np.array([1.0, 0, 0]) if abs(nrm[0]) < 0.9 else np.array([0, 1.0, 0])
         e1 = np.cross(nrm, ref)
         e1 /= np.linalg.norm(e1)
         self.E = np.stack([e1, np.cross(nrm, e1)])
-        rows, cols = [], []
-        for r in range(self.nr):
-            k = r // m
-            rows += [r] * 5
-            cols += [4 * k, 4 * k + 1, 4 * k + 2, 4 * k + 3, self.nx + r]
-        self.dk = [k for k in self.desc[:-1]]
-        for i, k in enumerate(self.dk):
-            for j in range(2):
-                rows += [self.nr + 2 * i + j] * 3
-                cols += [4 * k, 4 * k + 1, 4 * k + 2]
-        self.rows, self.cols, self.na = rows, cols, self.nr + 2 * len(self.dk)
-        A = ca.DM.triplet(rows, cols, ca.DM(np.ones(len(rows))), self.na, self.nx + self.nr)
-        opts = {"osqp": {"opts": {"osqp": {"verbose": False, "eps_abs": 1e-5, "eps_rel": 1e-5, "max_iter": 4000,
-                                           "polishing": True}, "error_on_fail": False}, "plugin": "osqp"},
-                "qpoases": {"opts": {"printLevel": "none", "error_on_fail": False}, "plugin": "qpoases"},
-                "ipopt": {"opts": {"nlpsol": "ipopt", "error_on_fail": False, "nlpsol_options": {
-                    "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}}, "plugin": "nlpsol"}}[cfg.solver]
-        self.solver = ca.conic("S", opts["plugin"], {"h": self.H.sparsity(), "a": A.sparsity()}, opts["opts"])
         self.p_goal = self.y0[-1, :3]
+        self._memo: dict[bytes, tuple] = {}
+        self._upto = self.marg + cfg.activation_m  # (T, M), the same array every query
 
     def poses(self, y: np.ndarray) -> np.ndarray:
         """(T, 4, 4) poses of the waypoint variables ``y`` (T, 4)."""
         out = np.zeros((self.T, 4, 4))
         out[:, 3, 3] = 1.0
-        for k in range(self.T):
-            out[k, :3, :3] = Rz(y[k, 3] / self.w) @ self.Q[k]
+        out[:, :3, :3] = _Rz_batch(y[:, 3] / self.w) @ self.Q
         out[:, :3, 3] = y[:, :3]
         return out
+
+    def _query(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World points (T, M, 3), distances (T, M) and gradients (T, M, 3) at ``y``; the last two queries are
+        kept, so the step after an accepted iterate reuses the merit's query, and the step after a rejected one
+        the iterate's."""
+        key = y.tobytes()
+        if key not in self._memo:
+            Ts = self.poses(y)
+            Pw = self.world.body.P_obj @ np.swapaxes(Ts[:, :3, :3], 1, 2) + Ts[:, None, :3, 3]
+            # Exact distances matter up to margin + activation only (rows, violations), per point.
+            d, G = self.world.scene.distances_gradients(Pw, self._upto)
+            if len(self._memo) >= 2:  # the current iterate and the last trial step are what the SCP revisits
+                self._memo.pop(next(iter(self._memo)))
+            self._memo[key] = (Pw, d.reshape(self.T, -1), G.reshape(self.T, -1, 3))
+        return self._memo[key]
 
     def smooth(self, y: np.ndarray) -> float:
         v = y.reshape(-1)
@@ -195,10 +257,7 @@ class _Problem:
 
     def violations(self, y: np.ndarray) -> np.ndarray:
         """(T, M) margin minus distance of every carried point (unchecked waypoints: -inf)."""
-        Ts = self.poses(y)
-        Pw = np.einsum("kij,mj->kmi", Ts[:, :3, :3], self.world.body.P_obj) + Ts[:, None, :3, 3]
-        d = self.world.scene.distances(Pw.reshape(-1, 3)).reshape(self.T, -1)
-        v = self.marg - d
+        v = self.marg - self._query(y)[1]
         v[~self.checked] = -np.inf
         return v
 
@@ -207,48 +266,60 @@ class _Problem:
         return self.smooth(y) + self.cfg.penalty * float(np.maximum(v, 0).sum()), float(v.max())
 
     def step(self, y: np.ndarray, trust: float) -> tuple[np.ndarray, float, float]:
-        """Solve the QP around ``y``: the new iterate, the model's value at ``y`` and at the new iterate."""
-        ca, T, m, w = self.ca, self.T, self.m, self.w
-        Ts = self.poses(y)
-        Pw = np.einsum("kij,mj->kmi", Ts[:, :3, :3], self.world.body.P_obj) + Ts[:, None, :3, 3]
-        d, G = self.world.scene.distances_gradients(Pw.reshape(-1, 3))
-        d, G = d.reshape(T, -1), G.reshape(T, -1, 3)
+        """Solve the QP around ``y``: the new iterate, the model's value at ``y`` and at the new iterate.
+
+        Only the active clearance rows (and one slack each) enter the QP: each checked waypoint's (at most
+        ``m``) points closest to their margin within the activation distance, in increasing slack."""
+        import casadi as ca
+
+        T, m, w, qp, nx = self.T, self.m, self.w, self.qp, self.nx
+        Pw, d, G = self._query(y)
         slack = d - self.marg
-        vals = np.zeros(len(self.rows))
-        lba, uba = np.full(self.na, -np.inf), np.full(self.na, np.inf)
-        hinge_at_y = 0.0
-        for k in np.flatnonzero(self.checked):
-            cand = np.flatnonzero(slack[k] < self.cfg.activation_m)
-            if not len(cand):
-                continue
-            cand = cand[np.argsort(slack[k, cand])[:m]]
-            for i, j in enumerate(cand):
-                r = k * m + i
-                g = G[k, j]
-                dyaw = g @ np.cross([0.0, 0.0, 1.0], Pw[k, j] - y[k, :3]) / w
-                c = np.r_[g, dyaw]
-                vals[5 * r: 5 * r + 5] = np.r_[c, 1.0]
-                lba[r] = self.marg[k, j] - d[k, j] + c @ y[k]
-                hinge_at_y += max(0.0, -slack[k, j])
-        base = 5 * self.nr
-        for i in range(len(self.dk)):
-            for j in range(2):
-                vals[base + 6 * i + 3 * j: base + 6 * i + 3 * j + 3] = self.E[j]
-                lba[self.nr + 2 * i + j] = uba[self.nr + 2 * i + j] = self.E[j] @ self.p_goal
-        A = ca.DM.triplet(self.rows, self.cols, ca.DM(vals), self.na, self.nx + self.nr)
+        S = np.where(self.checked[:, None] & (slack < self.cfg.activation_m), slack, np.inf)
+        j = np.argsort(S, axis=1, kind="stable")[:, :m]
+        on = np.isfinite(np.take_along_axis(S, j, 1))
+        kk, ii = np.nonzero(on)  # row a: waypoint kk[a], its ii[a]-th closest point
+        jj = j[kk, ii]
+        na = len(kk)
+        g = G[kk, jj]  # (na, 3)
+        arm = Pw[kk, jj] - y[kk, :3]
+        # d/dyaw_scaled of the distance: the gradient along z x (point - waypoint), per yaw_weight metre.
+        dyaw = (g[:, 1] * arm[:, 0] - g[:, 0] * arm[:, 1]) / w
+        c = np.c_[g, dyaw]  # (na, 4)
+        nd = 2 * len(qp.dk)
+        rows = np.r_[np.repeat(np.arange(na), 5), na + qp.d_rows]
+        cols = np.r_[np.c_[4 * kk[:, None] + np.arange(4), nx + np.arange(na)].ravel(), qp.d_cols]
+        vals = np.r_[np.c_[c, np.ones(na)].ravel(), np.tile(self.E.reshape(-1), len(qp.dk))]
+        nz = nx + na
+        A = ca.DM.triplet(rows.tolist(), cols.tolist(), ca.DM(vals), na + nd, nz)
+        H = ca.DM.triplet(qp.hr, qp.hc, ca.DM(qp.hv), nz, nz)
+        lba_r = self.marg[kk, jj] - d[kk, jj] + np.einsum("ai,ai->a", c, y[kk])
+        hinge_at_y = float(np.maximum(0.0, -slack[kk, jj]).sum())
+        desc_rhs = np.tile(self.E @ self.p_goal, len(qp.dk))
+        lba = np.r_[lba_r, desc_rhs]
+        uba = np.r_[np.full(na, np.inf), desc_rhs]
         lo, hi = y - trust, y + trust
         lo[self.fixed], hi[self.fixed] = self.y0[self.fixed], self.y0[self.fixed]
-        lbx = np.r_[lo.reshape(-1), np.zeros(self.nr)]
-        ubx = np.r_[hi.reshape(-1), np.full(self.nr, np.inf)]
-        g = np.r_[np.zeros(self.nx), np.full(self.nr, self.cfg.penalty)]
-        x0 = np.r_[y.reshape(-1), np.zeros(self.nr)]
-        sol = self.solver(h=self.H, g=g, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx, x0=x0)
+        lbx = np.r_[lo.reshape(-1), np.zeros(na)]
+        ubx = np.r_[hi.reshape(-1), np.full(na, np.inf)]
+        gq = np.r_[np.zeros(nx), np.full(na, self.cfg.penalty)]
+        x0 = np.r_[y.reshape(-1), np.zeros(na)]
+        solver = _conic(self.cfg.solver, T, kk.astype(np.int32), qp, H, A)
+        sol = solver(h=H, g=gq, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx, x0=x0)
         z = np.asarray(sol["x"]).reshape(-1)
         if not np.all(np.isfinite(z)):
             return y, 0.0, 0.0
-        y_new = np.clip(z[: self.nx].reshape(T, 4), lo, hi)
-        model_new = self.smooth(y_new) + self.cfg.penalty * float(np.maximum(z[self.nx:], 0).sum())
+        y_new = np.clip(z[:nx].reshape(T, 4), lo, hi)
+        model_new = self.smooth(y_new) + self.cfg.penalty * float(np.maximum(z[nx:], 0).sum())
         return y_new, self.smooth(y) + self.cfg.penalty * hinge_at_y, model_new
+
+
+def _Rz_batch(yaw: np.ndarray) -> np.ndarray:
+    """(K, 3, 3) rotations about world z by ``yaw`` (K,) radians."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    R = np.zeros((len(yaw), 3, 3))
+    R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
+    return R
 
 
 def _scp(prob: _Problem) -> tuple[np.ndarray, int, bool]:
@@ -277,7 +348,9 @@ def _scp(prob: _Problem) -> tuple[np.ndarray, int, bool]:
                 converged = True
                 break
         else:
-            trust *= 0.5
+            # Shrink below the step actually taken: when the box was not what limited the step, halving it alone
+            # would give the same QP solution (and the same rejection) again.
+            trust = 0.5 * min(trust, float(np.abs(y_new - y).max()))
     if best is None:
         return y, it, False
     return best[0], it, converged and best[1] <= prob.smooth(y) + 1e-12
@@ -319,38 +392,82 @@ def time_stamps(P_ee: np.ndarray, yaw: np.ndarray, v_max: float, a_max: float, w
 def dense_check(world: FlowWorld, Ts: np.ndarray, checked: np.ndarray, marg_desc_from: int, cfg: RefineFlowConfig
                 ) -> tuple[float, float]:
     """Worst margin violation (metres) and smallest object clearance over poses densely interpolated between
-    waypoints ``Ts`` (T, 4, 4); segment k is checked when ``checked[k + 1]``; object margin ``goal_clearance_m``
-    from waypoint ``marg_desc_from`` on."""
-    obj = world.body.kind == 0
-    poses, desc = [], []
-    for k in range(len(Ts) - 1):
-        if not checked[k + 1]:
-            continue
+    waypoints ``Ts`` (T, 4, 4) (every ``dense_step_m``, yaw weighted); segment k is checked when
+    ``checked[k + 1]``; object margin ``goal_clearance_m`` from waypoint ``marg_desc_from`` on.
+
+    The clearance is exact; the violation is exact when positive (else an upper bound <= 0). Between two
+    waypoints a carried point at r from the object origin moves at most ``D = |dt| + angle * |r|`` (linear
+    position, slerp rotation), and the distance to the scene is 1-Lipschitz, so at fraction s it is at least
+    ``max(d_a - s D, d_b - (1 - s) D)``: only points this bound cannot clear of their margin (or of the
+    smallest object clearance found so far) are queried at the interpolated poses.
+    """
+    body, scene = world.body, world.scene
+    P, obj, flag = body.P_obj, body.kind == 0, scene.flag_radius
+    segs = np.array([k for k in range(len(Ts) - 1) if checked[k + 1]], np.int64)
+    if not len(segs):
+        return -np.inf, np.inf
+    ends = np.unique(np.r_[segs, segs + 1])
+    Pw = np.zeros((len(Ts), len(P), 3))
+    Pw[ends] = P @ np.swapaxes(Ts[ends, :3, :3], 1, 2) + Ts[ends, None, :3, 3]
+    d_wp = np.full((len(Ts), len(P)), np.inf)
+    d_wp[ends] = scene.distances(Pw[ends].reshape(-1, 3)).reshape(len(ends), -1)
+    lb_wp = np.minimum(d_wp, flag)  # a distance read beyond the flag radius is only known to exceed it
+    marg = np.tile(body.margins, (len(Ts), 1))
+    marg[marg_desc_from:, body.kind <= 1] = cfg.goal_clearance_m  # set-down, as in seed_path
+    worst = float((marg[segs + 1] - d_wp[segs + 1]).max())
+    best = float(d_wp[segs + 1][:, obj].min())  # upper bound of the object clearance (reads are never low)
+    rn = np.linalg.norm(P, axis=1)
+    Qs, Ms, Os = [], [], []
+    for k in segs:
         a, b = Ts[k], Ts[k + 1]
         ang = np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2, -1, 1))
-        n = int(np.ceil((np.linalg.norm(b[:3, 3] - a[:3, 3]) + cfg.yaw_weight_m * ang) / cfg.dense_step_m)) + 1
-        poses.append(interp_poses(a, b, max(n, 2))[1:])
-        desc += [k + 1 >= marg_desc_from] * (max(n, 2) - 1)
-    if not poses:
-        return -np.inf, np.inf
-    Tp = np.concatenate(poses)
-    # One batched query for every interpolated pose (the scene index is fastest on large batches).
-    Pw = np.einsum("kij,mj->kmi", Tp[:, :3, :3], world.body.P_obj) + Tp[:, None, :3, 3]
-    d = world.scene.distances(Pw.reshape(-1, 3)).reshape(len(Tp), -1)
-    marg = np.tile(world.body.margins, (len(Tp), 1))
-    marg[np.ix_(np.asarray(desc, bool), world.body.kind <= 1)] = cfg.goal_clearance_m  # set-down, as in seed_path
-    worst = float((marg - d).max())
-    clear = float(world.scene.nearest(Pw[:, obj].reshape(-1, 3))[0].min())
-    return worst, clear
+        dt = float(np.linalg.norm(b[:3, 3] - a[:3, 3]))
+        n = max(int(np.ceil((dt + cfg.yaw_weight_m * ang) / cfg.dense_step_m)) + 1, 2)
+        if n <= 2:
+            continue  # no interpolated pose between the two waypoints
+        s = np.arange(1, n - 1) / (n - 1)
+        D = dt + ang * rn
+        lb = np.maximum(lb_wp[k] - s[:, None] * D, lb_wp[k + 1] - (1 - s[:, None]) * D)  # (n - 2, M)
+        mk = marg[k + 1]
+        need = (lb < mk) | (obj & (lb < best))
+        if not need.any():
+            worst = max(worst, float((mk - lb).max()))
+            continue
+        worst = max(worst, float(np.where(need, -np.inf, mk - lb).max()))
+        i, j = np.nonzero(need)
+        R = slerp_batch(a[:3, :3], b[:3, :3], s[np.unique(i)])
+        ri = np.searchsorted(np.unique(i), i)
+        Qs.append(np.einsum("kab,kb->ka", R[ri], P[j]) + (1 - s[i, None]) * a[:3, 3] + s[i, None] * b[:3, 3])
+        Ms.append(mk[j])
+        Os.append(obj[j])
+    if Qs:
+        Q, marg_q, is_obj = np.concatenate(Qs), np.concatenate(Ms), np.concatenate(Os)
+        d = scene.distances(Q)
+        worst = max(worst, float((marg_q - d).max()))
+        if is_obj.any():
+            best = min(best, float(d[is_obj].min()))
+    if best > flag:  # no object point read within the flag radius: the exact answer is a plain KNN
+        Pd = [Pw[segs + 1][:, obj].reshape(-1, 3)]
+        for k in segs:
+            a, b = Ts[k], Ts[k + 1]
+            ang = np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2, -1, 1))
+            dt = float(np.linalg.norm(b[:3, 3] - a[:3, 3]))
+            n = max(int(np.ceil((dt + cfg.yaw_weight_m * ang) / cfg.dense_step_m)) + 1, 2)
+            Tp = interp_poses(a, b, n)[1:-1]
+            Pd.append((P[obj] @ np.swapaxes(Tp[:, :3, :3], 1, 2) + Tp[:, None, :3, 3]).reshape(-1, 3))
+        best = scene.min_distance(np.concatenate(Pd))
+    return worst, best
 
 
 def refine_flow(seed: SeedPath, placement: Placement, clouds: Clouds, task: TaskInputs, cfg: RefineFlowConfig
                 ) -> ObjectFlow:
     """Refine ``seed`` into the object flow (module docstring); PlanningFailed / UnsafeTrajectory on failure."""
+    Ts0, n_esc = resample_seed(seed, cfg.n_waypoints, cfg.descent_waypoints, cfg.yaw_weight_m)
+    # The scene is indexed around the seed's sweep (grown by the usual distance the SCP moves it); iterates
+    # leaving it are answered exactly all the same (tasks.collision.SceneIndex).
     world = flow_world(placement, clouds, task, cfg.clearance_m, cfg.envelope, cfg.envelope_clearance_m,
                        cfg.collision_voxel_m, cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m,
-                       extra_flag_m=cfg.activation_m + 0.01)
-    Ts0, n_esc = resample_seed(seed, cfg.n_waypoints, cfg.descent_waypoints, cfg.yaw_weight_m)
+                       extra_flag_m=cfg.activation_m + 0.01, region_poses=Ts0, region_grow_m=0.1, preview=False)
     prob = _Problem(world, Ts0, n_esc, cfg.descent_waypoints, cfg)
     y, iters, converged = _scp(prob)
     Ts = prob.poses(y)

@@ -23,7 +23,7 @@ import numpy as np
 from pydantic import Field
 
 from artifacts.flow import SeedPath
-from artifacts.geometry import make_T, matrix_from_quat_wxyz, quat_wxyz_from_matrix
+from artifacts.geometry import make_T, matrix_from_quat_wxyz, quat_wxyz_from_matrix, transform_points
 from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import TaskInputs
 from tasks.collision import CarriedBody, SceneIndex, carried_body, support_patch_mask, voxel_downsample
@@ -32,7 +32,7 @@ from tasks.errors import PlanningFailed
 from tasks.robot import load_robot
 
 __all__ = ["SeedPathConfig", "seed_path", "FlowWorld", "flow_world", "Rz", "yaw_between", "support_plane",
-           "slerp", "pose_clearance", "object_clearance", "interp_poses"]
+           "slerp", "slerp_batch", "pose_clearance", "object_clearance", "interp_poses"]
 
 
 _SEEDED: int | None = None  # the OMPL seed of this process, once set
@@ -108,16 +108,25 @@ def support_plane(P_contact: np.ndarray, T_world_obj_goal: np.ndarray) -> tuple[
 
 def flow_world(placement: Placement, clouds: Clouds, task: TaskInputs, clearance_m: float, envelope: str,
                envelope_clearance_m: float, voxel_m: float, max_points: int, support_grow_m: float,
-               grid_res_m: float, extra_flag_m: float = 0.06) -> FlowWorld:
-    """Scene index (without the goal's support patch) and carried body of a placement."""
+               grid_res_m: float, extra_flag_m: float = 0.06, region_poses: np.ndarray | None = None,
+               region_grow_m: float = 0.05, preview: bool = True) -> FlowWorld:
+    """Scene index (without the goal's support patch) and carried body of a placement.
+
+    ``region_poses`` (K, 4, 4): object poses the queries will be near; the scene index then holds the scene
+    around the carried body at those poses (grown by ``region_grow_m``) and the rest only on demand
+    (tasks.collision.SceneIndex, same answers). ``preview``: also the downsampled scene for the previews."""
     n, h = support_plane(np.asarray(placement.P_contact, np.float64), placement.T_world_obj_goal)
     body = carried_body(placement.P_obj_grip, placement.T_world_obj_grip, placement.T_world_ee,
                         load_robot(task.robot), voxel_m, max_points, clearance_m, envelope, envelope_clearance_m)
     patch = support_patch_mask(clouds.P_world, placement.P_obj_goal, n, h, support_grow_m)
     keep = ~patch
+    region = None
+    if region_poses is not None:
+        Pr = body.P_obj @ np.swapaxes(region_poses[:, :3, :3], 1, 2) + region_poses[:, None, :3, 3]
+        region = (Pr.min(axis=(0, 1)) - region_grow_m, Pr.max(axis=(0, 1)) + region_grow_m)
     scene = SceneIndex(clouds.P_world[keep], clouds.N_world[keep], float(body.margins.max()) + extra_flag_m,
-                       grid_res_m)
-    return FlowWorld(scene, body, n, h, voxel_downsample(clouds.P_world, 0.03, 4000))
+                       grid_res_m, region)
+    return FlowWorld(scene, body, n, h, voxel_downsample(clouds.P_world, 0.03, 4000) if preview else None)
 
 
 def Rz(yaw: float) -> np.ndarray:
@@ -153,12 +162,44 @@ def object_clearance(world: FlowWorld, T: np.ndarray) -> float:
     return float(world.scene.nearest(world.body.world(T)[world.body.kind == 0])[0].min())
 
 
+def slerp_batch(Ra: np.ndarray, Rb: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """(K, 3, 3) rotations a fraction ``s`` (K,) of the way from ``Ra`` to ``Rb`` (3, 3), as seed_path.slerp."""
+    q0, q1 = quat_wxyz_from_matrix(Ra), quat_wxyz_from_matrix(Rb)
+    if q0 @ q1 < 0:
+        q1 = -q1
+    th = np.arccos(float(np.clip(q0 @ q1, -1.0, 1.0)))
+    s = s[:, None]
+    q = (1 - s) * q0 + s * q1 if th < 1e-6 else (np.sin((1 - s) * th) * q0 + np.sin(s * th) * q1) / np.sin(th)
+    w, x, y, z = (q / np.linalg.norm(q, axis=1, keepdims=True)).T
+    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+                     np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+                     np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)
+
+
 def interp_poses(Ta: np.ndarray, Tb: np.ndarray, n: int) -> np.ndarray:
     """(n, 4, 4) poses from ``Ta`` to ``Tb``: positions linear, rotations by slerp."""
-    out = np.empty((n, 4, 4))
-    for i, s in enumerate(np.linspace(0.0, 1.0, n)):
-        out[i] = make_T(slerp(Ta[:3, :3], Tb[:3, :3], s), (1 - s) * Ta[:3, 3] + s * Tb[:3, 3])
+    s = np.linspace(0.0, 1.0, n)
+    out = np.zeros((n, 4, 4))
+    out[:, :3, :3] = slerp_batch(Ta[:3, :3], Tb[:3, :3], s)
+    out[:, :3, 3] = (1 - s)[:, None] * Ta[:3, 3] + s[:, None] * Tb[:3, 3]
+    out[:, 3, 3] = 1.0
     return out
+
+
+def _poses_free(world: FlowWorld, Ts: np.ndarray, object_margin: float | None = None, chunk: int = 16) -> bool:
+    """Whether every pose of ``Ts`` (K, 4, 4) is free (``pose_clearance >= 0``), checked ``chunk`` poses per
+    scene query (one batched query is far cheaper than one per pose) and stopping at the first chunk in contact."""
+    body = world.body
+    marg = body.margins.copy()
+    if object_margin is not None:
+        marg[body.kind <= 1] = np.minimum(marg[body.kind <= 1], object_margin)
+    for i in range(0, len(Ts), chunk):
+        C = Ts[i: i + chunk]
+        Pw = body.P_obj @ np.swapaxes(C[:, :3, :3], 1, 2) + C[:, None, :3, 3]
+        # Exact distances are needed only up to each point's margin.
+        if (marg - world.scene.distances(Pw, marg)).max() > 0:
+            return False
+    return True
 
 
 def _segment_free(world: FlowWorld, Ta: np.ndarray, Tb: np.ndarray, step_m: float, yaw_w: float,
@@ -166,7 +207,44 @@ def _segment_free(world: FlowWorld, Ta: np.ndarray, Tb: np.ndarray, step_m: floa
     """Whether the interpolated motion ``Ta`` -> ``Tb`` is free, sampled at ``step_m`` (rotation by ``yaw_w``)."""
     ang = np.arccos(np.clip((np.trace(Ta[:3, :3].T @ Tb[:3, :3]) - 1) / 2, -1, 1))
     n = int(np.ceil((np.linalg.norm(Tb[:3, 3] - Ta[:3, 3]) + yaw_w * ang) / step_m)) + 1
-    return all(pose_clearance(world, T, object_margin) >= 0 for T in interp_poses(Ta, Tb, max(n, 2)))
+    return _poses_free(world, interp_poses(Ta, Tb, max(n, 2)), object_margin)
+
+
+def _motion_validator_class():
+    from ompl import base as ob
+
+    class BatchMotionValidator(ob.MotionValidator):
+        """OMPL's discrete motion check (the end state and the ``validSegmentCount`` evenly spaced states between,
+        each valid when ``pose_clearance >= 0``) on the xyz + scaled-yaw space, the states checked in batches of
+        16 poses per scene query instead of one Python callback and query per state: the same answers.
+
+        Only the two-state ``checkMotion`` (all that RRTConnect and the path simplifier call) is provided."""
+
+        def __init__(self, si, space, world: FlowWorld, R0: np.ndarray, w: float):
+            super().__init__(si)
+            self._space, self._world, self._R0, self._w = space, world, R0, w
+
+        def checkMotion(self, s1, s2, *last_valid):
+            if last_valid:
+                raise NotImplementedError("checkMotion with lastValid (not used by RRTConnect)")
+            a = np.array([s1[0], s1[1], s1[2], s1[3]])
+            b = np.array([s2[0], s2[1], s2[2], s2[3]])
+            nd = int(self._space.validSegmentCount(s1, s2))
+            t = np.arange(1, nd)[:, None] / nd
+            X = np.vstack([b[None], a + t * (b - a)])  # the end state first, as OMPL checks it first
+            Ts = np.zeros((len(X), 4, 4))
+            c, sn = np.cos(X[:, 3] / self._w), np.sin(X[:, 3] / self._w)
+            Rz_ = np.zeros((len(X), 3, 3))
+            Rz_[:, 0, 0], Rz_[:, 0, 1], Rz_[:, 1, 0], Rz_[:, 1, 1], Rz_[:, 2, 2] = c, -sn, sn, c, 1.0
+            Ts[:, :3, :3] = Rz_ @ self._R0
+            Ts[:, :3, 3], Ts[:, 3, 3] = X[:, :3], 1.0
+            return _poses_free(self._world, Ts)
+
+    return BatchMotionValidator
+
+
+def _BatchMotionValidator(si, space, world: FlowWorld, R0: np.ndarray, w: float):
+    return _motion_validator_class()(si, space, world, R0, w)
 
 
 def _ompl_plan(world: FlowWorld, T_a: np.ndarray, T_b: np.ndarray, cfg: SeedPathConfig) -> list[np.ndarray]:
@@ -223,9 +301,11 @@ def _ompl_plan(world: FlowWorld, T_a: np.ndarray, T_b: np.ndarray, cfg: SeedPath
             s[3] = w * yaw_between(T[:3, :3], R0)
 
     ss = og.SimpleSetup(space)
-    ss.setStateValidityChecker(lambda s: pose_clearance(world, to_T(s)) >= 0)
+    ss.setStateValidityChecker(lambda s: _poses_free(world, to_T(s)[None]))  # pose_clearance(...) >= 0
     si = ss.getSpaceInformation()
     si.setStateValidityCheckingResolution(cfg.check_resolution_m / space.getMaximumExtent())
+    if cfg.state_space == "xyz_yaw" and cfg.planner == "RRTConnect":
+        si.setMotionValidator(_BatchMotionValidator(si, space, world, R0, w))
     start, goal = space.allocState(), space.allocState()
     set_state(start, T_a)
     set_state(goal, T_b)
@@ -249,11 +329,20 @@ def _ompl_plan(world: FlowWorld, T_a: np.ndarray, T_b: np.ndarray, cfg: SeedPath
 def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedPathConfig) -> SeedPath:
     """Plan the object pose from ``T_world_obj_grip`` to ``T_world_obj_goal`` (see the module docstring)."""
     t0 = time.perf_counter()
-    world = flow_world(placement, clouds, task, cfg.clearance_m, cfg.envelope, cfg.envelope_clearance_m,
-                       cfg.collision_voxel_m, cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m,
-                       extra_flag_m=0.005)  # validity needs exact distances only up to the largest margin
     T_start = np.asarray(placement.T_world_obj_grip, np.float64)
     T_goal = np.asarray(placement.T_world_obj_goal, np.float64)
+    # Index the scene around the straight line (start escape and descent heights included); an OMPL plan
+    # leaving it is still answered exactly, by the whole scene's index built when first needed.
+    T_up = T_start.copy()
+    T_up[2, 3] += cfg.start_escape_m
+    T_pre_z = T_goal.copy()
+    T_pre_z[2, 3] += cfg.descent_height_m
+    region = np.concatenate([interp_poses(T_start, T_up, 2), interp_poses(T_up, T_pre_z, 9),
+                             interp_poses(T_pre_z, T_goal, 2)])
+    world = flow_world(placement, clouds, task, cfg.clearance_m, cfg.envelope, cfg.envelope_clearance_m,
+                       cfg.collision_voxel_m, cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m,
+                       extra_flag_m=0.005,  # validity needs exact distances only up to the largest margin
+                       region_poses=region)
     n = world.normal
     R_pre = Rz(yaw_between(T_goal[:3, :3], T_start[:3, :3])) @ T_start[:3, :3] if cfg.state_space == "xyz_yaw" \
         else T_goal[:3, :3]
@@ -288,10 +377,12 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
     if straight_ok:
         middle, planner = [T_a, T_pre], "straight_line"
     else:
+        world.scene.drop_region()  # the planner samples the whole planning box
         middle, planner = _ompl_plan(world, T_a, T_pre, cfg), cfg.planner
     Ts = np.stack(escape[:-1] + middle[:-1] + list(descent))
-    clear = [object_clearance(world, T) for T in Ts[len(escape) - 1:]]
+    P_obj = body.P_obj[body.kind == 0]
+    clear = world.scene.min_distance(np.concatenate([transform_points(T, P_obj) for T in Ts[len(escape) - 1:]]))
     return SeedPath(Ts_world_obj=Ts, planner=planner, planning_time_s=time.perf_counter() - t0,
-                    straight_line_valid=bool(straight_ok and len(escape) == 1), min_clearance_m=float(min(clear)),
+                    straight_line_valid=bool(straight_ok and len(escape) == 1), min_clearance_m=clear,
                     n_escape=len(escape) - 1, n_descent=len(descent), descent_normal=n,
                     P_world_preview=world.P_world_preview)
