@@ -108,7 +108,8 @@ def report_from_telemetry(tel: Telemetry, goal: Goal, cfg: ExecuteConfig, target
         mcap_path="execute/flight.mcap" if cfg.mcap else "", ee_target=A["ee_target"], thrust_cmd=A["thrust_cmd"],
         joint_cmd=A["joint_cmd"], gripper_opening=A["gripper_opening"], phase=A["phase"], contact_t=A["contact_t"],
         contact_pairs=list(tel.contact_pairs), final_contacts=list(tel.final_contacts), t_release=float(tel.t_release),
-        diverged=bool(tel.diverged), max_slip_m=float(tel.max_slip_m), obj_speed_final_mps=float(tel.obj_speed_final_mps),
+        diverged=bool(tel.diverged), max_slip_m=float(tel.max_slip_m),
+        obj_speed_final_mps=float(tel.obj_speed_final_mps),
         obj_tilt_final_deg=float(np.degrees(np.arccos(np.clip(R_end[:, 2] @ R_goal[:, 2], -1, 1)))),
         sim_time_s=float(tel.sim_time_s), mcap=np.zeros(0, np.uint8),
         video=np.frombuffer(_video_bytes(tel.frames, cfg.flight.video_fps), np.uint8).copy(), keyframes=kf)
@@ -150,6 +151,7 @@ def execute(flow: ObjectFlow, task: TaskInputs, task_dir, cfg: ExecuteConfig = E
     xml, assets = world_xml(spec, T_obj0, free_object=True)
     T_base0 = np.asarray(task.gripper.T_world_base, float)
     model = mujoco.MjModel.from_xml_string(compose_world(xml, robot, cfg.model, T_base0), assets)
-    tel = simulate_flow(model, robot, flow.t, flow.Ts_world_ee, T_base0, np.asarray(task.gripper.joint_angles, float), cfg)
+    tel = simulate_flow(model, robot, flow.t, flow.Ts_world_ee, T_base0, np.asarray(task.gripper.joint_angles, float),
+                        cfg)
     goal = Goal(np.asarray(flow.Ts_world_obj[-1], float), get_object(spec["object"]["id"]).true_centroid_obj())
     return report_from_telemetry(tel, goal, cfg)

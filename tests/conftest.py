@@ -47,8 +47,9 @@ def task_copy(toy_task_dir, tmp_path):
 @pytest.fixture(scope="session")
 def small_bench(tmp_path_factory):
     """(out_dir, dataset index) of a small benchmark (4 tasks, one per class), generated once; read-only."""
-    from tasks.bench.generate import generate_benchmark
     from tests_support import SMALL
+
+    from tasks.bench.generate import generate_benchmark
 
     out = tmp_path_factory.mktemp("bench") / "b"
     index = generate_benchmark(out, workers=1, contact_sheet=False, **SMALL)

@@ -94,7 +94,8 @@ def _draw_candidate(rng, tk: dict, sc: dict, es) -> tuple[dict, dict]:
             x0, x1, y0, y1 = s["rect"]
             rr = object_radius(obj)
             for _ in range(200):
-                xy = rng.uniform([x0 + rr, y0 + rr], [x1 - rr, y1 - rr]) if x1 - x0 > 2 * rr else np.array([(x0 + x1) / 2, (y0 + y1) / 2])
+                xy = (rng.uniform([x0 + rr, y0 + rr], [x1 - rr, y1 - rr]) if x1 - x0 > 2 * rr
+                      else np.array([(x0 + x1) / 2, (y0 + y1) / 2]))
                 far = np.linalg.norm(xy - tk["T_world_obj_goal"][:2, 3]) > 0.15
                 if far and not in_shape(xy, tk["goal_region"]["shape"]) and all(
                         np.hypot(*(xy - f[:2])) > rr + f[2] for f in footprints_on(sc, target)):
@@ -109,8 +110,9 @@ def _draw_candidate(rng, tk: dict, sc: dict, es) -> tuple[dict, dict]:
         if mode == "added":
             oid = str(rng.choice([o for o in object_ids() if o != obj.id]))
             s = sc["supports"]["table" if "table" in sc["supports"] else tk["support"]]
-            xy = sample_in_shape(rng, {"type": "polygon", "xy": [[s["rect"][0] + .1, s["rect"][2] + .1], [s["rect"][1] - .1, s["rect"][2] + .1],
-                                                                    [s["rect"][1] - .1, s["rect"][3] - .1], [s["rect"][0] + .1, s["rect"][3] - .1]]})[0]
+            xy = sample_in_shape(rng, {"type": "polygon", "xy": [
+                [s["rect"][0] + .1, s["rect"][2] + .1], [s["rect"][1] - .1, s["rect"][2] + .1],
+                [s["rect"][1] - .1, s["rect"][3] - .1], [s["rect"][0] + .1, s["rect"][3] - .1]]})[0]
             Te = make_T(rotation_about_axis(np.array([0, 0, 1.0]), rng.uniform(-np.pi, np.pi)), [xy[0], xy[1], s["z"]])
             kw["extra_objects"] = [(oid, Te)]
             rec["hallucination"] = {"kind": "added", "object": oid, "T_world_obj": _L(Te)}
@@ -155,7 +157,8 @@ def write_task(out_root: Path, seed: int, plan: dict, profile: NoiseProfile, wid
     cams = {"object_view": {"T_world_cam": _L(tk["T_world_cam_obj"]), "fovy_deg": FOVY_DEG},
             "scene_view": {"T_world_cam": _L(tk["T_world_cam_scene"]), "fovy_deg": FOVY_DEG}}
     spec = {"version": 1, "scene": sc, "object": {"id": tk["object"]}, "T_world_obj_goal": _L(tk["T_world_obj_goal"]),
-            "T_world_obj_view": _L(tk["T_world_obj_view"]), "T_world_obj_start": _L(tk["T_world_obj_start"]), "cameras": cams}
+            "T_world_obj_view": _L(tk["T_world_obj_view"]), "T_world_obj_start": _L(tk["T_world_obj_start"]),
+            "cameras": cams}
     files: dict[str, bytes] = {}
     # One model for both real views: the object stands on the stand, out of the scene camera's field.
     m = build_world(spec, tk["T_world_obj_view"], free_object=False, offscreen=(width, height))
@@ -196,14 +199,17 @@ def write_task(out_root: Path, seed: int, plan: dict, profile: NoiseProfile, wid
     task_yaml = {
         "id": tk["id"], "instruction": tk["instruction"], "object": tk["object_name"], "scene": tk["scene"],
         "robot": tk["robot"], "K": _L(K), "width": width, "height": height, "depth_scale": DEPTH_SCALE,
-        "object_view": {"rgb": "obj_rgb.png", "depth": "obj_depth.png", "T_world_cam": cams["object_view"]["T_world_cam"]},
-        "scene_view": {"rgb": "scene_rgb.png", "depth": "scene_depth.png", "T_world_cam": cams["scene_view"]["T_world_cam"]},
+        "object_view": {"rgb": "obj_rgb.png", "depth": "obj_depth.png",
+                        "T_world_cam": cams["object_view"]["T_world_cam"]},
+        "scene_view": {"rgb": "scene_rgb.png", "depth": "scene_depth.png",
+                       "T_world_cam": cams["scene_view"]["T_world_cam"]},
         "gripper": {"T_world_base": _L(tk["T_world_base_start"]), "joint_angles": _L(tk["q_start"]),
                     "T_world_ee_grasp": _L(tk["T_world_ee_grasp"])},
         "ground_truth": {"class": tk["class"], "object": tk["object"], "support": tk["support"],
                          "support_label": sc["supports"][tk["support"]]["label"], "goal_region": tk["goal_region"],
                          "T_world_obj_goal": _L(tk["T_world_obj_goal"]), "T_world_obj_view": _L(tk["T_world_obj_view"]),
-                         "true_centroid_obj": _L(tk["true_centroid_obj"]), "T_world_obj_start": _L(tk["T_world_obj_start"]),
+                         "true_centroid_obj": _L(tk["true_centroid_obj"]),
+                         "T_world_obj_start": _L(tk["T_world_obj_start"]),
                          "T_world_ee_start": _L(tk["T_world_ee_start"]), "T_world_ee_grasp": _L(tk["T_world_ee_grasp"]),
                          "T_world_base_grasp": _L(tk["T_world_base_grasp"]), "q_grasp": _L(tk["q_grasp"]),
                          "scene_index": p["scene"]}}
@@ -233,10 +239,12 @@ def _scene_tile(args) -> bytes:
     sc = make_scene(seed, i)
     cam = {"T_world_cam": _L(look_at(sc["camera"]["eye"], sc["camera"]["target"])), "fovy_deg": FOVY_DEG}
     spec = {"scene": sc, "object": {"id": "green_cube"}, "cameras": {"view": cam}}
-    img = render_views(build_world(spec, include_object=False, offscreen=(w, h)), ["view"], w, h, seg=False)["view"]["rgb"]
+    img = render_views(build_world(spec, include_object=False, offscreen=(w, h)), ["view"], w, h,
+                       seg=False)["view"]["rgb"]
     img = np.ascontiguousarray(img)
     cv2.rectangle(img, (0, 0), (w, 22), (0, 0, 0), -1)
-    cv2.putText(img, f"{sc['name']} ({sc['kind']})", (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+    cv2.putText(img, f"{sc['name']} ({sc['kind']})", (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1,
+                cv2.LINE_AA)
     return img.tobytes()
 
 

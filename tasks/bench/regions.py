@@ -39,7 +39,8 @@ def tabletop_shape(rect, spot: str, margin: float) -> dict:
     boxes = {"centre": (xm - 0.2 * L, xm + 0.2 * L, ym - 0.25 * D, ym + 0.25 * D),
              "left_third": (x0, x0 + L / 3, y0, y1), "right_third": (x1 - L / 3, x1, y0, y1),
              "front_half": (x0, x1, y0, ym), "back_half": (x0, x1, ym, y1),
-             "front_left": (x0, x0 + 0.35 * L, y0, y0 + 0.45 * D), "front_right": (x1 - 0.35 * L, x1, y0, y0 + 0.45 * D),
+             "front_left": (x0, x0 + 0.35 * L, y0, y0 + 0.45 * D),
+             "front_right": (x1 - 0.35 * L, x1, y0, y0 + 0.45 * D),
              "back_left": (x0, x0 + 0.35 * L, y1 - 0.45 * D, y1), "back_right": (x1 - 0.35 * L, x1, y1 - 0.45 * D, y1),
              "whole": (x0, x1, y0, y1)}
     if spot not in boxes:

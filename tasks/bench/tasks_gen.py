@@ -26,9 +26,12 @@ FOVY_DEG = 55.0
 
 _SPOT_WORDS = {"centre": ["centre", "middle"], "left_third": ["left third", "left side", "left-hand part"],
                "right_third": ["right third", "right side", "right-hand part"],
-               "front_half": ["front half", "near half", "front part"], "back_half": ["back half", "far half", "rear part"],
-               "front_left": ["front-left corner", "near left corner"], "front_right": ["front-right corner", "near right corner"],
-               "back_left": ["back-left corner", "far left corner"], "back_right": ["back-right corner", "far right corner"]}
+               "front_half": ["front half", "near half", "front part"],
+               "back_half": ["back half", "far half", "rear part"],
+               "front_left": ["front-left corner", "near left corner"],
+               "front_right": ["front-right corner", "near right corner"],
+               "back_left": ["back-left corner", "far left corner"],
+               "back_right": ["back-right corner", "far right corner"]}
 _REL_WORDS = {"left_of": ["to the left of", "left of", "on the left side of"],
               "right_of": ["to the right of", "right of", "on the right side of"],
               "in_front_of": ["in front of", "just in front of"], "behind": ["behind", "just behind", "at the back of"],
@@ -86,7 +89,8 @@ def _region_variants(rng, cls: str, sc: dict, r_obj: float, obj_h: float) -> lis
         for spot in rng.permutation(list(_SPOT_WORDS)):
             w = str(rng.choice(_SPOT_WORDS[spot]))
             instr = str(rng.choice(["{v} the {o} on the {w} of the table.", "Move the {o} to the {w} of the table.",
-                                    "{v} the {o} on the table, in the {w}.", "Could you {vl} the {o} on the {w} of the table?"])).replace("{w}", w)
+                                    "{v} the {o} on the table, in the {w}.",
+                                    "Could you {vl} the {o} on the {w} of the table?"])).replace("{w}", w)
             out.append(("table", tabletop_shape(sup["table"]["rect"], spot, r_obj), f"the {w} of the table", instr))
         for name in ("mat", "tray"):
             if name in sup and rng.random() < 0.6:
@@ -102,7 +106,7 @@ def _region_variants(rng, cls: str, sc: dict, r_obj: float, obj_h: float) -> lis
         for k in rng.permutation(len(rels)):
             rel, name = rels[k]
             if rel == "between":
-                (n1, a), (n2, b) = refs[0], refs[1]
+                (_n1, a), (_n2, b) = refs[0], refs[1]
                 both = "the two cans" if a["label"].endswith("can") and b["label"].endswith("can") else None
                 phrase = f"between {both}" if both and rng.random() < 0.5 else f"between {a['label']} and {b['label']}"
                 shape = relative_shape("between", a, r_obj, b)
@@ -117,7 +121,8 @@ def _region_variants(rng, cls: str, sc: dict, r_obj: float, obj_h: float) -> lis
     elif cls == "stacking":
         top = sup["stack_top"]
         x0, x1, y0, y1 = top["rect"]
-        shape = {"type": "polygon", "xy": [[x0 + .01, y0 + .01], [x1 - .01, y0 + .01], [x1 - .01, y1 - .01], [x0 + .01, y1 - .01]]}
+        shape = {"type": "polygon",
+                 "xy": [[x0 + .01, y0 + .01], [x1 - .01, y0 + .01], [x1 - .01, y1 - .01], [x0 + .01, y1 - .01]]}
         forms = [f"Stack the {{o}} on top of {top['label']}.", f"{{v}} the {{o}} on {top['label']}.",
                  f"{{v}} the {{o}} on top of {top['label']}."]
         if top["n_boxes"] > 1:
@@ -129,8 +134,10 @@ def _region_variants(rng, cls: str, sc: dict, r_obj: float, obj_h: float) -> lis
             s = sup[name]
             side = str(rng.choice(["whole", "whole", "left_third", "right_third"]))
             where = {"whole": "", "left_third": ", on the left side", "right_third": ", on the right side"}[side]
-            instr = str(rng.choice([f"{{v}} the {{o}} on {s['label']}{where}.", f"Store the {{o}} on {s['label']}{where}.",
-                                    f"{{v}} the {{o}} onto {s['label']}{where}.", f"Move the {{o}} to {s['label']}{where}."]))
+            instr = str(rng.choice([f"{{v}} the {{o}} on {s['label']}{where}.",
+                                    f"Store the {{o}} on {s['label']}{where}.",
+                                    f"{{v}} the {{o}} onto {s['label']}{where}.",
+                                    f"Move the {{o}} to {s['label']}{where}."]))
             out.append((name, tabletop_shape(s["rect"], side, r_obj * 0.5), s["label"] + where, instr))
     return out
 
@@ -150,7 +157,8 @@ def _sample_goal(rng, spec, sc, obj, support, shape, tries=60):
         cxy = sample_in_shape(rng, shape, 1)[0]
         oxy = cxy - R2 @ c[:2]
         cw = corners @ R2.T + oxy
-        if cw[:, 0].min() < x0 + 0.005 or cw[:, 0].max() > x1 - 0.005 or cw[:, 1].min() < y0 + 0.005 or cw[:, 1].max() > y1 - 0.005:
+        if (cw[:, 0].min() < x0 + 0.005 or cw[:, 0].max() > x1 - 0.005
+                or cw[:, 1].min() < y0 + 0.005 or cw[:, 1].max() > y1 - 0.005):
             continue
         if any(np.hypot(*(oxy - f[:2])) < r + f[2] + 0.02 for f in others):
             continue

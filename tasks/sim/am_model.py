@@ -122,7 +122,8 @@ def am_mjcf(robot, cfg: AMModelConfig, T_world_base: np.ndarray, chase_offset=(-
            '<site name="am_imu" pos="0 0 0" size="0.01"/>']
     for i, ((az, spin), p) in enumerate(zip(ROTORS, P)):
         mid = p / 2
-        out.append(f'<geom name="am/arm{i}" type="box" size="{b.rotor_arm_m / 2:.4g} 0.012 0.008" pos="{_f([mid[0], mid[1], p[2] / 2])}" '
+        out.append(f'<geom name="am/arm{i}" type="box" size="{b.rotor_arm_m / 2:.4g} 0.012 0.008" '
+                   f'pos="{_f([mid[0], mid[1], p[2] / 2])}" '
                    f'euler="0 0 {az:.6g}" rgba="0.2 0.2 0.2 1" mass="0" {am}/>')
         col = "0.85 0.3 0.2 0.35" if spin > 0 else "0.2 0.4 0.85 0.35"
         out.append(f'<geom name="am/rotor{i}" type="cylinder" size="{b.rotor_radius_m:.4g} 0.004" pos="{_f(p)}" '
@@ -131,14 +132,16 @@ def am_mjcf(robot, cfg: AMModelConfig, T_world_base: np.ndarray, chase_offset=(-
     # Landing legs would be a collision hazard near a shelf; this vehicle carries short skids only.
     a = np.deg2rad(cfg.camera_pitch_deg)
     fwd, up = np.array([np.cos(a), 0, -np.sin(a)]), np.array([np.sin(a), 0, np.cos(a)])
-    out.append(f'<camera name="zed" pos="{b.body_radius_m + 0.02:.4g} 0 0.0" xyaxes="{_cam_xyaxes(fwd, up)}" fovy="70"/>')
+    out.append(f'<camera name="zed" pos="{b.body_radius_m + 0.02:.4g} 0 0.0" '
+               f'xyaxes="{_cam_xyaxes(fwd, up)}" fovy="70"/>')
     off = np.asarray(chase_offset, float)
     look = -off / np.linalg.norm(off)
     up_c = np.array([0, 0, 1.0]) - look[2] * look
     out.append(f'<camera name="chase" mode="track" pos="{_f(off)}" xyaxes="{_cam_xyaxes(look, up_c)}" fovy="55"/>')
     # Arm: a mount frame (no rotation), then one body per joint.
     out.append(f'<body name="am_mount" pos="{_f(arm.T_base_mount_xyz)}">')
-    out.append(f'<geom name="am/mount" type="box" size="0.02 0.02 0.02" pos="0 0 0.02" rgba="0.3 0.3 0.3 1" mass="0" {am}/>')
+    out.append('<geom name="am/mount" type="box" size="0.02 0.02 0.02" pos="0 0 0.02" '
+               f'rgba="0.3 0.3 0.3 1" mass="0" {am}/>')
     nxt = [j.origin_xyz for j in arm.joints[1:]] + [arm.T_last_ee_xyz]
     masses = [cfg.link_mass_kg] * (len(arm.joints) - 1) + [cfg.wrist_mass_kg]
     for k, (j, to, mk) in enumerate(zip(arm.joints, nxt, masses)):
@@ -165,7 +168,8 @@ def am_mjcf(robot, cfg: AMModelConfig, T_world_base: np.ndarray, chase_offset=(-
     cx = 0.015 - L / 2
     out.append(f'<body name="{AM_EE}" pos="{_f(arm.T_last_ee_xyz)}">')
     out.append('<site name="am_ee_site" pos="0 0 0" size="0.008" rgba="0 1 0 0.6"/>')
-    out.append(f'<geom name="am/palm" type="box" size="0.005 {gmax + 0.01:.4g} 0.015" pos="{cx - L / 2 - 0.005:.4g} 0 0" '
+    out.append(f'<geom name="am/palm" type="box" size="0.005 {gmax + 0.01:.4g} 0.015" '
+               f'pos="{cx - L / 2 - 0.005:.4g} 0 0" '
                f'rgba="0.25 0.25 0.28 1" mass="0" {am}/>')
     for name, sgn in zip(FINGER_JOINTS, (1, -1)):
         out.append(f'<body name="{name}">')
@@ -182,11 +186,13 @@ def am_mjcf(robot, cfg: AMModelConfig, T_world_base: np.ndarray, chase_offset=(-
         act.append(f'<general name="am_rotor{i}" site="am_rotor{i}" gear="0 0 1 0 0 {-spin * k_yaw:.6g}" '
                    f'ctrlrange="0 {b.max_thrust_per_rotor_n:.6g}" {dyn}/>')
     for k, j in enumerate(arm.joints):
-        act.append(f'<position name="{ARM_JOINTS[k]}" joint="{ARM_JOINTS[k]}" kp="{cfg.joint_kp:.6g}" kv="{cfg.joint_kv:.6g}" '
-                   f'ctrlrange="{_f(j.limits_rad)}" forcerange="{-cfg.joint_torque_nm:.6g} {cfg.joint_torque_nm:.6g}"/>')
+        act.append(f'<position name="{ARM_JOINTS[k]}" joint="{ARM_JOINTS[k]}" '
+                   f'kp="{cfg.joint_kp:.6g}" kv="{cfg.joint_kv:.6g}" ctrlrange="{_f(j.limits_rad)}" '
+                   f'forcerange="{-cfg.joint_torque_nm:.6g} {cfg.joint_torque_nm:.6g}"/>')
     for name in FINGER_JOINTS:
         # Commanding below 0 (the joint's closed stop) saturates the force: a constant squeeze.
-        act.append(f'<position name="{name}" joint="{name}" kp="{cfg.finger_kp:.6g}" kv="3" ctrlrange="-0.05 {gmax:.4g}" '
+        act.append(f'<position name="{name}" joint="{name}" kp="{cfg.finger_kp:.6g}" kv="3" '
+                   f'ctrlrange="-0.05 {gmax:.4g}" '
                    f'forcerange="{-cfg.finger_force_n:.6g} {cfg.finger_force_n:.6g}"/>')
     # A parallel-jaw gripper: the fingers move together (a rack and pinion), so a held object cannot
     # drift along the closing axis with the pair. The constant term (an off-centre grasp) is set when the
@@ -230,6 +236,7 @@ def tiny_world_xml(table_top_z: float | None = 0.8, box_half=(0.03, 0.025, 0.04)
         T = np.asarray(box_pose, float)
         out.append(f'<body name="object" pos="{_f(T[:3, 3])}" quat="{_f(quat_wxyz_from_matrix(T[:3, :3]))}">'
                    f'<freejoint name="object_free"/><geom name="object/0" type="box" size="{_f(box_half)}" '
-                   f'pos="0 0 {box_half[2]:.6g}" mass="{box_mass:.6g}" friction="0.8 0.005 0.0001" rgba="0.2 0.3 0.8 1"/></body>')
+                   f'pos="0 0 {box_half[2]:.6g}" mass="{box_mass:.6g}" '
+                   'friction="0.8 0.005 0.0001" rgba="0.2 0.3 0.8 1"/></body>')
     out += ['</worldbody>', '</mujoco>']
     return "\n".join(out)

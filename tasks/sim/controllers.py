@@ -109,7 +109,8 @@ class SE3Controller:
         c = self.cfg
         ex, ev = x - x_d, v - v_d
         # Conditional integration (anti-windup): only near the reference.
-        self.ei = np.clip(self.ei + (0.0 if self.freeze else dt) * ex * (np.abs(ex) < 0.05), -c.ki_max_n / max(c.ki, 1e-9), c.ki_max_n / max(c.ki, 1e-9))
+        self.ei = np.clip(self.ei + (0.0 if self.freeze else dt) * ex * (np.abs(ex) < 0.05),
+                          -c.ki_max_n / max(c.ki, 1e-9), c.ki_max_n / max(c.ki, 1e-9))
         e3 = np.array([0.0, 0.0, 1.0])
         F = -np.asarray(c.kx) * ex - np.asarray(c.kv) * ev - c.ki * self.ei + self.m * (self.g * e3 + a_d)
         F[2] = max(F[2], 0.2 * self.m * self.g)
@@ -135,7 +136,8 @@ class SE3Controller:
         return f, M, R_d
 
 
-def arm_fk_chain(T_world_base: np.ndarray, q: np.ndarray, robot) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
+def arm_fk_chain(T_world_base: np.ndarray, q: np.ndarray,
+                 robot) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
     """EE pose (4, 4) plus each joint's world axis (3,) and origin (3,), same maths as ``tasks.robot``."""
     T = np.asarray(T_world_base, float) @ make_T(t=robot.arm.T_base_mount_xyz)
     axes, origins = [], []
@@ -155,7 +157,8 @@ def arm_ik(T_world_base: np.ndarray, q0: np.ndarray, T_world_ee_d: np.ndarray, r
     Jacobian (hinge i: [a_i x (p_ee - o_i); a_i]); iterates are clipped inside the joint limits, so
     an unreachable part of the target (the arm's lateral direction) is left as a least-squares residual.
     """
-    lims = np.array([j.limits_rad for j in robot.arm.joints]) + np.array([cfg.ik_limit_margin_rad, -cfg.ik_limit_margin_rad])
+    lims = (np.array([j.limits_rad for j in robot.arm.joints])
+            + np.array([cfg.ik_limit_margin_rad, -cfg.ik_limit_margin_rad]))
     q = np.clip(np.asarray(q0, float).copy(), lims[:, 0], lims[:, 1])
     w = cfg.ik_rot_weight
     lam2 = cfg.ik_damping ** 2

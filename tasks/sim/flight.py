@@ -160,7 +160,8 @@ class AMSim:
         self.act_arm = np.array([model.actuator(j).id for j in ARM_JOINTS])
         self.act_fing = np.array([model.actuator(j).id for j in FINGER_JOINTS])
         self.obj = model.body("object").id if "object" in [model.body(i).name for i in range(model.nbody)] else -1
-        self.vadr_obj = model.jnt_dofadr[model.body_jntadr[self.obj]] if self.obj >= 0 and model.body_jntnum[self.obj] else -1
+        self.vadr_obj = (model.jnt_dofadr[model.body_jntadr[self.obj]]
+                         if self.obj >= 0 and model.body_jntnum[self.obj] else -1)
         # Geom categories: 1 AM, 2 object, 0 scene.
         root = model.body_rootid[model.geom_bodyid]
         self.geom_kind = np.where(root == self.base, 1, 0)
@@ -339,7 +340,8 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
                 v_d = a_d = np.zeros(3)
                 err = np.linalg.norm(sim.T_world_ee()[:3, 3] - T_ee_start[:3, 3])
                 xt, vt, _, _ = sim.true_state()
-                if (t >= fc.settle_min_s and err < fc.settle_tol_m and np.linalg.norm(vt) < 0.02) or t >= fc.settle_max_s:
+                if ((t >= fc.settle_min_s and err < fc.settle_tol_m and np.linalg.norm(vt) < 0.02)
+                        or t >= fc.settle_max_s):
                     phase, t_phase = 1, t
             if phase == 1:
                 tau = t - t_phase + ref.t0
@@ -413,7 +415,8 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
             tel.joints.append(d.qpos[sim.qadr_arm].copy())
             tel.ee_pose.append(_pose7(T_ee[:3, 3], T_ee[:3, :3]))
             tel.ee_target.append(_pose7(T_ee_d[:3, 3], T_ee_d[:3, :3]))
-            tel.obj_pose.append(np.r_[d.xpos[sim.obj], d.xquat[sim.obj]] if sim.obj >= 0 else np.r_[np.zeros(3), 1, 0, 0, 0])
+            tel.obj_pose.append(np.r_[d.xpos[sim.obj], d.xquat[sim.obj]] if sim.obj >= 0
+                                else np.r_[np.zeros(3), 1, 0, 0, 0])
             tel.thrust_cmd.append(thr.copy())
             tel.joint_cmd.append(q_cmd.copy())
             tel.gripper_opening.append(float(d.qpos[sim.qadr_fing].sum()))
@@ -447,7 +450,8 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
 
 
 def judge_placement(report, goal, drop_tol_m: float = 0.05, slip_tol_m: float = 0.03, support_window_m: float = 0.10,
-                    max_dist_m: float = 0.05, max_speed_mps: float = 0.01, max_tilt_deg: float = 10.0) -> tuple[bool, str]:
+                    max_dist_m: float = 0.05, max_speed_mps: float = 0.01,
+                    max_tilt_deg: float = 10.0) -> tuple[bool, str]:
     """Placement verdict (DESIGN.md section 7) from a flight record and a goal; returns (success, reason).
 
     ``report`` is an ``ExecutionReport`` (or anything with its telemetry fields); ``goal`` anything with

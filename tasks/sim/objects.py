@@ -225,22 +225,25 @@ def _build() -> dict[str, ObjectSpec]:
     add(ObjectSpec("blue_box", "blue box", (_box(0.05, 0.035, 0.03, material="m_blue_box"),), 0.15, 0.7,
                    materials=(_tex("m_blue_box", "checker", (0.1, 0.2, 0.8), (0.05, 0.1, 0.45)),)))
     add(ObjectSpec("green_cube", "green cube", (_box(0.03, 0.03, 0.03, material="m_green"),), 0.12, 0.8,
-                   materials=(_tex("m_green", "flat", (0.1, 0.65, 0.2), (0.1, 0.6, 0.2), "random", (0.9, 1, 0.9), 0.08),)))
+                   materials=(_tex("m_green", "flat", (0.1, 0.65, 0.2), (0.1, 0.6, 0.2), "random", (0.9, 1, 0.9),
+                                   0.08),)))
     add(ObjectSpec("yellow_can", "yellow can", (_cyl(0.033, 0, 0.12, (0.95, 0.8, 0.1, 1)),
                    _cyl(0.0335, 0.035, 0.05, (0.9, 0.3, 0.05, 1))), 0.35, 0.6))
     add(ObjectSpec("spray_can", "silver spray can", (_cyl(0.03, 0, 0.16, (0.75, 0.75, 0.78, 1), specular=True),
                    _cyl(0.022, 0.16, 0.03, (0.85, 0.1, 0.1, 1))), 0.30, 0.5))
     cyan = (0.2, 0.75, 0.85, 1)
-    add(ObjectSpec("cyan_bottle", "cyan bottle", (_cyl(0.035, 0, 0.14, cyan, specular=True), _cyl(0.025, 0.14, 0.02, cyan),
-                   _cyl(0.014, 0.16, 0.03, cyan), _cyl(0.016, 0.19, 0.015, W)), 0.45, 0.6))
+    add(ObjectSpec("cyan_bottle", "cyan bottle", (_cyl(0.035, 0, 0.14, cyan, specular=True),
+                   _cyl(0.025, 0.14, 0.02, cyan), _cyl(0.014, 0.16, 0.03, cyan), _cyl(0.016, 0.19, 0.015, W)),
+                   0.45, 0.6))
     add(ObjectSpec("magenta_book", "magenta book", (_box(0.09, 0.06, 0.015, material="m_book"),), 0.40, 0.9,
                    materials=(_tex("m_book", "gradient", (0.85, 0.1, 0.6), (0.4, 0.05, 0.3), "edge", (1, 1, 1)),)))
     white = (0.92, 0.92, 0.9, 1)
     add(ObjectSpec("white_bowl", "white bowl", tuple([_cyl(0.035, 0, 0.008, white)]
                    + _ring(14, 0.05, 0.03, (0.004, 0.0125, 0.03), white, tilt=0.45)), 0.25, 0.7))
     grey = (0.3, 0.32, 0.35, 1)
-    add(ObjectSpec("grey_tray", "grey tray", (_box(0.11, 0.06, 0.005, rgba=grey), _box(0.11, 0.003, 0.015, 0, 0.057, rgba=grey),
-                   _box(0.11, 0.003, 0.015, 0, -0.057, rgba=grey), _box(0.003, 0.06, 0.015, 0.107, 0, rgba=grey),
+    add(ObjectSpec("grey_tray", "grey tray", (_box(0.11, 0.06, 0.005, rgba=grey),
+                   _box(0.11, 0.003, 0.015, 0, 0.057, rgba=grey), _box(0.11, 0.003, 0.015, 0, -0.057, rgba=grey),
+                   _box(0.003, 0.06, 0.015, 0.107, 0, rgba=grey),
                    _box(0.003, 0.06, 0.015, -0.107, 0, rgba=grey)), 0.30, 0.7))
     steel = (0.7, 0.72, 0.75, 1)
     add(ObjectSpec("l_bracket", "steel L-bracket", (_box(0.06, 0.025, 0.003, rgba=steel, specular=True),
@@ -262,15 +265,18 @@ def _build() -> dict[str, ObjectSpec]:
                          _q([np.cos(a), np.sin(a), 0], np.pi / 2), purple))
     add(ObjectSpec("purple_ring", "purple ring", tuple(ring), 0.15, 0.9))
     add(ObjectSpec("cereal_box", "cereal box", (_box(0.06, 0.025, 0.11, material="m_cereal"),), 0.35, 0.7,
-                   materials=(_tex("m_cereal", "checker", (0.9, 0.75, 0.1), (0.8, 0.15, 0.1), "random", (1, 1, 1), 0.03),)))
+                   materials=(_tex("m_cereal", "checker", (0.9, 0.75, 0.1), (0.8, 0.15, 0.1), "random", (1, 1, 1),
+                                   0.03),)))
     add(ObjectSpec("tissue_box", "pink tissue box", (_box(0.11, 0.055, 0.045, rgba=(0.95, 0.55, 0.7, 1)),
                    _box(0.03, 0.02, 0.005, 0, 0, 0.09, rgba=W)), 0.20, 0.8))
     add(ObjectSpec("black_marker", "black marker", (_cyl(0.011, 0, 0.11, (0.08, 0.08, 0.08, 1)),
                    _cyl(0.012, 0.11, 0.025, (0.9, 0.9, 0.9, 1))), 0.03, 0.6))
     add(ObjectSpec("wooden_block", "wooden block", (_box(0.05, 0.025, 0.02, material="m_wood"),), 0.08, 0.9,
-                   materials=(_tex("m_wood", "checker", (0.75, 0.55, 0.3), (0.6, 0.4, 0.2), "random", (0.3, 0.2, 0.1), 0.05),)))
+                   materials=(_tex("m_wood", "checker", (0.75, 0.55, 0.3), (0.6, 0.4, 0.2), "random", (0.3, 0.2, 0.1),
+                                   0.05),)))
     teal = (0.1, 0.55, 0.55, 1)
-    car = [_box(0.06, 0.03, 0.012, z0=0.012, rgba=teal), _box(0.03, 0.025, 0.012, -0.01, 0, 0.036, rgba=(0.7, 0.85, 0.9, 1))]
+    car = [_box(0.06, 0.03, 0.012, z0=0.012, rgba=teal),
+           _box(0.03, 0.025, 0.012, -0.01, 0, 0.036, rgba=(0.7, 0.85, 0.9, 1))]
     for x in (-0.04, 0.04):
         for y in (-0.032, 0.032):
             car.append(Geom("cylinder", (0.014, 0.005), (x, y, 0.014), _q([1, 0, 0], np.pi / 2), (0.05, 0.05, 0.05, 1)))
@@ -278,7 +284,8 @@ def _build() -> dict[str, ObjectSpec]:
     lime = (0.6, 0.85, 0.2, 1)
     add(ObjectSpec("lime_jar", "lime-green jar", (_cyl(0.04, 0, 0.09, lime), _cyl(0.042, 0.09, 0.02, W)), 0.40, 0.7))
     brown = (0.55, 0.4, 0.25, 1)
-    add(ObjectSpec("tape_roll", "roll of brown tape", tuple(_ring(16, 0.04, 0.025, (0.007, 0.0085, 0.025), brown)), 0.15, 0.8))
+    add(ObjectSpec("tape_roll", "roll of brown tape", tuple(_ring(16, 0.04, 0.025, (0.007, 0.0085, 0.025), brown)),
+                   0.15, 0.8))
     return {o.id: o for o in objs}
 
 

@@ -38,7 +38,8 @@ def _rgba(c, a=1.0):
 def _mat(name: str, builtin: str, rgb1, rgb2, kind: str = "cube", mark: str = "none", markrgb=(0, 0, 0),
          random: float = 0.0, repeat=(1, 1), size: int = 128, specular: float = 0.2) -> dict:
     return {"name": name, "texture": {"type": kind, "builtin": builtin, "rgb1": [float(v) for v in rgb1],
-                                      "rgb2": [float(v) for v in rgb2], "mark": mark, "markrgb": [float(v) for v in markrgb],
+                                      "rgb2": [float(v) for v in rgb2], "mark": mark,
+                                      "markrgb": [float(v) for v in markrgb],
                                       "random": float(random), "width": size, "height": size},
             "texrepeat": [float(v) for v in repeat], "specular": specular}
 
@@ -75,14 +76,18 @@ def _room(rng, sc: dict, x_lo: float, x_hi: float, y_back: float) -> None:
     sc["materials"] += [
         _mat("floor", str(rng.choice(["checker", "checker", "gradient"])), a, b, "2d", "random", _rand_rgb(rng), 0.02,
              (int(rng.integers(6, 14)),) * 2, 256, 0.1),
-        _mat("wall", "flat", _rand_rgb(rng, 0.55, 0.9), _rand_rgb(rng, 0.55, 0.9), "2d", str(rng.choice(["random", "cross"])),
-             _rand_rgb(rng, 0.1, 0.5), 0.03, (int(rng.integers(3, 8)),) * 2, 256, 0.05)]
+        _mat("wall", "flat", _rand_rgb(rng, 0.55, 0.9), _rand_rgb(rng, 0.55, 0.9), "2d",
+             str(rng.choice(["random", "cross"])), _rand_rgb(rng, 0.1, 0.5), 0.03, (int(rng.integers(3, 8)),) * 2,
+             256, 0.05)]
     # Planes: zero-size would be infinite for rendering; the half-sizes bound what is drawn.
     sc["planes"] = [
         {"name": "floor", "pos": [0.0, 0.0, 0.0], "zaxis": [0, 0, 1], "size": [12.0, 12.0, 0.1], "material": "floor"},
-        {"name": "wall_back", "pos": [0.0, y_back, 2.0], "zaxis": [0, -1, 0], "size": [12.0, 2.0, 0.1], "material": "wall"},
-        {"name": "wall_left", "pos": [x_lo, 0.0, 2.0], "zaxis": [1, 0, 0], "size": [2.0, 12.0, 0.1], "material": "wall"},
-        {"name": "wall_right", "pos": [x_hi, 0.0, 2.0], "zaxis": [-1, 0, 0], "size": [2.0, 12.0, 0.1], "material": "wall"}]
+        {"name": "wall_back", "pos": [0.0, y_back, 2.0], "zaxis": [0, -1, 0], "size": [12.0, 2.0, 0.1],
+         "material": "wall"},
+        {"name": "wall_left", "pos": [x_lo, 0.0, 2.0], "zaxis": [1, 0, 0], "size": [2.0, 12.0, 0.1],
+         "material": "wall"},
+        {"name": "wall_right", "pos": [x_hi, 0.0, 2.0], "zaxis": [-1, 0, 0], "size": [2.0, 12.0, 0.1],
+         "material": "wall"}]
     sc["light"] = {"dir": [float(rng.uniform(-0.4, 0.4)), float(rng.uniform(0.1, 0.5)), -1.0],
                    "diffuse": float(rng.uniform(0.5, 0.8))}
 
@@ -189,7 +194,8 @@ def _table_scene(rng, sc):
             b.update(on="table", footprint=[xy[0], xy[1], float(np.hypot(tx, ty))], height=0.05)
             sc["bodies"].append(b)
             sc["supports"]["tray"] = {"label": "the tray", "kind": "tray", "z": float(H + 0.01),
-                                      "rect": [xy[0] - tx + 2 * w, xy[0] + tx - 2 * w, xy[1] - ty + 2 * w, xy[1] + ty - 2 * w]}
+                                      "rect": [xy[0] - tx + 2 * w, xy[0] + tx - 2 * w,
+                                               xy[1] - ty + 2 * w, xy[1] + ty - 2 * w]}
     if rng.random() < 0.5:  # a coloured mat: the "marked region" of tabletop tasks
         c = str(rng.choice(["green", "blue", "red", "yellow"]))
         m = float(rng.uniform(0.12, 0.16))

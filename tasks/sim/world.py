@@ -21,7 +21,8 @@ import numpy as np
 from artifacts.geometry import R_cv_mjcam, quat_wxyz_from_matrix
 from tasks.sim.objects import Geom, ObjectSpec, get_object
 
-__all__ = ["build_world", "world_xml", "procedural_texture_png", "load_world_spec", "object_geoms_scaled", "OBJECT_BODY"]
+__all__ = ["build_world", "world_xml", "procedural_texture_png", "load_world_spec", "object_geoms_scaled",
+           "OBJECT_BODY"]
 
 OBJECT_BODY = "object"
 
@@ -182,7 +183,8 @@ def world_xml(spec: dict, object_pose: np.ndarray | None = None, *, object_scale
         out.append('</body>')
     for name, cam in (spec.get("cameras") or {}).items():
         T = np.asarray(cam["T_world_cam"], float)
-        out.append(f'<camera name="{name}" pos="{_f(T[:3, 3])}" quat="{_f(_mjcam_quat(T))}" fovy="{cam["fovy_deg"]:.6g}"/>')
+        out.append(f'<camera name="{name}" pos="{_f(T[:3, 3])}" quat="{_f(_mjcam_quat(T))}" '
+                   f'fovy="{cam["fovy_deg"]:.6g}"/>')
     out += ['</worldbody>', '</mujoco>']
     return "\n".join(out), assets
 

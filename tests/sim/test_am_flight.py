@@ -5,9 +5,8 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import pytest
-
 from am_support import am_world, hold, level_base, line
+
 from artifacts.geometry import matrix_from_quat_wxyz
 from tasks.robot import T_world_ee_from_joints, load_robot
 from tasks.sim.controllers import ControllerConfig, yaw_of
@@ -39,7 +38,6 @@ def test_hover_holds_within_1cm_for_5s():
 
 def test_step_in_position_and_yaw_bounded_overshoot():
     Tb = level_base([0, 0, 2.0], 0.0)
-    T0 = T_world_ee_from_joints(Tb, Q0, ROBOT)
     Tb1 = level_base([0.5, 0.3, 2.2], 0.6)
     T1 = T_world_ee_from_joints(Tb1, Q0, ROBOT)
     # The reference jumps to T1 when tracking starts (a true step, no feed-forward).
@@ -50,7 +48,8 @@ def test_step_in_position_and_yaw_bounded_overshoot():
     step = Tb1[:3, 3] - Tb[:3, 3]
     prog = (P - Tb[:3, 3]) @ step / (step @ step)
     yaw = np.array([yaw_of(matrix_from_quat_wxyz(q)) for q in A["base_pose"][sel, 3:]])
-    print(f"step: overshoot {100 * (prog.max() - 1):.1f} % of 0.62 m, yaw overshoot {np.degrees(yaw.max() - 0.6):.2f} deg")
+    print(f"step: overshoot {100 * (prog.max() - 1):.1f} % of 0.62 m, "
+          f"yaw overshoot {np.degrees(yaw.max() - 0.6):.2f} deg")
     assert prog.max() < 1.10  # position overshoot bound: 10 % of the step
     assert yaw.max() < 0.6 + np.radians(3)  # yaw overshoot bound: 3 degrees
     ee_final = np.linalg.norm(A["ee_pose"][sel][-1, :3] - T1[:3, 3])

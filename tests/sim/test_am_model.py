@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-
 from am_support import am_world, level_base
+
 from tasks.robot import T_world_ee_from_joints, load_robot
 from tasks.sim.am_model import AM_EE, ARM_JOINTS, ROTORS, allocation_matrix
 from tasks.sim.controllers import ControllerConfig, arm_ik
@@ -35,7 +35,8 @@ def test_mjcf_fk_matches_robot_fk():
         mujoco.mj_kinematics(m, d)
         T = T_world_ee_from_joints(Tb, q, robot)
         assert np.allclose(d.xpos[m.body(AM_EE).id], T[:3, 3], atol=1e-6)  # MJCF numbers carry 6 significant digits
-        assert np.allclose(d.xmat[m.body(AM_EE).id].reshape(3, 3), T[:3, :3], atol=1e-6)  # MJCF numbers carry 6 significant digits
+        assert np.allclose(d.xmat[m.body(AM_EE).id].reshape(3, 3), T[:3, :3],
+                           atol=1e-6)  # MJCF numbers carry 6 significant digits
     # Joint limits and total mass match the robot config.
     for name, j in zip(ARM_JOINTS, robot.arm.joints):
         assert np.allclose(m.jnt_range[m.joint(name).id], j.limits_rad)
@@ -56,4 +57,5 @@ def test_arm_ik_reaches_target_within_limits():
     T_far = T_target.copy()
     T_far[:3, 3] += [3.0, 0, -3.0]
     q = arm_ik(Tb, q, T_far, robot, cfg, iters=60)
-    assert np.all(q >= lims[:, 0] + cfg.ik_limit_margin_rad - 1e-12) and np.all(q <= lims[:, 1] - cfg.ik_limit_margin_rad + 1e-12)
+    assert (np.all(q >= lims[:, 0] + cfg.ik_limit_margin_rad - 1e-12)
+            and np.all(q <= lims[:, 1] - cfg.ik_limit_margin_rad + 1e-12))

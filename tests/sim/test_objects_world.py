@@ -46,8 +46,6 @@ def test_top_grasp_point_has_material_between_the_fingers():
 
 
 def test_centroid_and_mass_match_mujoco():
-    import mujoco
-
     spec = {"scene": make_scene(0, 0), "object": {"id": "red_mug"}}
     for oid in ("red_mug", "l_bracket", "cyan_bottle"):
         spec["object"]["id"] = oid
@@ -96,7 +94,8 @@ def test_depth_and_K_match_raycast():
     sc = make_scene(0, 1)
     w, h = 200, 150
     T = look_at(sc["camera"]["eye"], sc["camera"]["target"])
-    spec = {"scene": sc, "object": {"id": "green_cube"}, "cameras": {"c": {"T_world_cam": T.tolist(), "fovy_deg": 55.0}}}
+    spec = {"scene": sc, "object": {"id": "green_cube"},
+            "cameras": {"c": {"T_world_cam": T.tolist(), "fovy_deg": 55.0}}}
     m = build_world(spec, include_object=False, offscreen=(w, h))
     v = render_views(m, ["c"], w, h)["c"]
     K = K_from_fovy(55.0, w, h)

@@ -72,7 +72,8 @@ def test_execute_places_with_hand_flow(relative_task, tmp_path):
     task = load_task(relative_task)
     cfg = ExecuteConfig(flight=FlightConfig(video_size=(160, 120), video_fps=5.0))
     rep = execute(hand_flow(gt), task, relative_task, cfg)
-    print(f"execute: {rep.reason}, EE rms {1e3 * rep.ee_error_rms_m:.1f} mm, release error {100 * rep.release_error_m:.1f} cm")
+    print(f"execute: {rep.reason}, EE rms {1e3 * rep.ee_error_rms_m:.1f} mm, "
+          f"release error {100 * rep.release_error_m:.1f} cm")
     assert rep.target == "sim" and np.isfinite(rep.t_release)
     assert rep.ee_error_rms_m < 0.03
     ok, reason = judge_placement(rep, gt)  # the scorer's call, against the ground truth
