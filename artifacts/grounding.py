@@ -179,7 +179,7 @@ class Clouds:
 class ContactFootprint:
     """``footprint``: where the placed object touches its support."""
 
-    SCHEMA = "2"
+    SCHEMA = "3"
 
     P_contact: np.ndarray
     """(C, 3) float64 world metres: dense contact footprint on the support."""
@@ -195,6 +195,8 @@ class ContactFootprint:
     """Candidates that found a support surface within tolerance."""
     P_candidates: np.ndarray
     """(n_candidates, 3) float64 world metres: the contact candidates (lowest points of P_obj_gen)."""
+    depth_rescale: float = 1.0
+    """Factor P_obj_gen was scaled by about the scene camera's centre to meet its support (1: none)."""
 
     def previews(self) -> dict[str, np.ndarray]:
         return {"footprint": scatter_render([(self.P_contact, (40, 200, 40)), (self.P_candidates, (40, 90, 255))])}

@@ -199,6 +199,9 @@ class FootprintConfig(Section):
     """The dense footprint is the support under P_obj_gen's xy hull grown by this, metres."""
     min_support_points: int = Field(5, ge=3)
     """Fewer matched support points than this: NoSupportFound."""
+    max_depth_rescale: float = Field(1.25, ge=1.0, le=2.0)
+    """When no candidate finds a support, P_obj_gen may be rescaled about the scene camera by a factor in
+    [1/this, this] onto a support height (the monocular depth's scale error near the object); 1 disables."""
     height_ratio_range: tuple[float, float] = (0.3, 1.6)
     """The generated object's height above the support (95th percentile of P_obj_gen) over the real
     object's (P_obj's extent along world z) must lie in this range, else GroundingInconsistent. Editors

@@ -6,6 +6,12 @@ points of ``P_world`` are searched within a horizontal and vertical tolerance, k
 whose normal is close to +z (a surface something can stand on). A robust plane through the matched
 support gives the normal and height. The dense footprint is the support surface under the generated
 object's xy hull: ``P_world`` shows the scene *before* placement, so that surface is visible there.
+
+The monocular depth may still be off in scale near the object (a few per cent of a few metres), so
+its lowest points can float above or sink below the support by more than the search tolerance. The
+error lies along the camera rays: when nothing matches, ``P_obj_gen`` is rescaled about the scene
+camera's centre (``max_depth_rescale``) onto the up-facing support height that then supports most
+candidates, and the match is redone; the factor is reported.
 """
 
 from __future__ import annotations
@@ -13,10 +19,12 @@ from __future__ import annotations
 import numpy as np
 
 from artifacts.grounding import Clouds, ContactFootprint
+from artifacts.inputs import TaskInputs
 from tasks.config import FootprintConfig
 from tasks.errors import GroundingInconsistent, NoSupportFound
 
-__all__ = ["footprint", "contact_candidates", "fit_plane_robust", "inside_convex_hull_xy", "check_heights"]
+__all__ = ["footprint", "contact_candidates", "fit_plane_robust", "inside_convex_hull_xy", "check_heights",
+           "rescale_along_rays"]
 
 
 def contact_candidates(P_gen: np.ndarray, cfg: FootprintConfig) -> np.ndarray:
@@ -112,8 +120,35 @@ def check_heights(P_obj: np.ndarray, P_gen: np.ndarray, n: np.ndarray, h: float,
     return ratio
 
 
-def footprint(clouds: Clouds, cfg: FootprintConfig) -> ContactFootprint:
-    """Contact footprint of the placed object; raise ``NoSupportFound`` when no support surface matches."""
+def rescale_along_rays(P_gen: np.ndarray, o: np.ndarray, P_sup: np.ndarray, cfg: FootprintConfig
+                       ) -> tuple[np.ndarray, float] | None:
+    """``P_gen`` (M, 3) scaled about the camera centre ``o`` (3,) by the factor in [1/r, r]
+    (r = ``cfg.max_depth_rescale``) that puts its lowest points on an up-facing support height of
+    ``P_sup`` (S, 3) supporting the most candidates there; None when no height does."""
+    z_low = float(np.percentile(P_gen[:, 2], cfg.low_percentile))
+    if abs(z_low - o[2]) < 1e-6:
+        return None
+    hist, edges = np.histogram(P_sup[:, 2], bins=np.arange(P_sup[:, 2].min() - 0.01, P_sup[:, 2].max() + 0.02, 0.01))
+    best = None
+    for i in np.flatnonzero(hist >= cfg.min_support_points):
+        z_s = 0.5 * (edges[i] + edges[i + 1])
+        t = (z_s - o[2]) / (z_low - o[2])  # the lowest point moves along its ray to height z_s
+        if not 1.0 / cfg.max_depth_rescale <= t <= cfg.max_depth_rescale:
+            continue
+        P_t = o + t * (P_gen - o)
+        _, has = _match_support(contact_candidates(P_t, cfg), P_sup, cfg)
+        score = (int(has.sum()), -abs(np.log(t)))  # most supported candidates, then the smallest change
+        if best is None or score > best[0]:
+            best = (score, P_t, float(t))
+    if best is None or best[0][0] == 0:
+        return None
+    return best[1], best[2]
+
+
+def footprint(clouds: Clouds, task: TaskInputs | None, cfg: FootprintConfig) -> ContactFootprint:
+    """Contact footprint of the placed object; raise ``NoSupportFound`` when no support surface matches.
+
+    ``task`` gives the scene camera for the depth-rescale fallback (None: no fallback)."""
     P_gen, P_world, N_world = clouds.P_obj_gen, clouds.P_world, clouds.N_world
     if len(P_gen) == 0 or len(P_world) == 0:
         raise NoSupportFound(f"empty cloud (P_obj_gen {len(P_gen)} points, P_world {len(P_world)} points)")
@@ -121,11 +156,19 @@ def footprint(clouds: Clouds, cfg: FootprintConfig) -> ContactFootprint:
     up = N_world[:, 2] >= np.cos(np.radians(cfg.normal_tol_deg))
     P_sup = P_world[up]
     matched, has = _match_support(cands, P_sup, cfg)
+    rescale = 1.0
+    if matched.sum() < cfg.min_support_points and task is not None and cfg.max_depth_rescale > 1.0 and len(P_sup):
+        found = rescale_along_rays(P_gen, task.scene_view.T_world_cam[:3, 3], P_sup, cfg)
+        if found is not None:
+            P_gen, rescale = found
+            cands = contact_candidates(P_gen, cfg)
+            matched, has = _match_support(cands, P_sup, cfg)
     if matched.sum() < cfg.min_support_points:
         raise NoSupportFound(
             f"none of the {len(cands)} contact candidates (lowest points at z = {cands[:, 2].min():.3f} m) has an "
             f"upward-facing support surface within {cfg.search_xy_m * 100:.0f} cm horizontally and "
-            f"{cfg.search_dz_m * 100:.0f} cm vertically ({int(matched.sum())} support points matched)")
+            f"{cfg.search_dz_m * 100:.0f} cm vertically ({int(matched.sum())} support points matched), "
+            f"also after rescaling the goal depth by up to {cfg.max_depth_rescale:g}x along the camera rays")
     rng = np.random.default_rng(0)
     n, h, inl = fit_plane_robust(P_sup[matched], cfg.plane_dist_m, cfg.normal_tol_deg, rng)
     # Dense footprint: the whole support plane under the generated object's xy extent.
@@ -136,4 +179,4 @@ def footprint(clouds: Clouds, cfg: FootprintConfig) -> ContactFootprint:
     c = P_contact.mean(axis=0)
     centre = c - (n @ c - h) * n  # onto the plane
     return ContactFootprint(P_contact=P_contact, normal=n, height_m=h, centre=centre, n_candidates=int(len(cands)),
-                            n_supported=int(has.sum()), P_candidates=cands)
+                            n_supported=int(has.sum()), P_candidates=cands, depth_rescale=rescale)

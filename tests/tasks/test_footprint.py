@@ -42,7 +42,7 @@ def clouds(P_gen, P_world):
 def test_box_on_plane():
     rng = np.random.default_rng(0)
     P_gen = box_surface((0.2, 0.1), (0.08, 0.06, 0.1), 0.5, rng)
-    fp = footprint(clouds(P_gen, plane(0.5, rng)), FootprintConfig())
+    fp = footprint(clouds(P_gen, plane(0.5, rng)), None, FootprintConfig())
     np.testing.assert_allclose(fp.centre, [0.2, 0.1, 0.5], atol=0.005)
     assert fp.normal @ [0, 0, 1] > np.cos(np.radians(2))
     assert fp.height_m == pytest.approx(0.5, abs=0.002)
@@ -54,7 +54,8 @@ def test_box_on_lower_of_two_levels():
     """A shelf above the box's contact height (out of the vertical tolerance) is not taken as its support."""
     rng = np.random.default_rng(0)
     P_gen = box_surface((0.2, 0.1), (0.08, 0.06, 0.1), 0.5, rng)
-    fp = footprint(clouds(P_gen, np.concatenate([plane(0.5, rng), plane(0.62, rng, half=0.1)])), FootprintConfig())
+    two_levels = np.concatenate([plane(0.5, rng), plane(0.62, rng, half=0.1)])
+    fp = footprint(clouds(P_gen, two_levels), None, FootprintConfig())
     assert fp.height_m == pytest.approx(0.5, abs=0.002)
 
 
@@ -62,7 +63,7 @@ def test_no_support_raises():
     rng = np.random.default_rng(0)
     P_gen = box_surface((0.2, 0.1), (0.08, 0.06, 0.1), 0.9, rng)  # floating 40 cm above the plane
     with pytest.raises(NoSupportFound, match="upward-facing support surface"):
-        footprint(clouds(P_gen, plane(0.5, rng)), FootprintConfig())
+        footprint(clouds(P_gen, plane(0.5, rng)), None, FootprintConfig())
 
 
 def test_goal_object_much_taller_or_flatter_than_the_real_one_is_inconsistent():
@@ -75,8 +76,30 @@ def test_goal_object_much_taller_or_flatter_than_the_real_one_is_inconsistent():
                voxel_m=0.005, world_voxel_m=0.01)
     msg = r"stands 10\.. cm above its support but the real object is 2\.. cm"
     with pytest.raises(GroundingInconsistent, match=msg):
-        footprint(c, FootprintConfig())
+        footprint(c, None, FootprintConfig())
     real = box_surface((0.0, 0.0), (0.08, 0.06, 0.11), 0.0, rng)  # the editor drew it 10% smaller: fine
     fp = footprint(Clouds(P_obj=real, P_obj_gen=P_gen, P_world=c.P_world, N_world=c.N_world, voxel_m=0.005,
-                          world_voxel_m=0.01), FootprintConfig())
+                          world_voxel_m=0.01), None, FootprintConfig())
     assert fp.height_m == pytest.approx(0.5, abs=0.002)
+
+
+def test_goal_depth_off_in_scale_is_rescaled_along_the_camera_rays():
+    """The generated object's depth is 15% too far: its lowest points sink 15 cm below the table, out of
+    the search tolerance. Scaled back about the camera centre it stands on the table where it should."""
+    import dataclasses
+
+    from artifacts.geometry import make_T
+    from tests.tasks.synth import tiny_task
+
+    rng = np.random.default_rng(0)
+    o = np.array([0.0, -1.5, 1.5])
+    P_true = box_surface((0.2, 0.1), (0.08, 0.06, 0.1), 0.5, rng)
+    P_gen = o + 1.15 * (P_true - o)
+    task = tiny_task()
+    task = dataclasses.replace(task, scene_view=dataclasses.replace(task.scene_view, T_world_cam=make_T(t=o)))
+    with pytest.raises(NoSupportFound, match="also after rescaling"):
+        footprint(clouds(P_gen, plane(0.5, rng)), None, FootprintConfig())
+    fp = footprint(clouds(P_gen, plane(0.5, rng)), task, FootprintConfig())
+    assert fp.depth_rescale == pytest.approx(1 / 1.15, abs=0.01)
+    assert fp.height_m == pytest.approx(0.5, abs=0.002)
+    np.testing.assert_allclose(fp.centre[:2], [0.2, 0.1], atol=0.01)
