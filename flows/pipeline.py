@@ -39,5 +39,5 @@ DEFAULT = register_pipeline(Pipeline("default", (
           config=("refine_flow",), version="2"),
     # The simulator is "reality": it reads the task folder's true world (sim/world.json), never the truth
     # the scorers read, so it takes the folder itself as an input.
-    Stage("execute", execute, inputs=("refine_flow", "load_task", SOURCE), config=("execute",), version="2"),
+    Stage("execute", execute, inputs=("refine_flow", "load_task", SOURCE), config=("execute",), version="3"),
 )))

@@ -24,7 +24,7 @@ from pydantic import Field
 
 from artifacts.execution import ExecutionReport
 from artifacts.flow import ObjectFlow
-from artifacts.geometry import matrix_from_quat_wxyz
+from artifacts.geometry import inv_T, matrix_from_quat_wxyz
 from artifacts.inputs import TaskInputs
 from tasks.config_io import Section
 from tasks.sim.am_model import AMModelConfig
@@ -153,5 +153,9 @@ def execute(flow: ObjectFlow, task: TaskInputs, task_dir, cfg: ExecuteConfig = E
     model = mujoco.MjModel.from_xml_string(compose_world(xml, robot, cfg.model, T_base0), assets)
     tel = simulate_flow(model, robot, flow.t, flow.Ts_world_ee, T_base0, np.asarray(task.gripper.joint_angles, float),
                         cfg)
-    goal = Goal(np.asarray(flow.Ts_world_obj[-1], float), get_object(spec["object"]["id"]).true_centroid_obj())
+    # The planned goal of the object as simulated: the flow's rigid motion (start to end, in the pipeline's
+    # object frame) applied to the object's true start pose, the frame MuJoCo reports it in.
+    Ts_obj = np.asarray(flow.Ts_world_obj, float)
+    T_motion = Ts_obj[-1] @ inv_T(Ts_obj[0])
+    goal = Goal(T_motion @ T_obj0, get_object(spec["object"]["id"]).true_centroid_obj())
     return report_from_telemetry(tel, goal, cfg)

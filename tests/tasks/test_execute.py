@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from artifacts.flow import ObjectFlow
-from artifacts.geometry import inv_T, rotation_about_axis
+from artifacts.geometry import inv_T, make_T, rotation_about_axis
 from tasks.bench.scoring import load_ground_truth
 from tasks.execute import ExecuteConfig, execute
 from tasks.load_task import load_task
@@ -30,8 +30,11 @@ def _rot(w):
     return np.eye(3) if th < 1e-12 else rotation_about_axis(w / th, th)
 
 
-def hand_flow(gt, up=0.12, speed=0.4, n=40) -> ObjectFlow:
-    """Up to a safe height, over the goal, straight down: EE poses that put the true object on the goal."""
+def hand_flow(gt, up=0.12, speed=0.4, n=40, frame_offset=(0.0, 0.0, 0.0)) -> ObjectFlow:
+    """Up to a safe height, over the goal, straight down: EE poses that put the true object on the goal.
+
+    ``frame_offset`` (object frame, metres) moves the flow's object frame off the true one, as the pipeline's
+    is (its origin is the centroid of the observed cloud): the motion, and so the placement, is the same."""
     Te0 = gt.T_world_ee_start
     To0 = Te0 @ inv_T(gt.T_world_ee_grasp) @ gt.T_world_obj_view
     Teg = gt.T_world_obj_goal @ inv_T(To0) @ Te0
@@ -52,7 +55,7 @@ def hand_flow(gt, up=0.12, speed=0.4, n=40) -> ObjectFlow:
         s = min(1.0, tt / (0.8 * ts[-1]))
         T[:3, :3] = Te0[:3, :3] @ _rot(s ** 3 * (10 - 15 * s + 6 * s * s) * w)
         T[:3, 3] = p
-    Tobj = Ts @ inv_T(Te0) @ To0
+    Tobj = Ts @ inv_T(Te0) @ To0 @ make_T(t=frame_offset)
     return _flow(P=Tobj[:, None, :3, 3].copy(), Ts_world_obj=Tobj, Ts_world_ee=Ts, t=ts, min_clearance_m=0.1,
                  smoothness_cost=0.0, n_iterations=0, solver="hand", converged=True, flow_valid=True)
 
@@ -71,13 +74,16 @@ def test_execute_places_with_hand_flow(relative_task, tmp_path):
     gt = load_ground_truth(relative_task)
     task = load_task(relative_task)
     cfg = ExecuteConfig(flight=FlightConfig(video_size=(160, 120), video_fps=5.0))
-    rep = execute(hand_flow(gt), task, relative_task, cfg)
+    rep = execute(hand_flow(gt, frame_offset=(0.03, -0.02, 0.05)), task, relative_task, cfg)
     print(f"execute: {rep.reason}, EE rms {1e3 * rep.ee_error_rms_m:.1f} mm, "
           f"release error {100 * rep.release_error_m:.1f} cm")
     assert rep.target == "sim" and np.isfinite(rep.t_release)
     assert rep.ee_error_rms_m < 0.03
     ok, reason = judge_placement(rep, gt)  # the scorer's call, against the ground truth
     assert (ok, reason) == (rep.success, rep.reason) == (True, "ok"), (reason, rep.contact_pairs)
+    # The stage judges against its own plan: the same motion applied to the true start pose, not the flow's
+    # object frame (which is offset by 6 cm here).
+    assert rep.release_error_m < 0.02
     K = len(rep.t)
     assert rep.base_pose.shape == (K, 7) and rep.joints.shape == (K, 3) and rep.obj_pose.shape == (K, 7)
     files = rep.files()
