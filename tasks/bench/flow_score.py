@@ -5,8 +5,10 @@ true object pose is ``Ts_world_obj[t] @ inv(T_world_obj_grip) @ T_world_obj_grip
 keeps its free joint (MuJoCo never collides two bodies welded to the world, so a jointless object
 would touch nothing) and is placed by writing the joint's qpos (position, wxyz quaternion); ``mj_forward`` runs
 collision detection; any contact of an object geom with a scene geom deeper than ``tol_m`` counts,
-except contact with the goal support at the final pose (contact points at the region's support height,
-where the object must rest).
+except contact with the goal support (contact points at the region's support height, where the object
+must rest) at the final pose, and during the set-down above it (within ``setdown_xy_m`` of the final
+position) no deeper than at the final pose: an object whose true base is a millimetre lower than planned
+touches down a step early, which is the placement, not a collision.
 Read only by scorers: it loads ground truth.
 """
 
@@ -31,8 +33,8 @@ def true_poses(flow: ObjectFlow, placement: Placement, gt, substeps: int = 4) ->
     return np.stack(out) @ T_fix
 
 
-def flow_success(task_dir, flow: ObjectFlow, placement: Placement, tol_m: float = 0.002, substeps: int = 4
-                 ) -> tuple[bool, str, int]:
+def flow_success(task_dir, flow: ObjectFlow, placement: Placement, tol_m: float = 0.002, substeps: int = 4,
+                 setdown_xy_m: float = 0.01) -> tuple[bool, str, int]:
     """(ok, reason, colliding steps): the flow is free of contact with the true scene (the goal support only at
     the final pose) and its final pose rests in the goal region on the right support."""
     import mujoco
@@ -49,20 +51,30 @@ def flow_success(task_dir, flow: ObjectFlow, placement: Placement, tol_m: float 
     # contacts are recognised by where they are: at the support's height (within the region's z tolerance).
     z_sup = float(gt.goal_region["support_z"])
     z_tol = max(float(gt.goal_region.get("z_tol", 0.02)), 0.01)
-    n_bad, first = 0, None
-    for i, T in enumerate(Ts):
+    def contacts(T):
+        """(geom name, depth, on the goal support) of the object's contacts at pose T."""
         d.qpos[qadr: qadr + 3] = T[:3, 3]
         d.qpos[qadr + 3: qadr + 7] = quat_wxyz_from_matrix(T[:3, :3])
         mujoco.mj_forward(m, d)
-        hit = None
+        out = []
         for c in d.contact[: d.ncon]:
             b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
             if (b1 == body) == (b2 == body) or c.dist >= -tol_m:
                 continue
             other = c.geom2 if b1 == body else c.geom1
-            if i == len(Ts) - 1 and abs(float(c.pos[2]) - z_sup) <= z_tol:
+            out.append((m.geom(other).name, -float(c.dist), abs(float(c.pos[2]) - z_sup) <= z_tol))
+        return out
+
+    final = contacts(Ts[-1])
+    depth_final = max([dep for _, dep, sup in final if sup], default=0.0)
+    n_bad, first = 0, None
+    for i, T in enumerate(Ts):
+        setdown = np.linalg.norm(T[:2, 3] - Ts[-1][:2, 3]) <= setdown_xy_m
+        hit = None
+        for name, dep, sup in (final if i == len(Ts) - 1 else contacts(T)):
+            if sup and (i == len(Ts) - 1 or (setdown and dep <= depth_final + tol_m)):
                 continue
-            hit = m.geom(other).name
+            hit = name
             break
         if hit is not None:
             n_bad += 1

@@ -63,3 +63,28 @@ def test_flow_through_the_table_collides(small_bench):
     Ts[-1] = T_goal
     ok, why, n_bad = flow_success(d, _flow(Ts), pl)
     assert not ok and n_bad > 0 and "collides" in why
+
+
+def test_set_down_a_few_millimetres_low_is_a_placement_but_sliding_in_is_not(small_bench):
+    """The planned goal is 8 mm into the table (the true base lower than the pipeline thought): the
+    object touches down a step before the end of the descent, which is the set-down. The same depth
+    reached by sliding 10 cm along the table top is a collision."""
+    d = _tabletop(small_bench)
+    gt = load_ground_truth(d)
+    pl = _placement(gt)
+    T_low = gt.T_world_obj_goal.copy()
+    T_low[2, 3] -= 0.008
+    T_above = T_low.copy()
+    T_above[2, 3] += 0.4
+    T_start = make_T(T_low[:3, :3], pl.T_world_obj_grip[:3, 3])
+    down = np.concatenate([_line(T_start, T_above, 20)[:-1], _line(T_above, T_low, 40)])
+    ok, why, _ = flow_success(d, _flow(down), pl)
+    assert ok, why
+    T_side = T_low.copy()
+    T_side[:2, 3] += [0.1, 0.0]
+    T_side_above = T_side.copy()
+    T_side_above[2, 3] += 0.4
+    slide = np.concatenate([_line(T_start, T_side_above, 20)[:-1], _line(T_side_above, T_side, 40)[:-1],
+                            _line(T_side, T_low, 20)])
+    ok, why, n_bad = flow_success(d, _flow(slide), pl)
+    assert not ok and n_bad > 0 and "collides" in why, why
