@@ -16,11 +16,12 @@ __all__ = ["SeedPath", "ObjectFlow", "path_views"]
 class SeedPath:
     """``seed_path``: a collision-free path of the object pose, start (gripper) to goal."""
 
-    SCHEMA = "2"
+    SCHEMA = "3"
 
     Ts_world_obj: np.ndarray
     """(K, 4, 4) float64 object poses along the path, world frame: [start escape], transfer, final descent;
-    ``Ts_world_obj[0]`` is T_world_obj_grip and ``Ts_world_obj[-1]`` T_world_obj_goal."""
+    ``Ts_world_obj[0]`` is T_world_obj_grip and ``Ts_world_obj[-1]`` T_world_obj_goal (turned by
+    ``goal_turn_rad`` about the support normal when the AM needed that to clear the scene)."""
     planner: str
     """straight_line | RRTConnect | RRTstar | BITstar."""
     planning_time_s: float
@@ -38,6 +39,8 @@ class SeedPath:
     """(3,) float64 unit support normal (world, up) along which the object is set down."""
     P_world_preview: np.ndarray
     """(M, 3) float64 world metres: the scene cloud downsampled to 3 cm (at most 4000 points), for previews only."""
+    goal_turn_rad: float = 0.0
+    """Turn of the placement's goal about the support normal (through the object frame's origin), radians."""
 
     def previews(self) -> dict[str, np.ndarray]:
         return {"seed_path": path_views(self.P_world_preview, [(self.Ts_world_obj[:, :3, 3], (40, 90, 255))])}

@@ -471,7 +471,8 @@ def refine_flow(seed: SeedPath, placement: Placement, clouds: Clouds, task: Task
     prob = _Problem(world, Ts0, n_esc, cfg.descent_waypoints, cfg)
     y, iters, converged = _scp(prob)
     Ts = prob.poses(y)
-    Ts[0], Ts[-1] = placement.T_world_obj_grip, placement.T_world_obj_goal
+    T_goal = seed.Ts_world_obj[-1]  # the placement's goal, turned when the AM needed that (SeedPath.goal_turn_rad)
+    Ts[0], Ts[-1] = placement.T_world_obj_grip, T_goal
     worst, clear = dense_check(world, Ts, prob.checked, prob.desc[0], cfg)
     if worst > cfg.dense_tol_m:
         Ts_seed = Ts0  # the seed itself was checked densely by the planner: fall back on it
@@ -490,7 +491,8 @@ def refine_flow(seed: SeedPath, placement: Placement, clouds: Clouds, task: Task
                     lim.max_yaw_rate_radps)
     P_o = transform_points(inv_T(placement.T_world_obj_grip), placement.P_obj_grip)
     P = np.einsum("kij,nj->kni", Ts[:, :3, :3], P_o) + Ts[:, None, :3, 3]
-    P[0], P[-1] = placement.P_obj_grip, placement.P_obj_goal
+    P[0], P[-1] = placement.P_obj_grip, transform_points(T_goal @ inv_T(placement.T_world_obj_goal),
+                                                          placement.P_obj_goal)
     dt = np.diff(t)
     V = np.vstack([np.zeros(3), np.diff(Ts[:, :3, 3], axis=0) / dt[:, None], np.zeros(3)])
     tau = np.r_[dt[0] / 2, 0.5 * (dt[:-1] + dt[1:]), dt[-1] / 2]

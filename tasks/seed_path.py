@@ -23,7 +23,13 @@ import numpy as np
 from pydantic import Field
 
 from artifacts.flow import SeedPath
-from artifacts.geometry import make_T, matrix_from_quat_wxyz, quat_wxyz_from_matrix, transform_points
+from artifacts.geometry import (
+    make_T,
+    matrix_from_quat_wxyz,
+    quat_wxyz_from_matrix,
+    rotation_about_axis,
+    transform_points,
+)
 from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import TaskInputs
 from tasks.collision import CarriedBody, SceneIndex, carried_body, support_patch_mask, voxel_downsample
@@ -85,6 +91,10 @@ class SeedPathConfig(Section):
     """Largest upward escape from a start in contact, metres."""
     grid_res_m: float = Field(0.02, gt=0)
     """Cell of the near-scene prefilter grid, metres."""
+    goal_yaw_search_deg: tuple[float, ...] = (15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0, 90.0, -90.0,
+                                              135.0, -135.0, 180.0)
+    """When the goal (or the descent onto it) is in collision, these turns of the object about the support
+    normal are tried in order, degrees; the AM turns with it (empty: keep the placement's orientation)."""
 
 
 class FlowWorld:
@@ -326,6 +336,28 @@ def _ompl_plan(world: FlowWorld, T_a: np.ndarray, T_b: np.ndarray, cfg: SeedPath
     return Ts
 
 
+def turn_about_normal(T: np.ndarray, n: np.ndarray, angle: float) -> np.ndarray:
+    """(4, 4) ``T`` turned by ``angle`` (rad) about the axis along the unit normal ``n`` through its origin."""
+    if angle == 0.0:
+        return T.copy()
+    out = T.copy()
+    out[:3, :3] = rotation_about_axis(n, angle) @ T[:3, :3]
+    return out
+
+
+def _goal_blocked(world: FlowWorld, T_pre: np.ndarray, T_goal: np.ndarray, cfg: SeedPathConfig) -> str | None:
+    """Why the final descent ``T_pre`` -> ``T_goal`` is not free, or None when it is."""
+    body, step = world.body, cfg.check_resolution_m
+    if not _segment_free(world, T_pre, T_goal, step / 2, cfg.yaw_weight_m, cfg.goal_clearance_m):
+        bad = next(T for T in interp_poses(T_pre, T_goal, 50) if pose_clearance(world, T, cfg.goal_clearance_m) < 0)
+        parts = body.what_collides(world.scene, bad, cfg.goal_clearance_m)
+        return f"{parts} too close to the scene on the final descent"
+    if pose_clearance(world, T_pre) < 0:
+        return (f"{body.what_collides(world.scene, T_pre)} too close to the scene {cfg.descent_height_m:.2f} m above "
+                f"the goal")
+    return None
+
+
 def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedPathConfig) -> SeedPath:
     """Plan the object pose from ``T_world_obj_grip`` to ``T_world_obj_goal`` (see the module docstring)."""
     t0 = time.perf_counter()
@@ -344,20 +376,27 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
                        extra_flag_m=0.005,  # validity needs exact distances only up to the largest margin
                        region_poses=region)
     n = world.normal
-    R_pre = Rz(yaw_between(T_goal[:3, :3], T_start[:3, :3])) @ T_start[:3, :3] if cfg.state_space == "xyz_yaw" \
-        else T_goal[:3, :3]
-    T_pre = make_T(R_pre, T_goal[:3, 3] + cfg.descent_height_m * n)
+    body, step, yw = world.body, cfg.check_resolution_m, cfg.yaw_weight_m
+    reasons = []
+    for turn_deg in (0.0, *cfg.goal_yaw_search_deg):
+        # The AM's heading at the goal follows the object's yaw (the grasp is rigid): turning the object about
+        # the support normal may swing the rotors clear of a wall or a tall neighbour.
+        T_goal_k = turn_about_normal(T_goal, n, np.radians(turn_deg))
+        R_pre = (Rz(yaw_between(T_goal_k[:3, :3], T_start[:3, :3])) @ T_start[:3, :3]
+                 if cfg.state_space == "xyz_yaw" else T_goal_k[:3, :3])
+        T_pre = make_T(R_pre, T_goal_k[:3, 3] + cfg.descent_height_m * n)
+        why = _goal_blocked(world, T_pre, T_goal_k, cfg)
+        if why is None:
+            break
+        reasons.append(why)
+    else:
+        turns = cfg.goal_yaw_search_deg
+        tried = (f"; turning the object about the support normal by up to {max(map(abs, turns)):.0f} deg "
+                 f"({len(turns)} turns) did not clear it") if turns else ""
+        raise PlanningFailed(f"seed_path: goal in collision ({reasons[0]}){tried}")
+    T_goal = T_goal_k
     # A tilted support leaves a small non-yaw rotation: it is applied during the descent.
     descent = interp_poses(T_pre, T_goal, cfg.descent_poses)
-    body, step, yw = world.body, cfg.check_resolution_m, cfg.yaw_weight_m
-
-    if not _segment_free(world, T_pre, T_goal, step / 2, yw, cfg.goal_clearance_m):
-        bad = next(T for T in interp_poses(T_pre, T_goal, 50) if pose_clearance(world, T, cfg.goal_clearance_m) < 0)
-        parts = body.what_collides(world.scene, bad, cfg.goal_clearance_m)
-        raise PlanningFailed(f"seed_path: goal in collision ({parts} too close to the scene on the final descent)")
-    if pose_clearance(world, T_pre) < 0:
-        raise PlanningFailed(f"seed_path: goal in collision ({body.what_collides(world.scene, T_pre)} too close "
-                             f"to the scene {cfg.descent_height_m:.2f} m above the goal)")
     escape = [T_start]
     if pose_clearance(world, T_start) < 0:
         why = body.what_collides(world.scene, T_start)
@@ -382,7 +421,8 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
     Ts = np.stack(escape[:-1] + middle[:-1] + list(descent))
     P_obj = body.P_obj[body.kind == 0]
     clear = world.scene.min_distance(np.concatenate([transform_points(T, P_obj) for T in Ts[len(escape) - 1:]]))
-    return SeedPath(Ts_world_obj=Ts, planner=planner, planning_time_s=time.perf_counter() - t0,
+    return SeedPath(Ts_world_obj=Ts, planner=planner, planning_time_s=time.perf_counter() - t0, goal_turn_rad=float(
+                    np.radians(turn_deg)),
                     straight_line_valid=bool(straight_ok and len(escape) == 1), min_clearance_m=clear,
                     n_escape=len(escape) - 1, n_descent=len(descent), descent_normal=n,
                     P_world_preview=world.P_world_preview)

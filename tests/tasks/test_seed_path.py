@@ -132,3 +132,23 @@ def test_batched_motion_validator_answers_as_ompl_discrete_one():
         assert _poses_free(w, to_T(s2)[None]) == (pose_clearance(w, to_T(s2)) >= 0)
         answers.append(ref)
     assert any(answers) and not all(answers)  # both outcomes exercised
+
+
+def test_goal_turned_about_the_normal_when_the_am_would_hit_a_wall():
+    """A wall 0.5 m behind the goal: at the placement's yaw the AM's rotors (behind the gripper) hit it;
+    turning the object (and with it the AM) about the support normal clears them. The path ends at the
+    turned goal, and refine_flow ends its flow there too."""
+    from tasks.refine_flow import RefineFlowConfig, refine_flow
+
+    boxes = [((-0.6, -0.6, 0.68), (0.6, 0.6, 0.70)), ((-0.52, -0.6, 0.70), (-0.48, 0.6, 1.6))]
+    pl, cl, task = make_case(boxes, (0.0, -0.3, 1.3), (0.0, 0.1, 0.70), 512)
+    with pytest.raises(PlanningFailed, match="AM body/rotor envelope .* did not clear it"):
+        seed_path(pl, cl, task, SeedPathConfig(goal_yaw_search_deg=(15.0, -15.0)))
+    sp = seed_path(pl, cl, task, SeedPathConfig())
+    assert abs(sp.goal_turn_rad) > np.radians(30)
+    T_end = sp.Ts_world_obj[-1]
+    np.testing.assert_allclose(T_end[:3, 3], pl.T_world_obj_goal[:3, 3], atol=1e-9)  # turned in place
+    assert abs(np.degrees(np.arccos(np.clip(T_end[:3, 2] @ pl.T_world_obj_goal[:3, 2], -1, 1)))) < 1e-6  # upright
+    flow = refine_flow(sp, pl, cl, task, RefineFlowConfig())
+    np.testing.assert_allclose(flow.Ts_world_obj[-1], T_end, atol=1e-9)
+    assert flow.flow_valid
