@@ -356,25 +356,8 @@ def _scp(prob: _Problem) -> tuple[np.ndarray, int, bool]:
     return best[0], it, converged and best[1] <= prob.smooth(y) + 1e-12
 
 
-def base_positions(Ts_world_ee: np.ndarray, robot) -> np.ndarray:
-    """(T, 3) world positions of the AM base that put the EE at ``Ts_world_ee`` (T, 4, 4) with the arm at
-    its nominal joints and the base level (as the execution's coordination commands it)."""
-    from tasks.robot import T_world_ee_from_joints
-
-    T_base_ee = T_world_ee_from_joints(np.eye(4), np.array(robot.arm.nominal_joint_angles), robot)
-    R_wb = Ts_world_ee[:, :3, :3] @ T_base_ee[:3, :3].T
-    yaw = np.arctan2(R_wb[:, 1, 0], R_wb[:, 0, 0])
-    off = T_base_ee[:3, 3]
-    c, s_ = np.cos(yaw), np.sin(yaw)
-    rot_off = np.stack([c * off[0] - s_ * off[1], s_ * off[0] + c * off[1], np.full_like(c, off[2])], axis=1)
-    return Ts_world_ee[:, :3, 3] - rot_off
-
-
 def time_stamps(P_ee: np.ndarray, yaw: np.ndarray, v_max: float, a_max: float, w_max: float) -> np.ndarray:
-    """(T,) seconds along the waypoints ``P_ee`` (T, D) metres with yaw (T,) rad, from rest to rest.
-
-    ``P_ee`` may stack several points' positions (e.g. end effector and base, D = 6): the speed and
-    acceleration bounds then hold for the stacked vector, hence for each point.
+    """(T,) seconds along the waypoints ``P_ee`` (T, 3) metres with yaw (T,) rad, from rest to rest.
 
     Trapezoidal along arc length (forward/backward passes ``v^2 <= v0^2 + 2 a ds``, corner speeds
     ``<= sqrt(a / curvature)``, segment times at least ``|dyaw| / w_max``), then one uniform slow-down so the
@@ -399,7 +382,7 @@ def time_stamps(P_ee: np.ndarray, yaw: np.ndarray, v_max: float, a_max: float, w
     dt = 2 * ds / np.maximum(v[:-1] + v[1:], 1e-9)
     dt = np.maximum(dt, np.abs(np.diff(yaw)) / w_max)
     dt = np.maximum(dt, 1e-3)  # a zero-length, zero-yaw segment still takes a tick
-    V = np.vstack([np.zeros(P_ee.shape[1]), dP / dt[:, None], np.zeros(P_ee.shape[1])])
+    V = np.vstack([np.zeros(3), dP / dt[:, None], np.zeros(3)])
     tau = np.r_[dt[0] / 2, 0.5 * (dt[:-1] + dt[1:]), dt[-1] / 2]
     a = np.linalg.norm(np.diff(V, axis=0), axis=1) / tau
     scale = max(1.0, np.sqrt(a.max() / a_max) * (1 + 1e-9), (np.linalg.norm(V, axis=1).max() / v_max) * (1 + 1e-9))
@@ -503,13 +486,9 @@ def refine_flow(seed: SeedPath, placement: Placement, clouds: Clouds, task: Task
                              f"(worst {prob.merit(y)[1] * 100:.1f} cm inside the margin)")
     T_obj_ee = inv_T(placement.T_world_obj_grip) @ placement.T_world_ee
     Ts_ee = Ts @ T_obj_ee
-    robot = load_robot(task.robot)
-    lim = robot.limits
-    # The limits hold for the whole AM: time the end effector and the base together (a 6-D path), so a turn
-    # that swings the base around the gripper (the arm's lever) is slowed as much as a translation.
-    P_base = base_positions(Ts_ee, robot)
-    t = time_stamps(np.hstack([Ts_ee[:, :3, 3], P_base]), y[:, 3] / cfg.yaw_weight_m, lim.max_speed_mps,
-                    lim.max_accel_mps2, lim.max_yaw_rate_radps)
+    lim = load_robot(task.robot).limits
+    t = time_stamps(Ts_ee[:, :3, 3], y[:, 3] / cfg.yaw_weight_m, lim.max_speed_mps, lim.max_accel_mps2,
+                    lim.max_yaw_rate_radps)
     P_o = transform_points(inv_T(placement.T_world_obj_grip), placement.P_obj_grip)
     P = np.einsum("kij,nj->kni", Ts[:, :3, :3], P_o) + Ts[:, None, :3, 3]
     P[0], P[-1] = placement.P_obj_grip, transform_points(T_goal @ inv_T(placement.T_world_obj_goal),

@@ -8,7 +8,7 @@ import pytest
 from artifacts.geometry import inv_T
 from tasks.bench.perf_flow import gap_case, make_case, shelf_case
 from tasks.refine_flow import RefineFlowConfig, dense_check, refine_flow, time_stamps
-from tasks.robot import T_world_ee_from_joints, load_robot
+from tasks.robot import load_robot
 from tasks.seed_path import SeedPathConfig, flow_world, interp_poses, pose_clearance, seed_path
 
 SCFG, RCFG = SeedPathConfig(envelope="gripper"), RefineFlowConfig(envelope="gripper")
@@ -66,32 +66,6 @@ def test_time_stamps_respect_limits(solved):
     Vb = np.vstack([np.zeros(3), V, np.zeros(3)])
     tau = np.r_[dt[0] / 2, 0.5 * (dt[:-1] + dt[1:]), dt[-1] / 2]
     assert (np.linalg.norm(np.diff(Vb, axis=0), axis=1) / tau).max() <= lim.max_accel_mps2 * (1 + 1e-6)
-    from tasks.refine_flow import base_positions
-
-    v_base = np.linalg.norm(np.diff(base_positions(fl.Ts_world_ee, load_robot(task.robot)), axis=0), axis=1) / dt
-    assert v_base.max() <= lim.max_speed_mps * (1 + 1e-6)  # the base too, not only the gripper
-
-
-def test_a_turn_in_place_is_slowed_for_the_base_swinging_around_the_gripper():
-    """Turning the EE 90 deg about its own vertical moves the base (0.36 m behind the gripper at the nominal
-    arm) along an arc: the AM's speed limit applies to that motion too."""
-    from artifacts.geometry import make_T, rotation_about_axis
-    from tasks.refine_flow import base_positions
-
-    robot = load_robot("tarot650")
-    T_base_ee = T_world_ee_from_joints(np.eye(4), np.array(robot.arm.nominal_joint_angles), robot)
-    yaws = np.linspace(0, np.pi / 2, 41)
-    Ts_ee = np.stack([make_T(rotation_about_axis(np.array([0, 0, 1.0]), a), [0, 0, 1.0]) @ T_base_ee for a in yaws])
-    Ts_ee[:, :3, 3] = [0.0, 0.0, 1.0]  # the gripper stays put and turns
-    P_b = base_positions(Ts_ee, robot)
-    assert np.ptp(np.linalg.norm(P_b[:, :2], axis=1)) < 1e-9 and np.linalg.norm(P_b[0, :2]) > 0.3  # an arc
-    lim = robot.limits
-    t_ee = time_stamps(Ts_ee[:, :3, 3], yaws, lim.max_speed_mps, lim.max_accel_mps2, lim.max_yaw_rate_radps)
-    t_am = time_stamps(np.hstack([Ts_ee[:, :3, 3], P_b]), yaws, lim.max_speed_mps, lim.max_accel_mps2,
-                       lim.max_yaw_rate_radps)
-    v_base = np.linalg.norm(np.diff(P_b, axis=0), axis=1) / np.diff(t_am)
-    assert v_base.max() <= lim.max_speed_mps * (1 + 1e-6)
-    assert t_am[-1] > t_ee[-1]  # the yaw-rate limit alone lets the base swing faster than its speed limit
 
 
 def test_time_stamps_straight_trapezoid():
