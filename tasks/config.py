@@ -115,7 +115,8 @@ class SegmentConfig(Section):
     """cv2.grabCut iterations growing the goal candidate into the object's whole outline (0 disables)."""
     max_growth: float = Field(2.0, gt=1)
     """The grown goal mask is dropped (the candidate kept) when it exceeds both this x the object's expected
-    pixel area there and this x the candidate: it spread into a same-coloured neighbour."""
+    pixel area there and this x the candidate: it spread into a same-coloured neighbour. A candidate already
+    over twice this x the expected area first has its recoloured surface trimmed (segment.recolour_mask)."""
 
 
 class EstimateDepthConfig(Section):

@@ -350,7 +350,8 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
     3. Each connected candidate is scored by the Bhattacharyya coefficient of its palette histogram with
        the object's (a recoloured neighbour matches at most part of the palette; below
        ``min_similarity`` it is rejected), times the square root of its area, times how well that area
-       fits the object's expected pixel area at the scene depth there (when ``area_m2`` is given).
+       fits the object's expected pixel area at the scene depth there (when ``area_m2`` is given). A best
+       candidate far larger than expected is first trimmed of a recoloured surface (``recolour_mask``).
     4. The best is grown with grabCut into the whole outline (shaded and achromatic parts the palette
        misses), unless that spreads into a same-coloured neighbour (``max_growth``), and holes are filled.
 
