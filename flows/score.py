@@ -60,7 +60,7 @@ def _benchmark_scores(task_dir: Path, store: RunStore, refs: dict[str, dict]) ->
         ok, reason, _ = flow_success(task_dir, load_artifact(store.stage_dir("refine_flow")), placement)
         out["flow_success"], out["flow_reason"] = bool(ok), reason
     if "execute" in refs:
-        from tasks.sim.flight import judge_placement
+        from tasks.sim.verdict import judge_placement
 
         ok, reason = judge_placement(load_artifact(store.stage_dir("execute")), gt)
         out["placement_success"], out["placement_reason"] = bool(ok), reason

@@ -4,7 +4,7 @@ The simulation is "reality": it builds the true world from ``sim/world.json`` (s
 true shape) and starts with the object gripped at its true pose (``T_world_obj_start``, which equals
 ``T_world_ee_start @ inv(T_world_ee_grasp) @ T_world_obj_view``). Nothing is steered by the ground
 truth; the stage's own verdict compares the result with the *planned* goal (the flow's last object
-pose), while the scorer calls ``tasks.sim.flight.judge_placement(report, ground_truth)``.
+pose), while the scorer calls ``tasks.sim.verdict.judge_placement(report, ground_truth)``.
 
 Storage: the stage is pure and returns an ``ExecutionReport`` that carries the telemetry arrays, the
 MCAP bytes (``mcap``) and the MP4 bytes (``video``); ``ExecutionReport.files()`` names them
@@ -29,7 +29,8 @@ from artifacts.inputs import TaskInputs
 from tasks.config_io import Section
 from tasks.sim.am_model import AMModelConfig
 from tasks.sim.controllers import ControllerConfig
-from tasks.sim.flight import PHASES, FlightConfig, Goal, RealismConfig, Telemetry, judge_placement
+from tasks.sim.flight import PHASES, FlightConfig, RealismConfig, Telemetry
+from tasks.sim.verdict import Goal, judge_placement
 
 __all__ = ["ExecuteConfig", "execute", "simulate_flow"]
 

@@ -10,7 +10,8 @@ from am_support import am_world, hold, level_base, line
 from artifacts.geometry import matrix_from_quat_wxyz
 from tasks.robot import T_world_ee_from_joints, load_robot
 from tasks.sim.controllers import ControllerConfig, yaw_of
-from tasks.sim.flight import AMSim, FlightConfig, Goal, RealismConfig, fly_placement, judge_placement
+from tasks.sim.flight import AMSim, FlightConfig, RealismConfig, fly_placement
+from tasks.sim.verdict import Goal, judge_placement
 
 ROBOT = load_robot("tarot650")
 Q0 = np.array(ROBOT.arm.nominal_joint_angles)

@@ -14,7 +14,8 @@ from tasks.bench.scoring import load_ground_truth
 from tasks.execute import ExecuteConfig, execute
 from tasks.load_task import load_task
 from tasks.sim.controllers import rot_log
-from tasks.sim.flight import FlightConfig, judge_placement
+from tasks.sim.flight import FlightConfig
+from tasks.sim.verdict import judge_placement
 
 
 def _flow(**kw) -> ObjectFlow:
