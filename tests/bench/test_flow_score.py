@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from artifacts.flow import ObjectFlow
 from artifacts.geometry import make_T, transform_points
@@ -11,10 +12,13 @@ from tasks.bench.flow_score import flow_success
 from tasks.bench.scoring import T_world_obj_grip_true, load_ground_truth
 
 
-def _tabletop(small_bench):
+@pytest.fixture
+def tabletop(small_bench):
+    """(task folder, ground truth, a perfect pipeline's placement) of the small benchmark's first tabletop task."""
     out, index = small_bench
-    t = next(t for t in index["tasks"] if t["class"] == "tabletop")
-    return out / t["id"]
+    d = out / next(t for t in index["tasks"] if t["class"] == "tabletop")["id"]
+    gt = load_ground_truth(d)
+    return d, gt, _placement(gt)
 
 
 def _flow(Ts: np.ndarray) -> ObjectFlow:
@@ -37,10 +41,8 @@ def _line(Ta, Tb, n):
     return np.stack([make_T(Ta[:3, :3], (1 - s) * Ta[:3, 3] + s * Tb[:3, 3]) for s in np.linspace(0, 1, n)])
 
 
-def test_flow_from_above_is_ok(small_bench):
-    d = _tabletop(small_bench)
-    gt = load_ground_truth(d)
-    pl = _placement(gt)
+def test_flow_from_above_is_ok(tabletop):
+    d, gt, pl = tabletop
     T_goal = gt.T_world_obj_goal
     T_above = T_goal.copy()
     T_above[2, 3] += 0.5
@@ -52,10 +54,8 @@ def test_flow_from_above_is_ok(small_bench):
     assert n_bad == 0
 
 
-def test_flow_through_the_table_collides(small_bench):
-    d = _tabletop(small_bench)
-    gt = load_ground_truth(d)
-    pl = _placement(gt)
+def test_flow_through_the_table_collides(tabletop):
+    d, gt, pl = tabletop
     T_goal = gt.T_world_obj_goal
     T_below = T_goal.copy()
     T_below[2, 3] -= 0.3  # under the table top: the flow comes up through it
@@ -65,13 +65,11 @@ def test_flow_through_the_table_collides(small_bench):
     assert not ok and n_bad > 0 and "collides" in why
 
 
-def test_set_down_a_few_millimetres_low_is_a_placement_but_sliding_in_is_not(small_bench):
+def test_set_down_a_few_millimetres_low_is_a_placement_but_sliding_in_is_not(tabletop):
     """The planned goal is 8 mm into the table (the true base lower than the pipeline thought): the
     object touches down a step before the end of the descent, which is the set-down. The same depth
     reached by sliding 10 cm along the table top is a collision."""
-    d = _tabletop(small_bench)
-    gt = load_ground_truth(d)
-    pl = _placement(gt)
+    d, gt, pl = tabletop
     T_low = gt.T_world_obj_goal.copy()
     T_low[2, 3] -= 0.008
     T_above = T_low.copy()
