@@ -25,6 +25,7 @@ __all__ = [
     "ned_from_enu",
     "enu_from_ned",
     "rotation_about_axis",
+    "plane_basis",
 ]
 
 # MuJoCo (and OpenGL) cameras look along -z with y up; OpenCV looks along +z with y down.
@@ -174,6 +175,14 @@ def rotation_about_axis(axis: np.ndarray, angle: float) -> np.ndarray:
     a = a / np.linalg.norm(a)
     Kx = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
     return np.eye(3) + np.sin(angle) * Kx + (1 - np.cos(angle)) * Kx @ Kx
+
+
+def plane_basis(n: np.ndarray) -> np.ndarray:
+    """(2, 3) orthonormal in-plane axes (rows) of the plane with unit normal ``n`` (3,)."""
+    ref = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    a = np.cross(n, ref)
+    a /= np.linalg.norm(a)
+    return np.stack([np.cross(a, n), a])  # (e1, e2) with e1 x e2 = n
 
 
 def T_cv_from_mjcam(T_world_mjcam: np.ndarray) -> np.ndarray:

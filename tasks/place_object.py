@@ -28,28 +28,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from artifacts.geometry import inv_T, make_T, rotation_about_axis, transform_points
+from artifacts.geometry import inv_T, make_T, plane_basis, rotation_about_axis, transform_points
 from artifacts.grounding import Clouds, ContactFootprint, Masks, Placement
 from artifacts.inputs import TaskInputs
 from tasks.config import PlaceObjectConfig
 from tasks.robot import T_world_ee_from_joints, load_robot
 from tasks.silhouette import box_outline, fit_silhouette, silhouette_iou
 
-__all__ = ["place_object", "grip_transform", "plane_basis", "anchor_in_plane", "principal_yaw"]
+__all__ = ["place_object", "grip_transform", "anchor_in_plane", "principal_yaw"]
 
 
 def grip_transform(task: TaskInputs) -> tuple[np.ndarray, np.ndarray]:
     """``T_world_ee`` (4, 4) now, and the rigid motion ``T_world_ee @ inv(T_world_ee_grasp)`` (4, 4) of the object."""
     T_world_ee = T_world_ee_from_joints(task.gripper.T_world_base, task.gripper.joint_angles, load_robot(task.robot))
     return T_world_ee, T_world_ee @ inv_T(task.gripper.T_world_ee_grasp)
-
-
-def plane_basis(n: np.ndarray) -> np.ndarray:
-    """(2, 3) orthonormal in-plane axes (rows) of the plane with unit normal ``n`` (3,)."""
-    ref = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    a = np.cross(n, ref)
-    a /= np.linalg.norm(a)
-    return np.stack([np.cross(a, n), a])  # (e1, e2) with e1 x e2 = n
 
 
 def anchor_in_plane(P: np.ndarray, n: np.ndarray, anchor: str) -> np.ndarray:

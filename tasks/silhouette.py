@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from artifacts.geometry import inv_T, rotation_about_axis, transform_points
+from artifacts.geometry import inv_T, pixels_from_points, plane_basis, rotation_about_axis, transform_points
 
 __all__ = ["SilhouetteFit", "box_outline", "fit_silhouette", "silhouette_iou"]
 
@@ -53,7 +53,7 @@ class _Scorer:
         P = P[P[:, 2] > 1e-3]
         if len(P) < 3:
             return 0.0
-        uv = (P[:, :2] / P[:, 2:3]) * np.array([self.K[0, 0], self.K[1, 1]]) + self.K[:2, 2]
+        uv, _ = pixels_from_points(P, self.K)
         h, w = self.mask.shape
         x0 = int(max(min(self.box[0], np.floor(uv[:, 0].min())) - 2, 0))
         y0 = int(max(min(self.box[1], np.floor(uv[:, 1].min())) - 2, 0))
@@ -82,8 +82,6 @@ def box_outline(P: np.ndarray, n: np.ndarray) -> np.ndarray:
     side, so the hull of the points themselves misses the near part of the outline. Its top is seen
     whole from above, so the box is a fair stand-in for a convex-ish object's silhouette."""
     import cv2
-
-    from tasks.place_object import plane_basis
 
     B = plane_basis(n)
     rect = cv2.minAreaRect((P @ B.T).astype(np.float32))
@@ -114,8 +112,6 @@ def fit_silhouette(P_goal: np.ndarray, base: np.ndarray, n: np.ndarray, mask: np
         mask: (H, W) bool goal mask on the scene grid; K (3, 3); T_world_cam (4, 4) scene camera;
             scene_depth (H, W) metres (0 = invalid).
     """
-    from tasks.place_object import plane_basis
-
     if len(P_goal) > max_points:  # the hull needs the outline, not every point
         P_goal = P_goal[np.linspace(0, len(P_goal) - 1, max_points).astype(int)]
     score = _Scorer(mask, K, T_world_cam, scene_depth)

@@ -11,6 +11,7 @@ from artifacts.geometry import (
     matrix_from_quat_wxyz,
     ned_from_enu,
     pixels_from_points,
+    plane_basis,
     points_from_depth,
     quat_wxyz_from_matrix,
     rotation_about_axis,
@@ -104,3 +105,12 @@ def test_ned_enu():
 def test_check_rigid_rejects(bad, why):
     with pytest.raises(ValueError, match=why):
         check_rigid(bad, "T_world_cam")
+
+
+def test_plane_basis_is_orthonormal_and_right_handed():
+    rng = np.random.default_rng(0)
+    for n in [np.array([0, 0, 1.0]), np.array([1.0, 0, 0])] + list(rng.normal(size=(5, 3))):
+        n = n / np.linalg.norm(n)
+        e1, e2 = plane_basis(n)
+        np.testing.assert_allclose([e1 @ e1, e2 @ e2, e1 @ e2, e1 @ n, e2 @ n], [1, 1, 0, 0, 0], atol=1e-12)
+        np.testing.assert_allclose(np.cross(e1, e2), n, atol=1e-12)
