@@ -179,7 +179,7 @@ class Clouds:
 class ContactFootprint:
     """``footprint``: where the placed object touches its support."""
 
-    SCHEMA = "3"
+    SCHEMA = "4"
 
     P_contact: np.ndarray
     """(C, 3) float64 world metres: dense contact footprint on the support."""
@@ -197,6 +197,10 @@ class ContactFootprint:
     """(n_candidates, 3) float64 world metres: the contact candidates (lowest points of P_obj_gen)."""
     depth_rescale: float = 1.0
     """Factor P_obj_gen was scaled by about the scene camera's centre to meet its support (1: none)."""
+    support_source: str = "scene"
+    """Where the support plane comes from: ``scene`` (P_world), ``scene_rescaled`` (P_world after the depth
+    rescale) or ``goal_object`` (the generated object's own lowest points: a support the scene camera sees
+    edge-on leaves no points in P_world)."""
 
     def previews(self) -> dict[str, np.ndarray]:
         return {"footprint": scatter_render([(self.P_contact, (40, 200, 40)), (self.P_candidates, (40, 90, 255))])}
@@ -207,7 +211,7 @@ class ContactFootprint:
 class Placement:
     """``place_object``: the real object geometry in the gripper and set on the footprint."""
 
-    SCHEMA = "3"
+    SCHEMA = "4"
 
     T_world_ee: np.ndarray
     """(4, 4) float64 current end-effector pose from the AM pose, joints and forward kinematics."""
@@ -234,6 +238,9 @@ class Placement:
     """The same before the fit (the footprint placement); NaN when the fit was not run."""
     silhouette_applied: bool = False
     """Whether the silhouette fit moved the object (refine: silhouette, and its IoU reached the minimum)."""
+    visible_shift: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """(3,) float64 world metres: in-plane shift applied by the visible-surface alignment (refine: visible;
+    zeros otherwise)."""
 
     def previews(self) -> dict[str, np.ndarray]:
         return {"placement": scatter_render([(self.P_contact, (40, 200, 40)), (self.P_obj_grip, (220, 40, 40)),

@@ -203,6 +203,25 @@ class FootprintConfig(Section):
     max_depth_rescale: float = Field(1.25, ge=1.0, le=2.0)
     """When no candidate finds a support, P_obj_gen may be rescaled about the scene camera by a factor in
     [1/this, this] onto a support height (the monocular depth's scale error near the object); 1 disables."""
+    grazing_view_deg: float = Field(10.0, ge=0, le=30)
+    """When nothing matches and the scene camera looks at the candidates' height at less than this elevation
+    (or from below), an up-facing support there is seen edge-on (few or no points in P_world) and the
+    depth rescale is ill-posed (the rays run along the support): the candidates themselves give the
+    support plane; a depth error along such rays changes their height by only tan(elevation) of it."""
+    occlusion_probe_m: float = Field(0.03, gt=0)
+    """The bottom counts as hidden when the points this far below most candidates lie behind a nearer scene
+    surface in the scene view, metres."""
+    occlusion_margin_m: float = Field(0.03, gt=0)
+    """... nearer by more than this, metres."""
+    occluded_search_xy_m: float = Field(0.15, gt=0)
+    """With a hidden bottom, the support is the highest up-facing surface within this of the candidates' xy
+    centre (the occluder hides the support right under them too), metres ..."""
+    occluded_drop_m: float = Field(0.2, gt=0)
+    """... and at most this far below their lowest point, metres."""
+    rescale_keep_fraction: float = Field(0.5, gt=0, le=1)
+    """Of the support heights the rescale can reach, those supporting at least this fraction of the best
+    one's candidates compete, and the smallest change among them wins (a nearby box top must not beat the
+    table for a few candidates more)."""
     height_ratio_range: tuple[float, float] = (0.3, 1.6)
     """The generated object's height above the support (95th percentile of P_obj_gen) over the real
     object's (P_obj's extent along world z) must lie in this range, else GroundingInconsistent. Editors
@@ -217,10 +236,11 @@ class PlaceObjectConfig(Section):
     anchor: Literal["rect_centre", "centroid"] = "rect_centre"
     """Which xy point of the real object goes over the target: the centre of its minimum-area bounding
     rectangle on the support plane (robust to the one-sided view) or its point centroid."""
-    refine: Literal["silhouette", "none"] = "silhouette"
-    """``silhouette``: also fit the object's box to the goal mask in the image and move part of the way
-    there (tasks/silhouette.py; its error is independent of the monocular depth's). ``none``: the
-    footprint placement as is."""
+    refine: Literal["visible", "silhouette", "none"] = "visible"
+    """``visible``: slide the placement until the camera-visible part of the object's box has its centroid
+    on P_obj_gen's (tasks/visible_fit.py; cancels the one-sided clouds' bias towards the camera).
+    ``silhouette``: fit the object's box to the goal mask in the image and move part of the way there
+    (tasks/silhouette.py). ``none``: the footprint placement as is (the paper)."""
     silhouette_weight: float = Field(0.5, ge=0, le=1)
     """Fraction of the silhouette fit's shift applied (1: the silhouette alone; 0.5 averages the two
     estimates, which measured best on the seed-0 benchmark)."""

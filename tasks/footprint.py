@@ -11,7 +11,14 @@ The monocular depth may still be off in scale near the object (a few per cent of
 its lowest points can float above or sink below the support by more than the search tolerance. The
 error lies along the camera rays: when nothing matches, ``P_obj_gen`` is rescaled about the scene
 camera's centre (``max_depth_rescale``) onto the up-facing support height that then supports most
-candidates, and the match is redone; the factor is reported.
+candidates, and the match is redone; the factor is reported. Among the heights a rescale can reach,
+the smallest change wins among those supporting nearly as many candidates as the best one.
+
+A support the scene camera looks at edge-on or from below (a top shelf at or above eye height) leaves no
+up-facing points in ``P_world``, and there the rescale is ill-posed (the rays run along the support).
+When nothing matches and the view of the candidates' height is that flat (``grazing_view_deg``) or
+from below, the candidates themselves give the support plane: along near-level rays a depth error
+moves points sideways, so their height is the evidence least affected by it.
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ from tasks.config import FootprintConfig
 from tasks.errors import GroundingInconsistent, NoSupportFound
 
 __all__ = ["footprint", "contact_candidates", "fit_plane_robust", "inside_convex_hull_xy", "check_heights",
-           "rescale_along_rays"]
+           "rescale_along_rays", "view_elevation_deg"]
 
 
 def contact_candidates(P_gen: np.ndarray, cfg: FootprintConfig) -> np.ndarray:
@@ -129,7 +136,7 @@ def rescale_along_rays(P_gen: np.ndarray, o: np.ndarray, P_sup: np.ndarray, cfg:
     if abs(z_low - o[2]) < 1e-6:
         return None
     hist, edges = np.histogram(P_sup[:, 2], bins=np.arange(P_sup[:, 2].min() - 0.01, P_sup[:, 2].max() + 0.02, 0.01))
-    best = None
+    tried = []  # (supported candidates, factor, rescaled cloud)
     for i in np.flatnonzero(hist >= cfg.min_support_points):
         z_s = 0.5 * (edges[i] + edges[i + 1])
         t = (z_s - o[2]) / (z_low - o[2])  # the lowest point moves along its ray to height z_s
@@ -137,12 +144,20 @@ def rescale_along_rays(P_gen: np.ndarray, o: np.ndarray, P_sup: np.ndarray, cfg:
             continue
         P_t = o + t * (P_gen - o)
         _, has = _match_support(contact_candidates(P_t, cfg), P_sup, cfg)
-        score = (int(has.sum()), -abs(np.log(t)))  # most supported candidates, then the smallest change
-        if best is None or score > best[0]:
-            best = (score, P_t, float(t))
-    if best is None or best[0][0] == 0:
+        tried.append((int(has.sum()), float(t), P_t))
+    most = max((n for n, _, _ in tried), default=0)
+    if most == 0:
         return None
-    return best[1], best[2]
+    # Supports reached by a smaller change are likelier (the depth's scale error is a few per cent); a
+    # box top reached by a larger one must not win over the table for a few candidates more.
+    _, t, P_t = min((c for c in tried if c[0] >= cfg.rescale_keep_fraction * most), key=lambda c: abs(np.log(c[1])))
+    return P_t, t
+
+
+def view_elevation_deg(o: np.ndarray, P: np.ndarray) -> float:
+    """Elevation (degrees) at which a camera at ``o`` (3,) looks down (or up) at the centroid of ``P`` (N, 3)."""
+    d = P.mean(axis=0) - o
+    return float(np.degrees(np.arcsin(abs(d[2]) / max(np.linalg.norm(d), 1e-9))))
 
 
 def footprint(clouds: Clouds, task: TaskInputs | None, cfg: FootprintConfig) -> ContactFootprint:
@@ -156,11 +171,22 @@ def footprint(clouds: Clouds, task: TaskInputs | None, cfg: FootprintConfig) -> 
     up = N_world[:, 2] >= np.cos(np.radians(cfg.normal_tol_deg))
     P_sup = P_world[up]
     matched, has = _match_support(cands, P_sup, cfg)
-    rescale = 1.0
-    if matched.sum() < cfg.min_support_points and task is not None and cfg.max_depth_rescale > 1.0 and len(P_sup):
-        found = rescale_along_rays(P_gen, task.scene_view.T_world_cam[:3, 3], P_sup, cfg)
+    rescale, source = 1.0, "scene"
+    if matched.sum() < cfg.min_support_points and task is not None:
+        o = task.scene_view.T_world_cam[:3, 3]
+        # Seen edge-on or from below, an up-facing support leaves no points; and there the depth's error runs
+        # along near-level rays, so the candidates' heights are the least affected by it.
+        if view_elevation_deg(o, cands) < cfg.grazing_view_deg or o[2] < float(np.median(cands[:, 2])):
+            z_low = float(np.percentile(P_gen[:, 2], cfg.low_percentile))
+            return _footprint_on_plane(clouds.P_obj, P_gen, cands, P_sup[:0], z_low, "goal_object", cfg)
+        if bottom_occluded(cands, task, cfg):
+            below = support_below(cands, P_sup, cfg)
+            if below is not None:
+                return _footprint_on_plane(clouds.P_obj, P_gen, cands, P_sup, below, "scene_below_occluder", cfg)
+        found = rescale_along_rays(P_gen, o, P_sup, cfg) if cfg.max_depth_rescale > 1.0 and len(P_sup) else None
         if found is not None:
             P_gen, rescale = found
+            source = "scene_rescaled"
             cands = contact_candidates(P_gen, cfg)
             matched, has = _match_support(cands, P_sup, cfg)
     if matched.sum() < cfg.min_support_points:
@@ -179,4 +205,59 @@ def footprint(clouds: Clouds, task: TaskInputs | None, cfg: FootprintConfig) -> 
     c = P_contact.mean(axis=0)
     centre = c - (n @ c - h) * n  # onto the plane
     return ContactFootprint(P_contact=P_contact, normal=n, height_m=h, centre=centre, n_candidates=int(len(cands)),
-                            n_supported=int(has.sum()), P_candidates=cands, depth_rescale=rescale)
+                            n_supported=int(has.sum()), P_candidates=cands, depth_rescale=rescale,
+                            support_source=source)
+
+
+def bottom_occluded(cands: np.ndarray, task: TaskInputs, cfg: FootprintConfig) -> bool:
+    """Whether a nearer scene surface hides what lies just below the candidates (C, 3) in the scene view
+    (an object standing behind a box): then its lowest visible points are not its contact.
+
+    Each candidate is lowered by ``occlusion_probe_m`` and projected into the scene camera; it is hidden
+    when the scene depth there is nearer than it by more than ``occlusion_margin_m``."""
+    from artifacts.geometry import pixels_from_points
+
+    sv = task.scene_view
+    T_cam_world = np.linalg.inv(sv.T_world_cam)
+    P = cands - np.array([0.0, 0.0, cfg.occlusion_probe_m])
+    uv, z = pixels_from_points(P @ T_cam_world[:3, :3].T + T_cam_world[:3, 3], task.K)
+    H, W = sv.depth.shape
+    ok = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < W - 0.5) & (uv[:, 1] >= 0) & (uv[:, 1] < H - 0.5)
+    if not ok.any():
+        return False
+    d = sv.depth[np.round(uv[ok, 1]).astype(int), np.round(uv[ok, 0]).astype(int)]
+    valid = d > 0  # depth holes say nothing
+    hidden = valid & (d < z[ok] - cfg.occlusion_margin_m)
+    return bool(valid.any() and hidden.sum() > 0.5 * valid.sum())
+
+
+def support_below(cands: np.ndarray, P_sup: np.ndarray, cfg: FootprintConfig) -> float | None:
+    """Height of the highest up-facing surface of ``P_sup`` (S, 3) below the candidates (C, 3): within
+    ``occluded_search_xy_m`` of their xy centre and ``occluded_drop_m`` below their lowest point, with at
+    least ``min_support_points`` points in a 1 cm height band; None when there is none."""
+    z_low = float(np.percentile(cands[:, 2], cfg.low_percentile))
+    near = np.linalg.norm(P_sup[:, :2] - np.median(cands[:, :2], axis=0), axis=1) < cfg.occluded_search_xy_m
+    z = P_sup[near, 2]
+    z = z[(z < z_low + cfg.search_dz_m) & (z > z_low - cfg.occluded_drop_m)]
+    if len(z) < cfg.min_support_points:
+        return None
+    hist, edges = np.histogram(z, bins=np.arange(z.min() - 0.005, z.max() + 0.015, 0.01))
+    full = np.flatnonzero(hist >= cfg.min_support_points)
+    if not len(full):
+        return None
+    i = full[-1]
+    band = z[(z >= edges[i] - 0.005) & (z < edges[i + 1] + 0.005)]
+    return float(np.median(band))
+
+
+def _footprint_on_plane(P_obj, P_gen, cands, P_sup, h, source, cfg) -> ContactFootprint:
+    """The footprint on the level support at height ``h`` (the points of ``P_sup`` under the generated
+    object's xy hull, else the candidates dropped onto it), centred under the generated object's xy
+    median; for the fallbacks, whose support was not matched point by point."""
+    n = np.array([0.0, 0.0, 1.0])
+    check_heights(P_obj, P_gen, n, h, cfg)
+    under = (np.abs(P_sup[:, 2] - h) < cfg.plane_dist_m) & inside_convex_hull_xy(P_sup, P_gen, cfg.hull_margin_m)
+    P_contact = P_sup[under] if under.sum() >= 3 else np.column_stack([cands[:, :2], np.full(len(cands), h)])
+    centre = np.array([*np.median(P_gen[:, :2], axis=0), h])
+    return ContactFootprint(P_contact=P_contact, normal=n, height_m=h, centre=centre, n_candidates=int(len(cands)),
+                            n_supported=0, P_candidates=cands, support_source=source)

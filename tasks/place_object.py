@@ -17,7 +17,13 @@ exactly on the support plane, and its anchor lies over the target in the plane:
 - target: the footprint centre (``grounding="contact"``, the paper) or the centroid of ``P_obj_gen``
   projected on the plane (``grounding="centroid"``, the ablation).
 
-With ``refine: silhouette`` the object's box is also slid over the plane until its projected outline
+With ``refine: visible`` (default) the placement is then slid over the plane until the part of the
+object's box the scene camera would see has its centroid on ``P_obj_gen``'s (tasks/visible_fit.py):
+both clouds are one-sided, seen from the same camera, so the footprint's bias towards the camera (up
+to half the object's depth in a level view) cancels. On the seed-0 benchmark it measured better than
+the footprint alone and than the silhouette fit, alone or combined with it.
+
+With ``refine: silhouette`` the object's box is instead slid over the plane until its projected outline
 matches the goal mask best (tasks/silhouette.py): the mask is sharp in the image, while
 ``P_obj_gen`` inherits the monocular depth's error along the camera rays. The two estimates have
 different errors (depth warp vs. the editor's size error and a box for the true shape), so the
@@ -34,6 +40,7 @@ from artifacts.inputs import TaskInputs
 from tasks.config import PlaceObjectConfig
 from tasks.robot import T_world_ee_from_joints, load_robot
 from tasks.silhouette import box_outline, fit_silhouette, silhouette_iou
+from tasks.visible_fit import visible_shift
 
 __all__ = ["place_object", "grip_transform", "anchor_in_plane", "principal_yaw"]
 
@@ -94,9 +101,17 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     T_world_obj_goal = make_T(R_yaw @ T_world_obj_grip[:3, :3], c_goal)
     P_goal = transform_points(T_world_obj_goal @ inv_T(T_world_obj_grip), P_grip)
     shift, iou, iou0, applied = np.zeros(3), float("nan"), float("nan"), False
+    v_shift = np.zeros(3)
+    view = task.scene_view
+    if cfg.refine == "visible" and len(clouds.P_obj_gen) >= 3:
+        v_shift = visible_shift(box_outline(P_goal, n), n, clouds.P_obj_gen, task.K, view.T_world_cam, view.depth)
+        T_world_obj_goal = T_world_obj_goal.copy()
+        T_world_obj_goal[:3, 3] += v_shift
+        P_goal = P_goal + v_shift
+    if masks is not None and masks.goal_mask.any():  # the outline's agreement with the goal mask, as a check
+        iou0 = iou = silhouette_iou(box_outline(P_goal, n), masks.goal_mask, task.K, view.T_world_cam, view.depth)
     if cfg.refine == "silhouette" and masks is not None and masks.goal_mask.any():
         base = anchor_in_plane(P_goal, n, cfg.anchor) + fp.height_m * n
-        view = task.scene_view
         fit = fit_silhouette(box_outline(P_goal, n), base, n, masks.goal_mask, task.K, view.T_world_cam,
                              view.depth, search_m=cfg.silhouette_search_m)
         iou0 = fit.iou_start
@@ -109,4 +124,5 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     return Placement(T_world_ee=T_world_ee, P_obj_grip=P_grip, T_world_obj_grip=T_world_obj_grip,
                      T_world_obj_goal=T_world_obj_goal, P_obj_goal=P_goal, yaw_correction_rad=yaw,
                      P_contact=fp.P_contact, grounding=grounding, silhouette_shift=shift,
-                     silhouette_iou=float(iou), silhouette_iou_start=float(iou0), silhouette_applied=applied)
+                     silhouette_iou=float(iou), silhouette_iou_start=float(iou0), silhouette_applied=applied,
+                     visible_shift=v_shift)

@@ -29,3 +29,17 @@ def tiny_task(scene_depth=None, scene_rgb=None, obj_rgb=None, obj_depth=None, ob
                              joint_angles=np.array(robot.arm.nominal_joint_angles),
                              T_world_ee_grasp=np.eye(4) if T_world_ee_grasp is None else T_world_ee_grasp),
         robot="tarot650", robot_config_sha256="synthetic")
+
+
+def board_depth(K: np.ndarray, T_world_cam: np.ndarray, y: float, z_top: float, x_centre: float, half_width: float,
+                shape=(480, 640)) -> np.ndarray:
+    """(H, W) float32 z-depth of a vertical board in the world plane ``y`` (facing -y) up to ``z_top``,
+    ``half_width`` either side of ``x_centre``; 0 (nothing measured) elsewhere."""
+    u, v = np.meshgrid(np.arange(shape[1]), np.arange(shape[0]))
+    rays = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones(u.shape)], -1) @ T_world_cam[:3, :3].T
+    eye = T_world_cam[:3, 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (y - eye[1]) / rays[..., 1]  # the ray's camera z is 1, so t is the z-depth
+    hit = eye + t[..., None] * rays
+    on = (t > 0) & (hit[..., 2] < z_top) & (np.abs(hit[..., 0] - x_centre) < half_width)
+    return np.where(on, t, 0.0).astype(np.float32)

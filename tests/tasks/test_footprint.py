@@ -34,9 +34,10 @@ def plane(z, rng, half=0.5, step=0.01):
     return P + rng.normal(0, 0.0005, P.shape)
 
 
-def clouds(P_gen, P_world):
+def clouds(P_gen, P_world, P_obj=None):
     N = np.tile([0.0, 0.0, 1.0], (len(P_world), 1))
-    return Clouds(P_obj=P_gen, P_obj_gen=P_gen, P_world=P_world, N_world=N, voxel_m=0.005, world_voxel_m=0.01)
+    return Clouds(P_obj=P_gen if P_obj is None else P_obj, P_obj_gen=P_gen, P_world=P_world, N_world=N,
+                  voxel_m=0.005, world_voxel_m=0.01)
 
 
 def test_box_on_plane():
@@ -103,3 +104,57 @@ def test_goal_depth_off_in_scale_is_rescaled_along_the_camera_rays():
     assert fp.depth_rescale == pytest.approx(1 / 1.15, abs=0.01)
     assert fp.height_m == pytest.approx(0.5, abs=0.002)
     np.testing.assert_allclose(fp.centre[:2], [0.2, 0.1], atol=0.01)
+
+
+def _task_with_camera(eye, target, depth=None):
+    import dataclasses
+
+    from tasks.bench.toy import look_at
+    from tests.tasks.synth import tiny_task
+
+    K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
+    depth = np.zeros((480, 640), np.float32) if depth is None else depth
+    task = tiny_task(scene_depth=depth, K=K)
+    view = dataclasses.replace(task.scene_view, T_world_cam=look_at(np.asarray(eye, float), np.asarray(target, float)))
+    return dataclasses.replace(task, scene_view=view)
+
+
+def test_support_seen_edge_on_is_taken_from_the_object_itself():
+    """A top shelf at eye height: the scene camera sees no up-facing points of it (only the floor far
+    below), but the object's own lowest points give the height: level rays move depth errors sideways."""
+    rng = np.random.default_rng(0)
+    P_gen = box_surface((0.2, 0.6), (0.08, 0.06, 0.1), 1.1, rng, faces=("-y",))
+    P_world = plane(0.0, rng)
+    with pytest.raises(NoSupportFound):
+        footprint(clouds(P_gen, P_world), _task_with_camera([0.2, -1.2, 1.8], [0.2, 0.6, 1.1]), FootprintConfig())
+    fp = footprint(clouds(P_gen, P_world), _task_with_camera([0.2, -1.2, 1.12], [0.2, 0.6, 1.1]), FootprintConfig())
+    assert fp.support_source == "goal_object" and fp.depth_rescale == 1.0
+    assert fp.height_m == pytest.approx(1.1, abs=0.004)
+    np.testing.assert_allclose(fp.normal, [0, 0, 1.0])
+
+
+def test_object_standing_behind_an_occluder_gets_the_support_below():
+    """Only the object's upper part shows over a box in front of it, so its lowest visible points float
+    6 cm over the table (beyond the search tolerance). The scene depth shows the nearer surface there:
+    the support is the table below, not a rescale of the depth onto something else."""
+    rng = np.random.default_rng(0)
+    task = _task_with_camera([0.2, -1.0, 1.3], [0.2, 0.2, 0.75])
+    # Scene depth: the 12 cm tall front face of a box at y = 0.1, in front of the goal.
+    import dataclasses
+
+    from tests.tasks.synth import board_depth
+
+    depth = board_depth(task.K, task.scene_view.T_world_cam, y=0.1, z_top=0.87, x_centre=0.2, half_width=0.1)
+    task = dataclasses.replace(task, scene_view=dataclasses.replace(task.scene_view, depth=depth))
+    P_gen = box_surface((0.2, 0.2), (0.08, 0.06, 0.12), 0.75, rng, faces=("top", "-y"))
+    P_gen = P_gen[P_gen[:, 2] > 0.81]  # the part seen over the occluder
+    table = plane(0.75, rng)
+    table = table[np.abs(table[:, 1] - 0.16) > 0.08]  # the table behind the occluder is hidden too
+    real = box_surface((0.0, 0.0), (0.08, 0.06, 0.12), 0.0, rng)
+    fp = footprint(clouds(P_gen, table, real), task, FootprintConfig())
+    assert fp.support_source == "scene_below_occluder"
+    assert fp.height_m == pytest.approx(0.75, abs=0.003)
+    np.testing.assert_allclose(fp.centre[:2], [0.2, 0.2], atol=0.03)
+    no_occluder = dataclasses.replace(task, scene_view=dataclasses.replace(task.scene_view, depth=0 * depth))
+    with pytest.raises(NoSupportFound):  # without the occluder's evidence a floating object has no support
+        footprint(clouds(P_gen, table, real), no_occluder, FootprintConfig(max_depth_rescale=1.0))

@@ -47,7 +47,7 @@ def test_grip_transform_round_trip():
 def test_rests_on_plane_over_footprint_centre(grasp_yaw):
     rng = np.random.default_rng(0)
     task, clouds, fp = _setup(rng, grasp_yaw)
-    out = place_object(fp, clouds, task, None, PlaceObjectConfig())
+    out = place_object(fp, clouds, task, None, PlaceObjectConfig(refine="none"))
     assert out.P_obj_goal[:, 2].min() == pytest.approx(0.75, abs=0.002)
     # Orientation consistency: the goal keeps the gripped orientation.
     np.testing.assert_allclose(out.T_world_obj_goal[:3, :3], out.T_world_obj_grip[:3, :3], atol=1e-12)
@@ -65,8 +65,8 @@ def test_centroid_grounding_and_yaw_alignment():
     task, clouds, fp = _setup(rng, grasp_yaw=0.3)
     out = place_object(fp, clouds, task, None, PlaceObjectConfig(yaw="align_to_generated"), grounding="centroid")
     # anchor "centroid": the real cloud's centroid goes over P_obj_gen's centroid.
-    out = place_object(fp, clouds, task, None, PlaceObjectConfig(yaw="align_to_generated", anchor="centroid"),
-                       grounding="centroid")
+    cfg = PlaceObjectConfig(yaw="align_to_generated", anchor="centroid", refine="none")
+    out = place_object(fp, clouds, task, None, cfg, grounding="centroid")
     np.testing.assert_allclose(out.P_obj_goal[:, :2].mean(axis=0), clouds.P_obj_gen[:, :2].mean(axis=0), atol=1e-9)
     assert out.P_obj_goal[:, 2].min() == pytest.approx(0.75, abs=0.002)
     assert abs(out.yaw_correction_rad) > 0.05  # turned back towards the generated object's axes

@@ -1,0 +1,86 @@
+"""Visible-surface alignment of the placed object with the generated one (used by ``place_object``).
+
+``P_obj_gen`` holds only the part of the generated object the scene camera sees: its front and, from
+above, its top. Its centroid is therefore pulled towards the camera, by up to half the object's depth
+when the view is level (a shelf at eye height), and setting the real object's centre there, or over
+the support under those points, inherits that bias. Here the real object's box (``box_outline``) is
+put at the candidate placement, its surface is sampled, and only the samples the scene camera would
+see are kept: faces turned towards the camera, not hidden behind nearer scene surfaces (the scene
+depth). The in-plane offset between the centroid of those samples and the centroid of ``P_obj_gen`` is
+the shift that makes the two views agree. ``P_obj_gen`` is voxel-downsampled, so it is about uniform
+per surface area, and so are the samples.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from artifacts.geometry import inv_T, pixels_from_points, plane_basis
+
+__all__ = ["box_surface", "visible_samples", "visible_shift"]
+
+
+def box_surface(corners: np.ndarray, n: np.ndarray, step_m: float = 0.005) -> tuple[np.ndarray, np.ndarray]:
+    """Samples (S, 3) on the top and the four sides of the box ``corners`` (8, 3) (``box_outline``: each
+    rectangle corner at its low then its high end along the unit normal ``n``), about ``step_m`` apart,
+    and their outward normals (S, 3). The bottom rests on the support and is never seen."""
+    lo, hi = corners[0::2], corners[1::2]
+    height = float((hi[0] - lo[0]) @ n)
+    P, N = [], []
+    e1, e2 = lo[1] - lo[0], lo[3] - lo[0]
+    u = (np.arange(max(1, round(np.linalg.norm(e1) / step_m))) + 0.5) / max(1, round(np.linalg.norm(e1) / step_m))
+    v = (np.arange(max(1, round(np.linalg.norm(e2) / step_m))) + 0.5) / max(1, round(np.linalg.norm(e2) / step_m))
+    top = hi[0] + u[:, None, None] * e1 + v[None, :, None] * e2
+    P.append(top.reshape(-1, 3))
+    N.append(np.tile(n, (P[-1].shape[0], 1)))
+    centre = lo.mean(axis=0)
+    k = max(1, round(height / step_m))
+    h = (np.arange(k) + 0.5) / k * height
+    for i in range(4):
+        a, b = lo[i], lo[(i + 1) % 4]
+        m = max(1, round(np.linalg.norm(b - a) / step_m))
+        s = (np.arange(m) + 0.5) / m
+        side = a + s[:, None, None] * (b - a) + h[None, :, None] * n
+        out = np.cross(b - a, n)
+        out /= max(np.linalg.norm(out), 1e-12)
+        if out @ (0.5 * (a + b) - centre) < 0:
+            out = -out
+        P.append(side.reshape(-1, 3))
+        N.append(np.tile(out, (P[-1].shape[0], 1)))
+    return np.concatenate(P), np.concatenate(N)
+
+
+def visible_samples(P: np.ndarray, N: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, scene_depth: np.ndarray,
+                    occlusion_margin_m: float = 0.02) -> np.ndarray:
+    """(S,) bool: samples ``P`` (S, 3, world) with normals ``N`` that the camera would see: facing it,
+    inside the image, and not behind the scene depth (H, W; 0 = no measurement, taken as free)."""
+    o = T_world_cam[:3, 3]
+    facing = np.einsum("ij,ij->i", N, o - P) > 0
+    T_cam_world = inv_T(T_world_cam)
+    uv, z = pixels_from_points(P @ T_cam_world[:3, :3].T + T_cam_world[:3, 3], K)
+    H, W = scene_depth.shape
+    inside = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < W - 0.5) & (uv[:, 1] >= 0) & (uv[:, 1] < H - 0.5)
+    d = np.zeros(len(P))
+    d[inside] = scene_depth[np.round(uv[inside, 1]).astype(int), np.round(uv[inside, 0]).astype(int)]
+    hidden = (d > 0) & (d < z - occlusion_margin_m)
+    return facing & inside & ~hidden
+
+
+def visible_shift(corners: np.ndarray, n: np.ndarray, P_gen: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
+                  scene_depth: np.ndarray, iterations: int = 2) -> np.ndarray:
+    """(3,) in-plane shift (world metres, orthogonal to ``n``) that puts the centroid of the camera-visible
+    surface of the box ``corners`` (8, 3) on the centroid of ``P_gen`` (M, 3); zeros when no part of the
+    box would be visible. Visibility changes a little as the box moves, so it is recomputed
+    ``iterations`` times."""
+    B = plane_basis(n)
+    shift = np.zeros(3)
+    P0, N = box_surface(corners, n)
+    c_gen = P_gen.mean(axis=0)
+    for _ in range(iterations):
+        P = P0 + shift
+        vis = visible_samples(P, N, K, T_world_cam, scene_depth)
+        if vis.sum() < 3:
+            break
+        d = c_gen - P[vis].mean(axis=0)
+        shift = shift + (d @ B.T) @ B  # in the support plane only: the height is the footprint's
+    return shift
