@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 import traceback
@@ -247,6 +248,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None or (args.command == "bench" and args.bench_command is None):
         parser.print_help()
         return 2
+    # MuJoCo's offscreen rendering (videos, the benchmark's images) needs a headless GL unless told otherwise.
+    os.environ.setdefault("MUJOCO_GL", "egl")
     configure_prefect(debug=args.debug)
     handlers = {"run": cmd_run, "rerun": cmd_rerun, "sweep": cmd_sweep, "demo": cmd_demo, "execute": cmd_execute}
     if args.command == "bench":

@@ -80,7 +80,13 @@ def simulate_flow(model, robot, t_ref, Ts_world_ee, T_world_base0, q0, cfg: Exec
     renderer = None
     if cfg.flight.video:
         w, h = cfg.flight.video_size
-        renderer = mujoco.Renderer(model, h, w)
+        try:
+            renderer = mujoco.Renderer(model, h, w)
+        except Exception as e:  # no OpenGL here: fly and judge anyway, without the video
+            import warnings
+
+            warnings.warn(f"execute: no chase video, MuJoCo cannot render ({e}; MUJOCO_GL=egl renders headless)",
+                          stacklevel=2)
     try:
         return fly_placement(sim, np.asarray(t_ref, float), np.asarray(Ts_world_ee, float), T_world_base0, q0,
                              cfg.flight, renderer)

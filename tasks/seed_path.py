@@ -128,7 +128,12 @@ def flow_world(placement: Placement, clouds: Clouds, task: TaskInputs, clearance
     n, h = support_plane(np.asarray(placement.P_contact, np.float64), placement.T_world_obj_goal)
     body = carried_body(placement.P_obj_grip, placement.T_world_obj_grip, placement.T_world_ee,
                         load_robot(task.robot), voxel_m, max_points, clearance_m, envelope, envelope_clearance_m)
-    patch = support_patch_mask(clouds.P_world, placement.P_obj_goal, n, h, support_grow_m)
+    # The goal may be turned about the support normal (goal_yaw_search_deg): the support under every turned
+    # footprint is the object's own, so the patch is that of the footprint swept through a full turn.
+    P_goal = np.asarray(placement.P_obj_goal, np.float64)
+    c = P_goal.mean(axis=0)
+    swept = np.concatenate([(P_goal - c) @ rotation_about_axis(n, a).T + c for a in np.radians(np.arange(0, 360, 30))])
+    patch = support_patch_mask(clouds.P_world, swept, n, h, support_grow_m)
     keep = ~patch
     region = None
     if region_poses is not None:

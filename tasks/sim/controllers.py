@@ -101,10 +101,12 @@ class SE3Controller:
         self.freeze = False
         """While True the integrators hold their values."""
 
-    def update(self, x, v, R, W, x_d, v_d, a_d, yaw_d, dt, M_ff=None) -> tuple[float, np.ndarray, np.ndarray]:
+    def update(self, x, v, R, W, x_d, v_d, a_d, yaw_d, dt, M_ff=None,
+               yaw_rate_d: float = 0.0) -> tuple[float, np.ndarray, np.ndarray]:
         """(thrust N, body moment (3,) N m, R_d (3, 3)) from the estimated state and the reference.
 
-        ``M_ff`` (3,) body-frame feed-forward moment (the arm's gravity moment about the base origin).
+        ``M_ff`` (3,) body-frame feed-forward moment (the arm's gravity moment about the base origin);
+        ``yaw_rate_d`` the reference's yaw rate about world z, rad/s.
         """
         c = self.cfg
         ex, ev = x - x_d, v - v_d
@@ -127,9 +129,16 @@ class SE3Controller:
         R_d = np.stack([np.cross(b2, b3), b2, b3], axis=1)
         eR = 0.5 * _vee(R_d.T @ R - R.T @ R_d)
         eR[2] = np.clip(eR[2], -c.max_yaw_err_rad, c.max_yaw_err_rad)  # a yaw jump is flown at a bounded rate
-        eW = W  # W_d = 0: the reference is slow next to the attitude loop
+        # Roll and pitch references are slow next to their loop (W_d = 0 there); a yaw turn is not: without
+        # its rate the damping alone holds the heading kW/kR s behind (and the error clip caps the rate).
+        eW = W - R.T @ np.array([0.0, 0.0, yaw_rate_d])
         lim = c.kiR_max_nm / max(c.kiR, 1e-9)
-        self.eiR = np.clip(self.eiR + (0.0 if self.freeze else dt) * eR * (np.abs(eR) < 0.05), -lim, lim)
+        gate = np.abs(eR) < 0.05
+        # The integrators are for steady disturbances (the arm and object moments). During a turn the yaw
+        # error is the turn's transient; integrated, it would stay as a heading offset once the
+        # integrators freeze at the set-down (a 90 deg turn left 6 deg).
+        gate[2] &= abs(yaw_rate_d) < 0.05
+        self.eiR = np.clip(self.eiR + (0.0 if self.freeze else dt) * eR * gate, -lim, lim)
         M = -np.asarray(c.kR) * eR - np.asarray(c.kW) * eW - c.kiR * self.eiR + np.cross(W, self.J @ W)
         if M_ff is not None:
             M = M + M_ff
@@ -224,12 +233,19 @@ class ReferenceTrajectory:
         pb, yaw = zip(*[base_target_from_ee(make_T(R, p), T_base_ee_nom) for R, p in zip(self.R_ee, self.p_ee)])
         self.p_base = np.asarray(pb)
         self.yaw = np.unwrap(np.asarray(yaw))
+        self.yaw_rate = np.convolve(np.gradient(self.yaw, self.grid), np.ones(5) / 5, mode="same")
         self.v_base = np.gradient(self.p_base, self.grid, axis=0)
         a = np.gradient(self.v_base, self.grid, axis=0)
         n = max(1, int(round(smooth_s / dt)))
         ker = np.ones(n) / n
         a = np.stack([np.convolve(a[:, k], ker, mode="same") for k in range(3)], axis=1)
         self.a_base = np.clip(a, -a_max, a_max)
+
+    def yaw_rate_at(self, t: float) -> float:
+        """Reference yaw rate (rad/s) at time ``t``; 0 past the end."""
+        if t >= self.t1:
+            return 0.0
+        return float(self.yaw_rate[int(np.clip(np.searchsorted(self.grid, t), 0, len(self.grid) - 1))])
 
     def sample(self, t: float):
         """(T_world_ee_d (4, 4), p_base_d, v_base_d, a_base_d (3,), yaw_d) at time ``t`` (clamped to the ends)."""

@@ -80,6 +80,8 @@ class FlightConfig(Section):
     """Base tilt beyond this aborts the flight: controller_diverged."""
     max_error_m: float = Field(1.0, gt=0)
     """Base position error beyond this aborts the flight: controller_diverged."""
+    yaw_rate_feedforward: bool = True
+    """Feed the reference's yaw rate to the attitude loop, so a turn is flown without a standing lag."""
     video: bool = True
     """Render a chase-camera video."""
     video_fps: float = Field(10.0, gt=0)
@@ -335,10 +337,12 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
             if phase == 1:
                 tau = t - t_phase + ref.t0
                 T_ee_d, p_d, v_d, a_d, yaw_d = ref.sample(tau)
+                yaw_rate_d = ref.yaw_rate_at(tau) if fc.yaw_rate_feedforward else 0.0
                 if tau >= ref.t1:
                     phase, t_phase, T_end = 2, t, T_ee_d
             elif phase == 2:
                 T_ee_d, p_d, v_d, a_d, yaw_d = ref.sample(ref.t1)
+                yaw_rate_d = 0.0
                 # Hover just clear of the support instead of pressing the object into it.
                 T_ee_d = T_ee_d.copy()
                 T_ee_d[2, 3] += fc.release_clearance_m
@@ -366,7 +370,9 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
             M_ff = R.T @ np.cross(c_arm, np.array([0, 0, sim.arm_mass * 9.81]))
             # Integrators freeze once the object meets its support (contact would wind them up).
             sim.ctrl.freeze = phase >= 2
-            f, M, _ = sim.ctrl.update(x, v, R, W, p_d, v_d, a_d, yaw_d, n_ctrl * dt, M_ff)
+            if phase != 1:
+                yaw_rate_d = 0.0
+            f, M, _ = sim.ctrl.update(x, v, R, W, p_d, v_d, a_d, yaw_d, n_ctrl * dt, M_ff, yaw_rate_d)
             thr = sim.apply(f, M, n_ctrl * dt)
             if step % n_arm == 0:
                 q_prev = q_new

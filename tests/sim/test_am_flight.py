@@ -123,3 +123,29 @@ def test_real_time_factor():
     rtf = tel.sim_time_s / (time.perf_counter() - t0)
     print(f"real-time factor {rtf:.1f}x")
     assert rtf > 3.0  # target 5x; a loaded CI machine gets headroom
+
+
+def _turn_in_place(fc):
+    """The EE holds its position while turning 90 deg about world z in 2.5 s (0.63 rad/s): the base must
+    swing around it on the arm's lever. EE position errors while tracking (m)."""
+    from artifacts.geometry import rotation_about_axis
+
+    Tb = level_base([0, 0, 2.0], 0.0)
+    T0 = T_world_ee_from_joints(Tb, Q0, ROBOT)
+    t = np.linspace(0.0, 2.5, 26)
+    Ts = np.stack([T0] * len(t))
+    for k, tk in enumerate(t):
+        Ts[k, :3, :3] = rotation_about_axis(np.array([0, 0, 1.0]), np.pi / 2 * tk / 2.5) @ T0[:3, :3]
+    A = _fly(am_world(ROBOT, Tb), t, Ts, Tb, RealismConfig(enabled=False), fc).arrays()
+    sel = A["phase"] == 1
+    return np.linalg.norm(A["ee_pose"][sel, :3] - A["ee_target"][sel, :3], axis=1)
+
+
+def test_turn_about_the_gripper_keeps_it_in_place():
+    """Yaw-rate feed-forward: the heading follows the turn instead of lagging it, so the (pitch-only) arm
+    is not pulled sideways by a base swung short of its place."""
+    err = _turn_in_place(FC)
+    off = _turn_in_place(FC.model_copy(update={"yaw_rate_feedforward": False}))
+    print(f"turn in place: EE max {100 * err.max():.1f} cm (without the feed-forward: {100 * off.max():.1f} cm)")
+    assert err.max() < 0.065  # measured 5.5 cm
+    assert off.max() > 2 * err.max()  # measured 15.1 cm

@@ -145,10 +145,23 @@ def test_goal_turned_about_the_normal_when_the_am_would_hit_a_wall():
     with pytest.raises(PlanningFailed, match="AM body/rotor envelope .* did not clear it"):
         seed_path(pl, cl, task, SeedPathConfig(goal_yaw_search_deg=(15.0, -15.0)))
     sp = seed_path(pl, cl, task, SeedPathConfig())
-    assert abs(sp.goal_turn_rad) > np.radians(30)
+    # 135 deg is the first turn (search order) whose AM clears the wall; with the support patch of the
+    # unturned footprint only, the bar's ends "hit" the table there and 180 deg was taken instead.
+    assert abs(np.degrees(sp.goal_turn_rad)) == pytest.approx(135.0)
     T_end = sp.Ts_world_obj[-1]
     np.testing.assert_allclose(T_end[:3, 3], pl.T_world_obj_goal[:3, 3], atol=1e-9)  # turned in place
     assert abs(np.degrees(np.arccos(np.clip(T_end[:3, 2] @ pl.T_world_obj_goal[:3, 2], -1, 1)))) < 1e-6  # upright
     flow = refine_flow(sp, pl, cl, task, RefineFlowConfig())
     np.testing.assert_allclose(flow.Ts_world_obj[-1], T_end, atol=1e-9)
     assert flow.flow_valid
+
+
+def test_turned_long_object_is_not_blocked_by_its_own_support():
+    """The same wall, a long bar: turned about the normal, the bar's ends lie on table points outside the
+    unturned footprint. Those are its own support, not obstacles, so the turn is still found."""
+    boxes = [((-0.6, -0.6, 0.68), (0.6, 0.6, 0.70)), ((-0.52, -0.6, 0.70), (-0.48, 0.6, 1.6))]
+    pl, cl, task = make_case(boxes, (0.0, -0.3, 1.3), (0.0, 0.1, 0.70), 512, size=(0.04, 0.26, 0.08))
+    sp = seed_path(pl, cl, task, SeedPathConfig())
+    # 135 deg is the first turn (in search order) whose AM clears the wall; with the support patch of the
+    # unturned footprint only, the bar's ends "hit" the table there and 180 deg was taken instead.
+    assert abs(np.degrees(sp.goal_turn_rad)) == pytest.approx(135.0)
