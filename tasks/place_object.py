@@ -23,6 +23,7 @@ both clouds are one-sided, seen from the same camera, so the footprint's bias to
 to half the object's depth in a level view) cancels. On the seed-0 benchmark it measured better than
 the footprint alone and than the silhouette fit, alone or combined with it.
 
+``refine: visible+silhouette`` runs the silhouette fit below from the visible alignment's answer.
 With ``refine: silhouette`` the object's box is instead slid over the plane until its projected outline
 matches the goal mask best (tasks/silhouette.py): the mask is sharp in the image, while
 ``P_obj_gen`` inherits the monocular depth's error along the camera rays. The two estimates have
@@ -103,14 +104,14 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     shift, iou, iou0, applied = np.zeros(3), float("nan"), float("nan"), False
     v_shift = np.zeros(3)
     view = task.scene_view
-    if cfg.refine == "visible" and len(clouds.P_obj_gen) >= 3:
+    if cfg.refine in ("visible", "visible+silhouette") and len(clouds.P_obj_gen) >= 3:
         v_shift = visible_shift(box_outline(P_goal, n), n, clouds.P_obj_gen, task.K, view.T_world_cam, view.depth)
         T_world_obj_goal = T_world_obj_goal.copy()
         T_world_obj_goal[:3, 3] += v_shift
         P_goal = P_goal + v_shift
     if masks is not None and masks.goal_mask.any():  # the outline's agreement with the goal mask, as a check
         iou0 = iou = silhouette_iou(box_outline(P_goal, n), masks.goal_mask, task.K, view.T_world_cam, view.depth)
-    if cfg.refine == "silhouette" and masks is not None and masks.goal_mask.any():
+    if cfg.refine in ("silhouette", "visible+silhouette") and masks is not None and masks.goal_mask.any():
         base = anchor_in_plane(P_goal, n, cfg.anchor) + fp.height_m * n
         fit = fit_silhouette(box_outline(P_goal, n), base, n, masks.goal_mask, task.K, view.T_world_cam,
                              view.depth, search_m=cfg.silhouette_search_m)

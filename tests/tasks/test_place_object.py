@@ -74,8 +74,10 @@ def test_centroid_grounding_and_yaw_alignment():
         place_object(fp, clouds, task, None, PlaceObjectConfig(), grounding="bogus")
 
 
-def test_toy_task_end_to_end_through_place_object(tmp_path, prefect_harness):
-    """The default pipeline on the toy task (with a goal depth) places the box within 1 cm of the truth."""
+@pytest.mark.parametrize("refine", ["visible", "visible+silhouette"])
+def test_toy_task_end_to_end_through_place_object(tmp_path, prefect_harness, refine):
+    """The pipeline on the toy task (with a goal depth) places the box within 2 cm of the truth; with the
+    default refinement and with the silhouette fit on top of it."""
     import yaml
 
     from artifacts.store import load_artifact
@@ -85,9 +87,13 @@ def test_toy_task_end_to_end_through_place_object(tmp_path, prefect_harness):
 
     task_dir = write_toy_task(tmp_path / "toy_e2e", seed=0, goal_depth="metric")
     run = tmp_path / "run"
-    r = place_flow(str(task_dir), str(run), load_config().model_dump(mode="json"), until="place_object")
+    cfg = load_config().model_dump(mode="json")
+    cfg["place_object"]["refine"] = refine
+    r = place_flow(str(task_dir), str(run), cfg, until="place_object")
     assert r["exit_code"] == 0, r.get("error")
-    assert {r["stages"][s]["status"] for s in ("segment", "align_depth", "footprint", "place_object")} == {"completed"}
+    # The second case finds the upstream stages in the cache (same inputs): both are runs of them.
+    assert {r["stages"][s]["status"] for s in ("segment", "align_depth", "footprint")} <= {"completed", "cached"}
+    assert r["stages"]["place_object"]["status"] == "completed"
     pl = load_artifact(run / "place_object")
     task = load_artifact(run / "load_task")
     gt = np.array(yaml.safe_load((task_dir / "task.yaml").read_text())["ground_truth"]["T_world_obj_goal"])
@@ -97,4 +103,5 @@ def test_toy_task_end_to_end_through_place_object(tmp_path, prefect_harness):
     # The toy's goal box is ~25 px wide and its far top edge only a few pixels, which biases the footprint
     # towards the camera by 1-1.7 cm here; the benchmark sweep measures accuracy, this catches breakage.
     assert np.linalg.norm(c - gt[:3, 3]) < 0.02
+    assert np.linalg.norm(pl.visible_shift) > 0 and pl.silhouette_applied == (refine == "visible+silhouette")
     assert (run / "place_object").is_dir() and any((run / "footprint").glob("*.png"))
