@@ -33,7 +33,7 @@ demo: install
 	$(BIN)/aeroplace demo
 
 test: install
-	PREFECT_HOME=$$(mktemp -d) $(BIN)/python -m pytest -q
+	d=$$(mktemp -d); PREFECT_HOME=$$d $(BIN)/python -m pytest -q; s=$$?; rm -rf $$d; exit $$s
 
 lint: install
 	$(BIN)/ruff check artifacts tasks flows tests

@@ -52,14 +52,14 @@ place_object: {yaw: keep, anchor: rect_centre, refine: visible, silhouette_weigh
   silhouette_search_m: 0.08, min_silhouette_iou: 0.25}
 seed_path: {planner: RRTConnect, state_space: xyz_yaw, try_straight_line: true, time_limit_s: 2.0,
   simplify_time_s: 0.1, seed: 0, clearance_m: 0.02, goal_clearance_m: 0.005, envelope: full,
-  envelope_clearance_m: 0.03, collision_voxel_m: 0.015, max_collision_points: 256,
+  envelope_clearance_m: 0.03, object_model: box, collision_voxel_m: 0.015, max_collision_points: 256,
   descent_height_m: 0.1, descent_poses: 6, support_grow_m: 0.03, check_resolution_m: 0.01,
   yaw_weight_m: 0.1, yaw_margin_rad: 0.8, bounds_margin_m: 0.6, start_recovery: true,
   start_escape_m: 0.15, grid_res_m: 0.02,
   goal_yaw_search_deg: [15, -15, 30, -30, 45, -45, 60, -60, 90, -90, 135, -135, 180]}
 refine_flow: {n_waypoints: 64, descent_waypoints: 8, max_iterations: 15, solver: piqp,
   clearance_m: 0.02, goal_clearance_m: 0.005, envelope: full, envelope_clearance_m: 0.03,
-  collision_voxel_m: 0.015, max_collision_points: 256, support_grow_m: 0.03, grid_res_m: 0.02,
+  object_model: box, collision_voxel_m: 0.015, max_collision_points: 256, support_grow_m: 0.03, grid_res_m: 0.02,
   activation_m: 0.04, constraints_per_waypoint: 12, w_accel: 1.0, w_jerk: 0.0001,
   penalty: 100.0, yaw_weight_m: 0.1, trust_init_m: 0.03, trust_min_m: 0.0001, trust_max_m: 0.2,
   rel_tol: 0.001, dense_step_m: 0.005, dense_tol_m: 0.002}

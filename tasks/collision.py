@@ -358,15 +358,27 @@ def am_envelope_ee(robot: RobotConfig, spacing: float) -> np.ndarray:
 
 def carried_body(P_obj_grip: np.ndarray, T_world_obj_grip: np.ndarray, T_world_ee: np.ndarray, robot: RobotConfig,
                  voxel_m: float, max_points: int, clearance_m: float, envelope: str, envelope_clearance_m: float,
-                 envelope_spacing_m: float = 0.05) -> CarriedBody:
+                 envelope_spacing_m: float = 0.05, object_model: str = "box") -> CarriedBody:
     """The collision points carried with the object, in the object frame.
+
+    ``object_model``: ``box`` adds the surface of the object's bounding box (minimum-area rectangle in the
+    horizontal plane x its height; it stands upright in the gripper) to its one-sided cloud: the side
+    the object view did not see is still the object. ``cloud``: the cloud alone.
 
     ``envelope``: ``full`` (gripper + AM body, rotors, arm), ``gripper`` or ``none``. Envelope margins add
     the largest gap between samples (spacing / sqrt 2 on a square grid) and, for the one-layer discs, half
     a 3 cm rotor/body slab, so an obstacle between two samples still keeps ``envelope_clearance_m``.
     """
     T_obj_world = inv_T(T_world_obj_grip)
-    P_o = transform_points(T_obj_world, voxel_downsample(P_obj_grip, voxel_m, max_points))
+    P_src = np.asarray(P_obj_grip, np.float64)
+    if object_model == "box" and len(P_src) >= 3:
+        from tasks.silhouette import box_outline
+        from tasks.visible_fit import box_surface
+
+        up = np.array([0.0, 0.0, 1.0])
+        P_box, _ = box_surface(box_outline(P_src, up), up, step_m=voxel_m)
+        P_src = np.concatenate([P_src, P_box])
+    P_o = transform_points(T_obj_world, voxel_downsample(P_src, voxel_m, max_points))
     parts, marg, kind = [P_o], [np.full(len(P_o), clearance_m)], [np.zeros(len(P_o), np.int8)]
     T_obj_ee = T_obj_world @ np.asarray(T_world_ee, np.float64)
     if envelope in ("full", "gripper"):

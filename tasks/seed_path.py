@@ -67,6 +67,9 @@ class SeedPathConfig(Section):
     gripper only, or nothing."""
     envelope_clearance_m: float = Field(0.03, ge=0)
     """Smallest distance of the gripper and AM envelope to the scene, metres (sample gaps added on top)."""
+    object_model: Literal["box", "cloud"] = "box"
+    """The object's collision points: its cloud plus the surface of its bounding box (``box``: the object
+    view saw one side, and a hidden side against a tray wall is still the object), or the cloud alone."""
     collision_voxel_m: float = Field(0.015, gt=0)
     """Voxel size of the object points used for collision checks, metres."""
     max_collision_points: int = Field(256, ge=4)
@@ -119,7 +122,7 @@ def support_plane(P_contact: np.ndarray, T_world_obj_goal: np.ndarray) -> tuple[
 def flow_world(placement: Placement, clouds: Clouds, task: TaskInputs, clearance_m: float, envelope: str,
                envelope_clearance_m: float, voxel_m: float, max_points: int, support_grow_m: float,
                grid_res_m: float, extra_flag_m: float = 0.06, region_poses: np.ndarray | None = None,
-               region_grow_m: float = 0.05, preview: bool = True) -> FlowWorld:
+               region_grow_m: float = 0.05, preview: bool = True, object_model: str = "box") -> FlowWorld:
     """Scene index (without the goal's support patch) and carried body of a placement.
 
     ``region_poses`` (K, 4, 4): object poses the queries will be near; the scene index then holds the scene
@@ -127,7 +130,8 @@ def flow_world(placement: Placement, clouds: Clouds, task: TaskInputs, clearance
     (tasks.collision.SceneIndex, same answers). ``preview``: also the downsampled scene for the previews."""
     n, h = support_plane(np.asarray(placement.P_contact, np.float64), placement.T_world_obj_goal)
     body = carried_body(placement.P_obj_grip, placement.T_world_obj_grip, placement.T_world_ee,
-                        load_robot(task.robot), voxel_m, max_points, clearance_m, envelope, envelope_clearance_m)
+                        load_robot(task.robot), voxel_m, max_points, clearance_m, envelope, envelope_clearance_m,
+                        object_model=object_model)
     # The goal may be turned about the support normal (goal_yaw_search_deg): the support under every turned
     # footprint is the object's own, so the patch is that of the footprint swept through a full turn.
     P_goal = np.asarray(placement.P_obj_goal, np.float64)
@@ -379,7 +383,7 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
     world = flow_world(placement, clouds, task, cfg.clearance_m, cfg.envelope, cfg.envelope_clearance_m,
                        cfg.collision_voxel_m, cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m,
                        extra_flag_m=0.005,  # validity needs exact distances only up to the largest margin
-                       region_poses=region)
+                       region_poses=region, object_model=cfg.object_model)
     n = world.normal
     body, step, yw = world.body, cfg.check_resolution_m, cfg.yaw_weight_m
     reasons = []

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from tasks.bench.perf_flow import box_surface
 from tasks.collision import SceneIndex, am_envelope_ee, carried_body, support_patch_mask, voxel_downsample
@@ -86,3 +87,18 @@ def test_region_index_answers_as_the_whole_scene():
     dw, Gw = whole.distances_gradients(Q)
     m = brute <= 0.08
     assert np.allclose(dg[m], dw[m]) and np.allclose(G[m], Gw[m]) and np.all(dg[~m] > 0.08)
+
+
+def test_box_object_model_covers_the_side_the_object_view_did_not_see():
+    """Only the top and the -y face were seen: the cloud alone ends at y = -0.03 behind, the box model
+    reaches the hidden +y face, so a wall there is kept at the clearance too."""
+    rng = np.random.default_rng(0)
+    P, _ = box_surface((-0.04, -0.03, -0.05), (0.04, 0.03, 0.05), 0.005, rng)
+    seen = P[(P[:, 2] > 0.05 - 1e-9) | (P[:, 1] < -0.03 + 1e-9)]
+    args = (np.eye(4), np.eye(4), load_robot("tarot650"), 0.01, 256, 0.02, "none", 0.03)
+    cloud = carried_body(seen, *args, object_model="cloud")
+    box = carried_body(seen, *args, object_model="box")
+    side = lambda b: b.P_obj[b.P_obj[:, 2] < 0.045]  # noqa: E731  (below the top face)
+    assert side(cloud)[:, 1].max() < -0.025  # of the sides only the seen -y face
+    assert side(box)[:, 1].max() > 0.025
+    assert np.abs(box.P_obj).max(axis=0) == pytest.approx([0.04, 0.03, 0.05], abs=0.006)
