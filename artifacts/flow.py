@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -16,7 +16,7 @@ __all__ = ["SeedPath", "ObjectFlow", "path_views"]
 class SeedPath:
     """``seed_path``: a collision-free path of the object pose, start (gripper) to goal."""
 
-    SCHEMA = "3"
+    SCHEMA = "4"
 
     Ts_world_obj: np.ndarray
     """(K, 4, 4) float64 object poses along the path, world frame: [start escape], transfer, final descent;
@@ -41,6 +41,9 @@ class SeedPath:
     """(M, 3) float64 world metres: the scene cloud downsampled to 3 cm (at most 4000 points), for previews only."""
     goal_turn_rad: float = 0.0
     """Turn of the placement's goal about the support normal (through the object frame's origin), radians."""
+    goal_shift: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """(3,) float64 world metres: the slide of the goal over its support away from walls and neighbours
+    (``goal_preferred_clearance_m``); zeros when none was needed or allowed."""
 
     def previews(self) -> dict[str, np.ndarray]:
         return {"seed_path": path_views(self.P_world_preview, [(self.Ts_world_obj[:, :3, 3], (40, 90, 255))])}

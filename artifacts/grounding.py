@@ -211,7 +211,7 @@ class ContactFootprint:
 class Placement:
     """``place_object``: the real object geometry in the gripper and set on the footprint."""
 
-    SCHEMA = "4"
+    SCHEMA = "5"
 
     T_world_ee: np.ndarray
     """(4, 4) float64 current end-effector pose from the AM pose, joints and forward kinematics."""
@@ -241,6 +241,11 @@ class Placement:
     visible_shift: np.ndarray = field(default_factory=lambda: np.zeros(3))
     """(3,) float64 world metres: in-plane shift applied by the visible-surface alignment (refine: visible;
     zeros otherwise)."""
+    support_normal: np.ndarray | None = None
+    """(3,) float64 unit normal (world, up) of the support plane the object was set on (the footprint's);
+    None: unknown (the planner then fits one to ``P_contact``)."""
+    support_height_m: float | None = None
+    """Its offset: points p on it satisfy ``support_normal . p = support_height_m``."""
 
     def previews(self) -> dict[str, np.ndarray]:
         return {"placement": scatter_render([(self.P_contact, (40, 200, 40)), (self.P_obj_grip, (220, 40, 40)),

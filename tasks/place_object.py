@@ -126,4 +126,4 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
                      T_world_obj_goal=T_world_obj_goal, P_obj_goal=P_goal, yaw_correction_rad=yaw,
                      P_contact=fp.P_contact, grounding=grounding, silhouette_shift=shift,
                      silhouette_iou=float(iou), silhouette_iou_start=float(iou0), silhouette_applied=applied,
-                     visible_shift=v_shift)
+                     visible_shift=v_shift, support_normal=n, support_height_m=float(fp.height_m))

@@ -94,6 +94,13 @@ class SeedPathConfig(Section):
     """Largest upward escape from a start in contact, metres."""
     grid_res_m: float = Field(0.02, gt=0)
     """Cell of the near-scene prefilter grid, metres."""
+    goal_preferred_clearance_m: float = Field(0.012, ge=0)
+    """At the goal the object is slid over the support, away from walls and neighbours, until its points
+    keep this distance from them, if ``goal_nudge_max_m`` allows: the object's model (a one-sided cloud,
+    its box) and the scene cloud are each off by a few millimetres, so a placement planned to touch a
+    tray wall within ``goal_clearance_m`` may press the real object into it. Metres."""
+    goal_nudge_max_m: float = Field(0.015, ge=0)
+    """Largest such slide, metres (0: none)."""
     goal_yaw_search_deg: tuple[float, ...] = (15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0, 90.0, -90.0,
                                               135.0, -135.0, 180.0)
     """When the goal (or the descent onto it) is in collision, these turns of the object about the support
@@ -109,13 +116,21 @@ class FlowWorld:
         self.P_world_preview = P_world_preview
 
 
-def support_plane(P_contact: np.ndarray, T_world_obj_goal: np.ndarray) -> tuple[np.ndarray, float]:
-    """Unit normal (3,) (pointing up) and offset of the plane fitted to the contact footprint (C, 3)."""
-    if len(P_contact) < 3:
-        return np.array([0.0, 0.0, 1.0]), float(T_world_obj_goal[2, 3])
-    c = P_contact.mean(axis=0)
-    n = np.linalg.svd(P_contact - c, full_matrices=False)[2][-1]
-    n = n if n[2] >= 0 else -n
+def support_plane(placement: Placement) -> tuple[np.ndarray, float]:
+    """Unit normal (3,) (pointing up) and offset of the goal's support plane: the footprint's when the
+    placement carries it, else a fit to its contact points (level when they are too few or lie along a
+    line: a strip of contact points leaves the tilt about it undetermined)."""
+    if placement.support_normal is not None and placement.support_height_m is not None:
+        n = np.asarray(placement.support_normal, np.float64)
+        return n / np.linalg.norm(n), float(placement.support_height_m)
+    P = np.asarray(placement.P_contact, np.float64)
+    if len(P) < 3:
+        return np.array([0.0, 0.0, 1.0]), float(placement.T_world_obj_goal[2, 3])
+    c = P.mean(axis=0)
+    _, sv, Vt = np.linalg.svd(P - c, full_matrices=False)
+    n = Vt[-1] if Vt[-1][2] >= 0 else -Vt[-1]
+    if sv[1] < 0.2 * sv[0] or n[2] < np.cos(np.radians(25.0)):
+        n = np.array([0.0, 0.0, 1.0])
     return n, float(n @ c)
 
 
@@ -128,7 +143,7 @@ def flow_world(placement: Placement, clouds: Clouds, task: TaskInputs, clearance
     ``region_poses`` (K, 4, 4): object poses the queries will be near; the scene index then holds the scene
     around the carried body at those poses (grown by ``region_grow_m``) and the rest only on demand
     (tasks.collision.SceneIndex, same answers). ``preview``: also the downsampled scene for the previews."""
-    n, h = support_plane(np.asarray(placement.P_contact, np.float64), placement.T_world_obj_goal)
+    n, h = support_plane(placement)
     body = carried_body(placement.P_obj_grip, placement.T_world_obj_grip, placement.T_world_ee,
                         load_robot(task.robot), voxel_m, max_points, clearance_m, envelope, envelope_clearance_m,
                         object_model=object_model)
@@ -354,6 +369,34 @@ def turn_about_normal(T: np.ndarray, n: np.ndarray, angle: float) -> np.ndarray:
     return out
 
 
+def nudge_goal(world: FlowWorld, T_goal: np.ndarray, preferred_m: float, max_m: float, iterations: int = 8
+               ) -> np.ndarray:
+    """(3,) shift in the support plane (world metres, at most ``max_m``) that moves the object's points at
+    ``T_goal`` to ``preferred_m`` from the scene (its support patch excluded): each step follows the
+    distance gradients of the points that are nearer, weighted by how much nearer."""
+    n = world.normal
+    obj = world.body.kind == 0
+    shift = np.zeros(3)
+    for _ in range(iterations if max_m > 0 else 0):
+        T = T_goal.copy()
+        T[:3, 3] += shift
+        d, G = world.scene.distances_gradients(world.body.world(T)[obj], upto=preferred_m)
+        short = np.isfinite(d) & (d < preferred_m - 1e-4)
+        if not short.any():
+            break
+        g = (G[short] * (preferred_m - d[short])[:, None]).sum(axis=0)
+        g -= (g @ n) * n
+        if np.linalg.norm(g) < 1e-9:
+            break
+        new = shift + g / np.linalg.norm(g) * float((preferred_m - d[short]).max())
+        if np.linalg.norm(new) > max_m:
+            new *= max_m / np.linalg.norm(new)
+        if np.allclose(new, shift, atol=1e-5):
+            break
+        shift = new
+    return shift
+
+
 def _goal_blocked(world: FlowWorld, T_pre: np.ndarray, T_goal: np.ndarray, cfg: SeedPathConfig) -> str | None:
     """Why the final descent ``T_pre`` -> ``T_goal`` is not free, or None when it is."""
     body, step = world.body, cfg.check_resolution_m
@@ -390,11 +433,18 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
     for turn_deg in (0.0, *cfg.goal_yaw_search_deg):
         # The AM's heading at the goal follows the object's yaw (the grasp is rigid): turning the object about
         # the support normal may swing the rotors clear of a wall or a tall neighbour.
-        T_goal_k = turn_about_normal(T_goal, n, np.radians(turn_deg))
-        R_pre = (Rz(yaw_between(T_goal_k[:3, :3], T_start[:3, :3])) @ T_start[:3, :3]
-                 if cfg.state_space == "xyz_yaw" else T_goal_k[:3, :3])
-        T_pre = make_T(R_pre, T_goal_k[:3, 3] + cfg.descent_height_m * n)
-        why = _goal_blocked(world, T_pre, T_goal_k, cfg)
+        T_turned = turn_about_normal(T_goal, n, np.radians(turn_deg))
+        R_pre = (Rz(yaw_between(T_turned[:3, :3], T_start[:3, :3])) @ T_start[:3, :3]
+                 if cfg.state_space == "xyz_yaw" else T_turned[:3, :3])
+        nudge = nudge_goal(world, T_turned, cfg.goal_preferred_clearance_m, cfg.goal_nudge_max_m)
+        # The slid goal first; if the slide itself is what blocks it (the AM swung into a wall), as placed.
+        for shift in ((nudge, np.zeros(3)) if nudge.any() else (nudge,)):
+            T_goal_k = T_turned.copy()
+            T_goal_k[:3, 3] += shift
+            T_pre = make_T(R_pre, T_goal_k[:3, 3] + cfg.descent_height_m * n)
+            why = _goal_blocked(world, T_pre, T_goal_k, cfg)
+            if why is None:
+                break
         if why is None:
             break
         reasons.append(why)
@@ -431,7 +481,7 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
     P_obj = body.P_obj[body.kind == 0]
     clear = world.scene.min_distance(np.concatenate([transform_points(T, P_obj) for T in Ts[len(escape) - 1:]]))
     return SeedPath(Ts_world_obj=Ts, planner=planner, planning_time_s=time.perf_counter() - t0, goal_turn_rad=float(
-                    np.radians(turn_deg)),
+                    np.radians(turn_deg)), goal_shift=T_goal[:3, 3] - T_turned[:3, 3],
                     straight_line_valid=bool(straight_ok and len(escape) == 1), min_clearance_m=clear,
                     n_escape=len(escape) - 1, n_descent=len(descent), descent_normal=n,
                     P_world_preview=world.P_world_preview)

@@ -165,3 +165,37 @@ def test_turned_long_object_is_not_blocked_by_its_own_support():
     # 135 deg is the first turn (in search order) whose AM clears the wall; with the support patch of the
     # unturned footprint only, the bar's ends "hit" the table there and 180 deg was taken instead.
     assert abs(np.degrees(sp.goal_turn_rad)) == pytest.approx(135.0)
+
+
+def test_goal_beside_a_wall_slides_away_from_it():
+    """A low wall 8 mm beside the goal (legal: more than goal_clearance_m): the goal slides away from it
+    until the preferred clearance, not further than allowed; with no slide allowed it stays put."""
+    boxes = [((-0.6, -0.6, 0.68), (0.6, 0.6, 0.70)), ((0.048, -0.1, 0.70), (0.07, 0.3, 0.74))]
+    pl, cl, task = make_case(boxes, (0.0, -0.3, 1.3), (0.0, 0.1, 0.70), 512)
+    sp = seed_path(pl, cl, task, SeedPathConfig(envelope="gripper"))
+    assert sp.goal_shift[0] < -0.002 and abs(sp.goal_shift[2]) < 1e-9
+    assert np.linalg.norm(sp.goal_shift) <= 0.015 + 1e-9
+    np.testing.assert_allclose(sp.Ts_world_obj[-1][:3, 3], pl.T_world_obj_goal[:3, 3] + sp.goal_shift, atol=1e-9)
+    still = seed_path(pl, cl, task, SeedPathConfig(envelope="gripper", goal_nudge_max_m=0.0))
+    np.testing.assert_allclose(still.goal_shift, 0.0, atol=1e-12)
+
+
+def test_support_plane_is_the_footprints_and_a_strip_of_contacts_does_not_tilt_it():
+    """A strip of contact points (the support seen under a one-sided cloud's thin hull) leaves the tilt
+    about the strip undetermined: a fit to it alone once tilted a tray's floor 21 deg, and the tray's wall
+    then counted as support. The footprint's own plane is used; without it, a strip gives a level plane."""
+    import dataclasses
+
+    from tasks.seed_path import support_plane
+
+    pl, _, _ = table_case(256)
+    rng = np.random.default_rng(0)
+    strip = np.c_[rng.uniform(-0.05, 0.05, 16), 0.07 + rng.uniform(-0.003, 0.003, 16), 0.62 + rng.normal(0, 0.002, 16)]
+    bare = dataclasses.replace(pl, P_contact=strip, support_normal=None, support_height_m=None)
+    n, h = support_plane(bare)
+    np.testing.assert_allclose(n, [0, 0, 1.0])
+    assert h == pytest.approx(0.62, abs=0.003)
+    tilted = np.array([0.0, 0.1, 1.0]) / np.linalg.norm([0.0, 0.1, 1.0])
+    n2, h2 = support_plane(dataclasses.replace(bare, support_normal=tilted, support_height_m=0.5))
+    np.testing.assert_allclose(n2, tilted)
+    assert h2 == 0.5
