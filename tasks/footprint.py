@@ -19,6 +19,11 @@ up-facing points in ``P_world``, and there the rescale is ill-posed (the rays ru
 When nothing matches and the view of the candidates' height is that flat (``grazing_view_deg``) or
 from below, the candidates themselves give the support plane: along near-level rays a depth error
 moves points sideways, so their height is the evidence least affected by it.
+
+An object standing behind a nearer one (a box in front of it in the scene view) shows only its upper
+part, so its lowest visible points float above its support. When nothing matches and the scene depth
+just below the candidates is nearer than they are, the support is the highest up-facing surface below
+them (``occluded_*``), not a rescale of the depth onto something else.
 """
 
 from __future__ import annotations

@@ -12,6 +12,11 @@ Poses are parametrised as position + yaw about world z applied to the gripped or
 3. the final descent along the support normal onto the goal, so the object is set down, not slid in;
    it is checked with the smaller ``goal_clearance_m`` for the object points, and the support under
    the goal footprint is not an obstacle (tasks.collision.support_patch_mask).
+
+The goal itself may move a little: when the AM envelope would hit the scene there, it is turned about
+the support normal (``goal_yaw_search_deg``; the AM's heading follows the object's); and the object is
+slid over its support, at most ``goal_nudge_max_m``, away from a wall or a neighbour nearer than
+``goal_preferred_clearance_m`` (both reported in the SeedPath artifact).
 """
 
 from __future__ import annotations
