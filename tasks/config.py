@@ -236,16 +236,19 @@ class PlaceObjectConfig(Section):
     anchor: Literal["rect_centre", "centroid"] = "rect_centre"
     """Which xy point of the real object goes over the target: the centre of its minimum-area bounding
     rectangle on the support plane (robust to the one-sided view) or its point centroid."""
-    refine: Literal["visible", "silhouette", "visible+silhouette", "none"] = "visible"
+    refine: Literal["visible", "silhouette", "visible+silhouette", "none"] = "visible+silhouette"
     """``visible``: slide the placement until the camera-visible part of the object's box has its centroid
     on P_obj_gen's (tasks/visible_fit.py; cancels the one-sided clouds' bias towards the camera).
     ``silhouette``: fit the object's box to the goal mask in the image and move part of the way there
-    (tasks/silhouette.py). ``visible+silhouette``: the first, then the second from there (best under
-    large monocular-depth errors: the seed-0 ``hard`` profile). ``none``: the footprint placement as is
-    (the paper)."""
-    silhouette_weight: float = Field(0.5, ge=0, le=1)
-    """Fraction of the silhouette fit's shift applied (1: the silhouette alone; 0.5 averages the two
-    estimates, which measured best on the seed-0 benchmark)."""
+    (tasks/silhouette.py). ``visible+silhouette``: the first, then the second from there. ``none``: the
+    footprint placement as is (the paper)."""
+    silhouette_weight_across: float = Field(0.5, ge=0, le=1)
+    """Fraction of the silhouette fit's shift applied across the scene camera's line of sight (in the
+    support plane): there the goal mask is sharp (1: the silhouette alone)."""
+    silhouette_weight_along: float = Field(0.0, ge=0, le=1)
+    """... and along it, where the silhouette knows the distance only from the object's apparent size and
+    image height, confounded by the editor's size error. 0 trusts the aligned depth there; raise it
+    (0.5) when the monocular depth is poor (the seed-0 ``hard`` profile measured better so)."""
     silhouette_search_m: float = Field(0.08, gt=0, le=0.3)
     """Half-width of the in-plane square searched by the silhouette fit, metres."""
     min_silhouette_iou: float = Field(0.25, ge=0, le=1)

@@ -17,18 +17,19 @@ exactly on the support plane, and its anchor lies over the target in the plane:
 - target: the footprint centre (``grounding="contact"``, the paper) or the centroid of ``P_obj_gen``
   projected on the plane (``grounding="centroid"``, the ablation).
 
-With ``refine: visible`` (default) the placement is then slid over the plane until the part of the
-object's box the scene camera would see has its centroid on ``P_obj_gen``'s (tasks/visible_fit.py):
-both clouds are one-sided, seen from the same camera, so the footprint's bias towards the camera (up
-to half the object's depth in a level view) cancels. On the seed-0 benchmark it measured better than
-the footprint alone and than the silhouette fit, alone or combined with it.
+With ``refine: visible`` the placement is then slid over the plane until the part of the object's box
+the scene camera would see has its centroid on ``P_obj_gen``'s (tasks/visible_fit.py): both clouds
+are one-sided, seen from the same camera, so the footprint's bias towards the camera (up to half the
+object's depth in a level view) cancels.
 
-``refine: visible+silhouette`` runs the silhouette fit below from the visible alignment's answer.
-With ``refine: silhouette`` the object's box is instead slid over the plane until its projected outline
-matches the goal mask best (tasks/silhouette.py): the mask is sharp in the image, while
-``P_obj_gen`` inherits the monocular depth's error along the camera rays. The two estimates have
-different errors (depth warp vs. the editor's size error and a box for the true shape), so the
-placement moves ``silhouette_weight`` of the way from the footprint's answer to the silhouette's.
+With ``refine: silhouette`` the object's box is slid over the plane until its projected outline
+matches the goal mask best (tasks/silhouette.py). ``refine: visible+silhouette`` (default) runs that
+fit from the visible alignment's answer. The two estimates have different errors: across the camera's
+line of sight the mask is sharp, while along it the silhouette knows the distance only from the
+object's apparent size and image height (confounded by the editor's size error) and the aligned depth
+is better. So the fit's shift is applied with one weight across the line of sight and another along
+it (``silhouette_weight_across`` 0.5, ``silhouette_weight_along`` 0 by default); on the seed-0
+benchmark this measured better than either estimate alone or an isotropic blend.
 """
 
 from __future__ import annotations
@@ -76,6 +77,18 @@ def principal_yaw(P: np.ndarray, n: np.ndarray) -> float:
     return a - np.pi if a > np.pi / 2 else a + np.pi if a <= -np.pi / 2 else a
 
 
+def _weighted_along_and_across(shift: np.ndarray, ray: np.ndarray, n: np.ndarray, w_along: float,
+                               w_across: float) -> np.ndarray:
+    """(3,) in-plane ``shift`` scaled by ``w_along`` along the camera ray's projection on the plane of the
+    unit normal ``n`` and by ``w_across`` across it (``ray``: camera to object, world)."""
+    r = ray - (ray @ n) * n
+    if np.linalg.norm(r) < 1e-9:  # looking straight down the normal: no along direction
+        return w_across * shift
+    r /= np.linalg.norm(r)
+    along = (shift @ r) * r
+    return w_along * along + w_across * (shift - along)
+
+
 def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: Masks | None,
                  cfg: PlaceObjectConfig, grounding: str = "contact") -> Placement:
     """Set the real object (P_obj, moved to the gripper) on the footprint; see the module docstring.
@@ -117,7 +130,8 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
                              view.depth, search_m=cfg.silhouette_search_m)
         iou0 = fit.iou_start
         if fit.iou >= cfg.min_silhouette_iou:
-            shift, applied = cfg.silhouette_weight * fit.shift, True
+            shift, applied = _weighted_along_and_across(fit.shift, P_goal.mean(axis=0) - view.T_world_cam[:3, 3], n,
+                                                        cfg.silhouette_weight_along, cfg.silhouette_weight_across), True
             T_world_obj_goal = T_world_obj_goal.copy()
             T_world_obj_goal[:3, 3] += shift
             P_goal = P_goal + shift

@@ -105,3 +105,18 @@ def test_toy_task_end_to_end_through_place_object(tmp_path, prefect_harness, ref
     assert np.linalg.norm(c - gt[:3, 3]) < 0.02
     assert np.linalg.norm(pl.visible_shift) > 0 and pl.silhouette_applied == (refine == "visible+silhouette")
     assert (run / "place_object").is_dir() and any((run / "footprint").glob("*.png"))
+
+
+def test_silhouette_shift_weighted_along_and_across_the_line_of_sight():
+    """The mask is sharp across the camera's line of sight, weak along it: the two parts of the fit's shift
+    get their own weights (the ray's vertical part does not count)."""
+    from tasks.place_object import _weighted_along_and_across
+
+    n = np.array([0.0, 0.0, 1.0])
+    ray = np.array([2.0, 0.0, -1.0])  # looking along +x and down
+    out = _weighted_along_and_across(np.array([0.02, 0.03, 0.0]), ray, n, w_along=0.0, w_across=0.5)
+    np.testing.assert_allclose(out, [0.0, 0.015, 0.0], atol=1e-12)
+    out = _weighted_along_and_across(np.array([0.02, 0.03, 0.0]), ray, n, w_along=1.0, w_across=1.0)
+    np.testing.assert_allclose(out, [0.02, 0.03, 0.0], atol=1e-12)
+    out = _weighted_along_and_across(np.array([0.02, 0.0, 0.0]), np.array([0.0, 0.0, -1.0]), n, 0.0, 0.5)
+    np.testing.assert_allclose(out, [0.01, 0.0, 0.0], atol=1e-12)  # straight down: all of it is across
