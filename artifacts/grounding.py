@@ -235,7 +235,8 @@ class Placement:
     silhouette_iou: float = float("nan")
     """IoU of the placed object's projected outline with the goal mask (after the fit; NaN: not run)."""
     silhouette_iou_start: float = float("nan")
-    """The same before the fit (the footprint placement); NaN when the fit was not run."""
+    """The same before the silhouette fit (after the visible alignment when that ran); NaN without a goal
+    mask."""
     silhouette_applied: bool = False
     """Whether the silhouette fit moved the object (refine: silhouette, and its IoU reached the minimum)."""
     visible_shift: np.ndarray = field(default_factory=lambda: np.zeros(3))

@@ -90,6 +90,7 @@ execute:
     control_hz: 250.0
     arm_hz: 50.0
     arm_ramp: true
+    yaw_rate_feedforward: true
     telemetry_hz: 50.0
     settle_min_s: 1.5
     settle_max_s: 5.0
