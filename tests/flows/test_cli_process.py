@@ -5,7 +5,7 @@ import os
 import subprocess
 import sys
 
-COMMANDS = ("demo", "bench", "run", "sweep", "rerun")
+COMMANDS = ("demo", "bench", "run", "sweep", "rerun", "execute")
 
 
 def _aeroplace(*args, env=None, timeout=240):
