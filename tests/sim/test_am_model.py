@@ -59,3 +59,17 @@ def test_arm_ik_reaches_target_within_limits():
     q = arm_ik(Tb, q, T_far, robot, cfg, iters=60)
     assert (np.all(q >= lims[:, 0] + cfg.ik_limit_margin_rad - 1e-12)
             and np.all(q <= lims[:, 1] - cfg.ik_limit_margin_rad + 1e-12))
+
+
+def test_body_camera_looks_forward_and_down_like_a_zed():
+    import mujoco
+
+    robot = load_robot("tarot650")
+    m = am_world(robot, level_base([0.0, 0.0, 1.5], 0.0))
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_camlight(m, d)  # camera poses are computed here
+    cam = m.camera("zed").id
+    assert m.body_rootid[m.cam_bodyid[cam]] == m.body("am_base").id  # carried by the vehicle
+    view = -d.cam_xmat[cam].reshape(3, 3)[:, 2]  # MuJoCo cameras look along their -z
+    assert view[0] > 0.9 and -0.5 < view[2] < -0.2  # forward, pitched down by the configured 20 deg
