@@ -26,6 +26,8 @@ __all__ = [
     "enu_from_ned",
     "rotation_about_axis",
     "plane_basis",
+    "slerp_batch",
+    "depth_at_points",
 ]
 
 # MuJoCo (and OpenGL) cameras look along -z with y up; OpenCV looks along +z with y down.
@@ -132,6 +134,20 @@ def pixels_from_points(P_cam: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np
     return np.stack([u, v], axis=1), z
 
 
+def depth_at_points(P_world: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, depth: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where world points (N, 3) fall in a depth image (H, W) of the camera ``T_world_cam``: ``inside`` (N,)
+    bool (in front of the camera and within the image), their own z-depth (N,) and the image's depth at
+    their nearest pixel (N,; 0 outside the image, and where the image has no measurement)."""
+    T_cam_world = inv_T(np.asarray(T_world_cam, np.float64))
+    uv, z = pixels_from_points(transform_points(T_cam_world, P_world), K)
+    H, W = depth.shape
+    inside = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < W - 0.5) & (uv[:, 1] >= 0) & (uv[:, 1] < H - 0.5)
+    d = np.zeros(len(z))
+    d[inside] = depth[np.round(uv[inside, 1]).astype(int), np.round(uv[inside, 0]).astype(int)]
+    return inside, z, d
+
+
 def matrix_from_quat_wxyz(q: np.ndarray) -> np.ndarray:
     """Rotation matrix (3, 3) from a quaternion (4,) in wxyz order (normalised first)."""
     q = np.asarray(q, dtype=np.float64)
@@ -218,3 +234,17 @@ def T_ned_from_enu(T_enu_body_flu: np.ndarray) -> np.ndarray:
     out[:3, :3] = _R_ned_enu @ T[:3, :3] @ R_frd_flu
     out[:3, 3] = _R_ned_enu @ T[:3, 3]
     return out
+
+
+def slerp_batch(Ra: np.ndarray, Rb: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """(K, 3, 3) rotations a fraction ``s`` (K,) of the way from ``Ra`` to ``Rb`` (3, 3), along the geodesic."""
+    q0, q1 = quat_wxyz_from_matrix(Ra), quat_wxyz_from_matrix(Rb)
+    if q0 @ q1 < 0:
+        q1 = -q1
+    th = np.arccos(float(np.clip(q0 @ q1, -1.0, 1.0)))
+    s = s[:, None]
+    q = (1 - s) * q0 + s * q1 if th < 1e-6 else (np.sin((1 - s) * th) * q0 + np.sin(s * th) * q1) / np.sin(th)
+    w, x, y, z = (q / np.linalg.norm(q, axis=1, keepdims=True)).T
+    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+                     np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+                     np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)

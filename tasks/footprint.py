@@ -220,19 +220,16 @@ def bottom_occluded(cands: np.ndarray, task: TaskInputs, cfg: FootprintConfig) -
 
     Each candidate is lowered by ``occlusion_probe_m`` and projected into the scene camera; it is hidden
     when the scene depth there is nearer than it by more than ``occlusion_margin_m``."""
-    from artifacts.geometry import pixels_from_points
+    from artifacts.geometry import depth_at_points
 
     sv = task.scene_view
-    T_cam_world = np.linalg.inv(sv.T_world_cam)
-    P = cands - np.array([0.0, 0.0, cfg.occlusion_probe_m])
-    uv, z = pixels_from_points(P @ T_cam_world[:3, :3].T + T_cam_world[:3, 3], task.K)
-    H, W = sv.depth.shape
-    ok = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < W - 0.5) & (uv[:, 1] >= 0) & (uv[:, 1] < H - 0.5)
-    if not ok.any():
+    inside, z, d = depth_at_points(cands - np.array([0.0, 0.0, cfg.occlusion_probe_m]), task.K, sv.T_world_cam,
+                                   sv.depth)
+    if not inside.any():
         return False
-    d = sv.depth[np.round(uv[ok, 1]).astype(int), np.round(uv[ok, 0]).astype(int)]
+    d, z = d[inside], z[inside]
     valid = d > 0  # depth holes say nothing
-    hidden = valid & (d < z[ok] - cfg.occlusion_margin_m)
+    hidden = valid & (d < z - cfg.occlusion_margin_m)
     return bool(valid.any() and hidden.sum() > 0.5 * valid.sum())
 
 

@@ -30,13 +30,13 @@ import numpy as np
 from pydantic import Field
 
 from artifacts.flow import ObjectFlow, SeedPath
-from artifacts.geometry import inv_T, transform_points
+from artifacts.geometry import inv_T, slerp_batch, transform_points
 from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import TaskInputs
 from tasks.config_io import Section
 from tasks.errors import PlanningFailed, UnsafeTrajectory
 from tasks.robot import load_robot
-from tasks.seed_path import FlowWorld, flow_world, interp_poses, slerp_batch, yaw_between
+from tasks.seed_path import FlowWorld, flow_world, interp_poses, yaw_between
 from tasks.time_param import time_stamps
 
 __all__ = ["RefineFlowConfig", "refine_flow", "resample_seed", "dense_check"]

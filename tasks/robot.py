@@ -12,7 +12,7 @@ from artifacts.geometry import make_T, rotation_about_axis
 from tasks.config_io import CONFIG_DIR, Section, read_yaml
 from tasks.errors import ConfigError
 
-__all__ = ["RobotConfig", "list_robots", "load_robot", "robot_config_path", "T_world_ee_from_joints"]
+__all__ = ["RobotConfig", "list_robots", "load_robot", "robot_config_path", "T_world_ee_from_joints", "arm_chain"]
 
 
 
@@ -122,7 +122,17 @@ def T_world_ee_from_joints(T_world_base: np.ndarray, joint_angles: np.ndarray, r
     if q.shape[0] != len(robot.arm.joints):
         raise ValueError(f"joint_angles has {q.shape[0]} values, robot '{robot.name}' "
                          f"has {len(robot.arm.joints)} joints")
+    return arm_chain(T_world_base, q, robot)[0]
+
+
+def arm_chain(T_world_base: np.ndarray, q: np.ndarray,
+              robot: RobotConfig) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
+    """EE pose (4, 4) in the world, and each joint's world axis (3,) and origin (3,) (for the Jacobian)."""
     T = np.asarray(T_world_base, dtype=np.float64) @ make_T(t=robot.arm.T_base_mount_xyz)
+    axes, origins = [], []
     for qi, joint in zip(q, robot.arm.joints):
-        T = T @ make_T(t=joint.origin_xyz) @ make_T(R=rotation_about_axis(np.array(joint.axis), qi))
-    return T @ make_T(t=robot.arm.T_last_ee_xyz)
+        T = T @ make_T(t=joint.origin_xyz)
+        axes.append(T[:3, :3] @ np.asarray(joint.axis, dtype=np.float64))
+        origins.append(T[:3, 3].copy())
+        T = T @ make_T(R=rotation_about_axis(np.asarray(joint.axis, dtype=np.float64), qi))
+    return T @ make_T(t=robot.arm.T_last_ee_xyz), axes, origins

@@ -33,6 +33,7 @@ from artifacts.geometry import (
     matrix_from_quat_wxyz,
     quat_wxyz_from_matrix,
     rotation_about_axis,
+    slerp_batch,
     transform_points,
 )
 from artifacts.grounding import Clouds, Placement
@@ -43,7 +44,7 @@ from tasks.errors import PlanningFailed
 from tasks.robot import load_robot
 
 __all__ = ["SeedPathConfig", "seed_path", "FlowWorld", "flow_world", "Rz", "yaw_between", "support_plane",
-           "slerp", "slerp_batch", "pose_clearance", "object_clearance", "interp_poses"]
+           "pose_clearance", "object_clearance", "interp_poses"]
 
 
 _SEEDED: int | None = None  # the OMPL seed of this process, once set
@@ -180,17 +181,6 @@ def yaw_between(R: np.ndarray, R0: np.ndarray) -> float:
     return float(np.arctan2(M[1, 0] - M[0, 1], M[0, 0] + M[1, 1]))
 
 
-def slerp(R0: np.ndarray, R1: np.ndarray, s: float) -> np.ndarray:
-    """Rotation (3, 3) a fraction ``s`` of the way from ``R0`` to ``R1`` (geodesic)."""
-    q0, q1 = quat_wxyz_from_matrix(R0), quat_wxyz_from_matrix(R1)
-    if q0 @ q1 < 0:
-        q1 = -q1
-    d = float(np.clip(q0 @ q1, -1.0, 1.0))
-    th = np.arccos(d)
-    q = (1 - s) * q0 + s * q1 if th < 1e-6 else (np.sin((1 - s) * th) * q0 + np.sin(s * th) * q1) / np.sin(th)
-    return matrix_from_quat_wxyz(q)
-
-
 def pose_clearance(world: FlowWorld, T: np.ndarray, object_margin: float | None = None) -> float:
     """Smallest (distance - margin) of the carried points at pose ``T`` (4, 4); >= 0 is free, metres."""
     return float(-world.body.violations(world.scene, T, object_margin).max())
@@ -199,20 +189,6 @@ def pose_clearance(world: FlowWorld, T: np.ndarray, object_margin: float | None 
 def object_clearance(world: FlowWorld, T: np.ndarray) -> float:
     """Exact smallest distance of the object's collision points at pose ``T`` (4, 4) to the scene, metres."""
     return float(world.scene.nearest(world.body.world(T)[world.body.kind == 0])[0].min())
-
-
-def slerp_batch(Ra: np.ndarray, Rb: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """(K, 3, 3) rotations a fraction ``s`` (K,) of the way from ``Ra`` to ``Rb`` (3, 3), as seed_path.slerp."""
-    q0, q1 = quat_wxyz_from_matrix(Ra), quat_wxyz_from_matrix(Rb)
-    if q0 @ q1 < 0:
-        q1 = -q1
-    th = np.arccos(float(np.clip(q0 @ q1, -1.0, 1.0)))
-    s = s[:, None]
-    q = (1 - s) * q0 + s * q1 if th < 1e-6 else (np.sin((1 - s) * th) * q0 + np.sin(s * th) * q1) / np.sin(th)
-    w, x, y, z = (q / np.linalg.norm(q, axis=1, keepdims=True)).T
-    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-                     np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-                     np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)
 
 
 def interp_poses(Ta: np.ndarray, Tb: np.ndarray, n: int) -> np.ndarray:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from artifacts.geometry import inv_T, pixels_from_points, plane_basis
+from artifacts.geometry import depth_at_points, plane_basis
 
 __all__ = ["box_surface", "visible_samples", "visible_shift"]
 
@@ -54,14 +54,8 @@ def visible_samples(P: np.ndarray, N: np.ndarray, K: np.ndarray, T_world_cam: np
                     occlusion_margin_m: float = 0.02) -> np.ndarray:
     """(S,) bool: samples ``P`` (S, 3, world) with normals ``N`` that the camera would see: facing it,
     inside the image, and not behind the scene depth (H, W; 0 = no measurement, taken as free)."""
-    o = T_world_cam[:3, 3]
-    facing = np.einsum("ij,ij->i", N, o - P) > 0
-    T_cam_world = inv_T(T_world_cam)
-    uv, z = pixels_from_points(P @ T_cam_world[:3, :3].T + T_cam_world[:3, 3], K)
-    H, W = scene_depth.shape
-    inside = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < W - 0.5) & (uv[:, 1] >= 0) & (uv[:, 1] < H - 0.5)
-    d = np.zeros(len(P))
-    d[inside] = scene_depth[np.round(uv[inside, 1]).astype(int), np.round(uv[inside, 0]).astype(int)]
+    facing = np.einsum("ij,ij->i", N, T_world_cam[:3, 3] - P) > 0
+    inside, z, d = depth_at_points(P, K, T_world_cam, scene_depth)
     hidden = (d > 0) & (d < z - occlusion_margin_m)
     return facing & inside & ~hidden
 

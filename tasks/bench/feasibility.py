@@ -23,6 +23,7 @@ import numpy as np
 
 __all__ = ["Feasibility", "check_task", "main"]
 
+UP = np.array([0.0, 0.0, 1.0])
 DEFAULT_TURNS = (0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0, 90.0, -90.0, 135.0, -135.0, 180.0)
 
 
@@ -35,16 +36,12 @@ class Feasibility:
     """At the unturned goal: ``"am_part|scene_geom"`` pairs too close, empty when it is free."""
 
 
-def _Rz(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def check_task(task_dir, turns_deg=DEFAULT_TURNS, clearance_m: float = 0.03, descent_m: float = 0.10) -> Feasibility:
     """Whether the AM at its nominal arm posture can hold the object at the task's true goal (see module)."""
     import mujoco
+    import yaml
 
-    from artifacts.geometry import inv_T, make_T, quat_wxyz_from_matrix
+    from artifacts.geometry import inv_T, make_T, quat_wxyz_from_matrix, rotation_about_axis
     from tasks.bench.scoring import load_ground_truth
     from tasks.robot import T_world_ee_from_joints, load_robot
     from tasks.sim.am_model import AM_BASE, ARM_JOINTS, FINGER_JOINTS, AMModelConfig, compose_world
@@ -53,8 +50,6 @@ def check_task(task_dir, turns_deg=DEFAULT_TURNS, clearance_m: float = 0.03, des
 
     task_dir = Path(task_dir)
     gt = load_ground_truth(task_dir)
-    import yaml
-
     robot = load_robot(yaml.safe_load((task_dir / "task.yaml").read_text())["robot"])
     spec = load_world_spec(task_dir)
     # The object itself is not checked (it touches its support and the fingers by design): out of the way.
@@ -87,7 +82,7 @@ def check_task(task_dir, turns_deg=DEFAULT_TURNS, clearance_m: float = 0.03, des
             T_ee[2, 3] += dz
             p, yaw = base_target_from_ee(T_ee, T_base_ee)
             d.qpos[qa:qa + 3] = p
-            d.qpos[qa + 3:qa + 7] = quat_wxyz_from_matrix(_Rz(yaw))
+            d.qpos[qa + 3:qa + 7] = quat_wxyz_from_matrix(rotation_about_axis(UP, yaw))
             mujoco.mj_kinematics(m, d)
             for a in am_geoms:
                 for g in scene_geoms:
@@ -97,7 +92,7 @@ def check_task(task_dir, turns_deg=DEFAULT_TURNS, clearance_m: float = 0.03, des
 
     first = None
     for turn in turns_deg:
-        R = _Rz(np.radians(turn)) @ gt.T_world_obj_goal[:3, :3]
+        R = rotation_about_axis(UP, np.radians(turn)) @ gt.T_world_obj_goal[:3, :3]
         hit = blocked(make_T(R, c_goal - R @ c_obj))
         if turn == turns_deg[0]:
             first = hit

@@ -27,8 +27,9 @@ from pydantic import Field
 
 from artifacts.geometry import inv_T, make_T, rotation_about_axis
 from tasks.config_io import Section
+from tasks.robot import arm_chain
 
-__all__ = ["ControllerConfig", "SE3Controller", "arm_fk_chain", "arm_ik", "base_target_from_ee", "yaw_of",
+__all__ = ["ControllerConfig", "SE3Controller", "arm_ik", "base_target_from_ee", "yaw_of",
            "rot_log", "ReferenceTrajectory"]
 
 
@@ -145,19 +146,6 @@ class SE3Controller:
         return f, M, R_d
 
 
-def arm_fk_chain(T_world_base: np.ndarray, q: np.ndarray,
-                 robot) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
-    """EE pose (4, 4) plus each joint's world axis (3,) and origin (3,), same maths as ``tasks.robot``."""
-    T = np.asarray(T_world_base, float) @ make_T(t=robot.arm.T_base_mount_xyz)
-    axes, origins = [], []
-    for qi, j in zip(q, robot.arm.joints):
-        T = T @ make_T(t=j.origin_xyz)
-        axes.append(T[:3, :3] @ np.asarray(j.axis, float))
-        origins.append(T[:3, 3].copy())
-        T = T @ make_T(R=rotation_about_axis(np.asarray(j.axis, float), qi))
-    return T @ make_T(t=robot.arm.T_last_ee_xyz), axes, origins
-
-
 def arm_ik(T_world_base: np.ndarray, q0: np.ndarray, T_world_ee_d: np.ndarray, robot, cfg: ControllerConfig,
            iters: int | None = None) -> np.ndarray:
     """Joint angles (J,) that bring the EE to ``T_world_ee_d`` (4, 4) from the base pose, warm-started at ``q0``.
@@ -172,7 +160,7 @@ def arm_ik(T_world_base: np.ndarray, q0: np.ndarray, T_world_ee_d: np.ndarray, r
     w = cfg.ik_rot_weight
     lam2 = cfg.ik_damping ** 2
     for _ in range(iters or cfg.ik_iters):
-        T, axes, origins = arm_fk_chain(T_world_base, q, robot)
+        T, axes, origins = arm_chain(T_world_base, q, robot)
         e = np.r_[T_world_ee_d[:3, 3] - T[:3, 3], w * rot_log(T_world_ee_d[:3, :3] @ T[:3, :3].T)]
         Jm = np.stack([np.r_[np.cross(a, T[:3, 3] - o), w * a] for a, o in zip(axes, origins)], axis=1)
         dq = Jm.T @ np.linalg.solve(Jm @ Jm.T + lam2 * np.eye(6), e)
@@ -191,22 +179,6 @@ def base_target_from_ee(T_world_ee_d: np.ndarray, T_base_ee_nom: np.ndarray) -> 
     return T_world_ee_d[:3, 3] - rotation_about_axis(np.array([0, 0, 1.0]), yaw) @ T_base_ee_nom[:3, 3], yaw
 
 
-def _quat_from_R(R):
-    from artifacts.geometry import quat_wxyz_from_matrix
-    return quat_wxyz_from_matrix(R)
-
-
-def _slerp(q0, q1, s):
-    d = float(q0 @ q1)
-    if d < 0:
-        q1, d = -q1, -d
-    if d > 0.9995:
-        q = q0 + s * (q1 - q0)
-        return q / np.linalg.norm(q)
-    th = np.arccos(d)
-    return (np.sin((1 - s) * th) * q0 + np.sin(s * th) * q1) / np.sin(th)
-
-
 class ReferenceTrajectory:
     """A time-parameterised EE trajectory resampled on a fine grid, with the coordinated base reference.
 
@@ -217,7 +189,7 @@ class ReferenceTrajectory:
 
     def __init__(self, t: np.ndarray, Ts_world_ee: np.ndarray, T_base_ee_nom: np.ndarray, dt: float = 0.01,
                  smooth_s: float = 0.2, a_max: float = 3.0):
-        from artifacts.geometry import matrix_from_quat_wxyz
+        from artifacts.geometry import slerp_batch
 
         t = np.asarray(t, float)
         self.t0, self.t1 = float(t[0]), float(t[-1])
@@ -225,11 +197,13 @@ class ReferenceTrajectory:
         if self.grid[-1] < self.t1:
             self.grid = np.r_[self.grid, self.t1]
         P = Ts_world_ee[:, :3, 3]
-        Q = np.stack([_quat_from_R(T[:3, :3]) for T in Ts_world_ee])
         self.p_ee = np.stack([np.interp(self.grid, t, P[:, k]) for k in range(3)], axis=1)
         idx = np.clip(np.searchsorted(t, self.grid, side="right") - 1, 0, len(t) - 2)
         s = np.clip((self.grid - t[idx]) / np.maximum(t[idx + 1] - t[idx], 1e-9), 0, 1)
-        self.R_ee = np.stack([matrix_from_quat_wxyz(_slerp(Q[i], Q[i + 1], si)) for i, si in zip(idx, s)])
+        self.R_ee = np.zeros((len(self.grid), 3, 3))
+        for k in np.unique(idx):  # one batched slerp per waypoint segment
+            m = idx == k
+            self.R_ee[m] = slerp_batch(Ts_world_ee[k][:3, :3], Ts_world_ee[k + 1][:3, :3], s[m])
         pb, yaw = zip(*[base_target_from_ee(make_T(R, p), T_base_ee_nom) for R, p in zip(self.R_ee, self.p_ee)])
         self.p_base = np.asarray(pb)
         self.yaw = np.unwrap(np.asarray(yaw))
