@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Feasibility", "check_task", "main"]
+__all__ = ["AMClearance", "Feasibility", "check_task", "main"]
 
 UP = np.array([0.0, 0.0, 1.0])
 DEFAULT_TURNS = (0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0, 90.0, -90.0, 135.0, -135.0, 180.0)
@@ -36,69 +36,101 @@ class Feasibility:
     """At the unturned goal: ``"am_part|scene_geom"`` pairs too close, empty when it is free."""
 
 
+class AMClearance:
+    """The AM's own MuJoCo model in a task's true world, for clearance queries at goal poses.
+
+    Args:
+        spec: world spec (``sim/world.json``; tasks.sim.world).
+        robot: the robot config (tasks.robot.load_robot).
+        T_obj_ee: (4, 4) the grasp, EE in the object frame (rigid while held).
+        c_obj: (3,) the object's true centroid in its own frame (turns are about the vertical through it).
+        clearance_m: AM parts within this distance of a scene geom count as blocked.
+        descent_m: also checked at 0, 1/2 and all of this height above the goal (the final descent).
+    """
+
+    def __init__(self, spec: dict, robot, T_obj_ee: np.ndarray, c_obj, clearance_m: float = 0.03,
+                 descent_m: float = 0.10):
+        import mujoco
+
+        from artifacts.geometry import make_T
+        from tasks.robot import T_world_ee_from_joints
+        from tasks.sim.am_model import AM_BASE, ARM_JOINTS, FINGER_JOINTS, AMModelConfig, compose_world
+        from tasks.sim.world import world_xml
+
+        # The object itself is not checked (it touches its support and the fingers by design): out of the way.
+        xml, assets = world_xml(spec, make_T(t=[50.0, 50.0, -20.0]), free_object=True)
+        m = mujoco.MjModel.from_xml_string(compose_world(xml, robot, AMModelConfig(), np.eye(4)), assets)
+        d = mujoco.MjData(m)
+        base = m.body(AM_BASE).id
+        is_am = m.body_rootid[m.geom_bodyid] == base
+        is_obj = m.geom_bodyid == m.body("object").id
+        fingers = np.isin(m.geom_bodyid, [m.body(f).id for f in FINGER_JOINTS])
+        # Distances pair by pair (mj_geomDistance): contact margins are not honoured by every collider pair.
+        self._am_geoms = np.flatnonzero(is_am & ~fingers)
+        self._scene_geoms = np.flatnonzero(~is_am & ~is_obj)
+        q_nom = np.array(robot.arm.nominal_joint_angles, float)
+        self._T_base_ee = T_world_ee_from_joints(np.eye(4), q_nom, robot)
+        self._qa = m.jnt_qposadr[m.body_jntadr[base]]
+        for name, q in zip(ARM_JOINTS, q_nom):
+            d.qpos[m.jnt_qposadr[m.joint(name).id]] = q
+        self._names = [m.geom(i).name or f"geom{i}" for i in range(m.ngeom)]
+        self._m, self._d = m, d
+        self.T_obj_ee = np.asarray(T_obj_ee, float)
+        self.c_obj = np.asarray(c_obj, float)
+        self.clearance_m, self.descent_m = float(clearance_m), float(descent_m)
+
+    def blocked(self, T_world_obj_goal: np.ndarray) -> list[str]:
+        """``"am_part|scene_geom"`` pairs closer than the clearance with the object at the goal or above it."""
+        import mujoco
+
+        from artifacts.geometry import quat_wxyz_from_matrix, rotation_about_axis
+        from tasks.sim.controllers import base_target_from_ee
+
+        m, d, qa, out = self._m, self._d, self._qa, set()
+        for dz in np.linspace(0.0, self.descent_m, 3):
+            T_ee = T_world_obj_goal @ self.T_obj_ee
+            T_ee[2, 3] += dz
+            p, yaw = base_target_from_ee(T_ee, self._T_base_ee)
+            d.qpos[qa:qa + 3] = p
+            d.qpos[qa + 3:qa + 7] = quat_wxyz_from_matrix(rotation_about_axis(UP, yaw))
+            mujoco.mj_kinematics(m, d)
+            for a in self._am_geoms:
+                for g in self._scene_geoms:
+                    if mujoco.mj_geomDistance(m, d, int(a), int(g), self.clearance_m, None) < self.clearance_m:
+                        out.add(f"{self._names[a]}|{self._names[g]}")
+        return sorted(out)
+
+    def check(self, T_world_obj_goal: np.ndarray, turns_deg=DEFAULT_TURNS) -> Feasibility:
+        """The first turn of the goal (about the vertical through the centroid) at which the AM is clear."""
+        from artifacts.geometry import make_T, rotation_about_axis
+
+        c_goal = T_world_obj_goal[:3, :3] @ self.c_obj + T_world_obj_goal[:3, 3]
+        first = None
+        for turn in turns_deg:
+            R = rotation_about_axis(UP, np.radians(turn)) @ T_world_obj_goal[:3, :3]
+            hit = self.blocked(make_T(R, c_goal - R @ self.c_obj))
+            if first is None:
+                first = hit
+            if not hit:
+                return Feasibility(True, float(turn), ", ".join(first))
+        return Feasibility(False, None, ", ".join(first or []))
+
+
 def check_task(task_dir, turns_deg=DEFAULT_TURNS, clearance_m: float = 0.03, descent_m: float = 0.10) -> Feasibility:
     """Whether the AM at its nominal arm posture can hold the object at the task's true goal (see module)."""
-    import mujoco
     import yaml
 
-    from artifacts.geometry import inv_T, make_T, quat_wxyz_from_matrix, rotation_about_axis
+    from artifacts.geometry import inv_T
     from tasks.bench.scoring import load_ground_truth
-    from tasks.robot import T_world_ee_from_joints, load_robot
-    from tasks.sim.am_model import AM_BASE, ARM_JOINTS, FINGER_JOINTS, AMModelConfig, compose_world
-    from tasks.sim.controllers import base_target_from_ee
-    from tasks.sim.world import load_world_spec, world_xml
+    from tasks.robot import load_robot
+    from tasks.sim.world import load_world_spec
 
     task_dir = Path(task_dir)
     gt = load_ground_truth(task_dir)
     robot = load_robot(yaml.safe_load((task_dir / "task.yaml").read_text())["robot"])
-    spec = load_world_spec(task_dir)
-    # The object itself is not checked (it touches its support and the fingers by design): out of the way.
-    xml, assets = world_xml(spec, make_T(t=[50.0, 50.0, -20.0]), free_object=True)
-    m = mujoco.MjModel.from_xml_string(compose_world(xml, robot, AMModelConfig(), np.eye(4)), assets)
-    d = mujoco.MjData(m)
-    base = m.body(AM_BASE).id
-    root = m.body_rootid[m.geom_bodyid]
-    is_am = root == base
-    is_obj = m.geom_bodyid == m.body("object").id
-    fingers = np.isin(m.geom_bodyid, [m.body(f).id for f in FINGER_JOINTS])
-    # Distances pair by pair (mj_geomDistance): contact margins are not honoured by every collider pair.
-    am_geoms = np.flatnonzero(is_am & ~fingers)
-    scene_geoms = np.flatnonzero(~is_am & ~is_obj)
-    q_nom = np.array(robot.arm.nominal_joint_angles, float)
-    T_base_ee = T_world_ee_from_joints(np.eye(4), q_nom, robot)
-    jb = m.body_jntadr[base]
-    qa = m.jnt_qposadr[jb]
-    for name, q in zip(ARM_JOINTS, q_nom):
-        d.qpos[m.jnt_qposadr[m.joint(name).id]] = q
-    names = [m.geom(i).name or f"geom{i}" for i in range(m.ngeom)]
     T_obj_ee = inv_T(gt.T_world_obj_view) @ gt.T_world_ee_grasp  # the grasp is rigid
-    c_obj = np.asarray(gt.true_centroid_obj, float)
-    c_goal = gt.T_world_obj_goal[:3, :3] @ c_obj + gt.T_world_obj_goal[:3, 3]
-
-    def blocked(T_goal: np.ndarray) -> list[str]:
-        out = set()
-        for dz in np.linspace(0.0, descent_m, 3):
-            T_ee = T_goal @ T_obj_ee
-            T_ee[2, 3] += dz
-            p, yaw = base_target_from_ee(T_ee, T_base_ee)
-            d.qpos[qa:qa + 3] = p
-            d.qpos[qa + 3:qa + 7] = quat_wxyz_from_matrix(rotation_about_axis(UP, yaw))
-            mujoco.mj_kinematics(m, d)
-            for a in am_geoms:
-                for g in scene_geoms:
-                    if mujoco.mj_geomDistance(m, d, int(a), int(g), clearance_m, None) < clearance_m:
-                        out.add(f"{names[a]}|{names[g]}")
-        return sorted(out)
-
-    first = None
-    for turn in turns_deg:
-        R = rotation_about_axis(UP, np.radians(turn)) @ gt.T_world_obj_goal[:3, :3]
-        hit = blocked(make_T(R, c_goal - R @ c_obj))
-        if turn == turns_deg[0]:
-            first = hit
-        if not hit:
-            return Feasibility(True, float(turn), ", ".join(first))
-    return Feasibility(False, None, ", ".join(first or []))
+    am = AMClearance(load_world_spec(task_dir), robot, T_obj_ee, gt.true_centroid_obj, clearance_m, descent_m)
+    return am.check(np.asarray(gt.T_world_obj_goal, float), turns_deg)
 
 
 def main(argv: list[str] | None = None) -> int:

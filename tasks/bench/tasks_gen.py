@@ -142,8 +142,12 @@ def _region_variants(rng, cls: str, sc: dict, r_obj: float, obj_h: float) -> lis
     return out
 
 
-def _sample_goal(rng, spec, sc, obj, support, shape, tries=60):
-    """An upright rest pose whose centroid lies in ``shape`` and whose footprint fits the support, or None."""
+def _sample_goal(rng, spec, sc, obj, support, shape, tries=60, reachable=None, max_unreachable=8):
+    """An upright rest pose whose centroid lies in ``shape`` and whose footprint fits the support, or None.
+
+    ``reachable(T_world_obj) -> bool``, when given, must also accept it (the AM can serve it); after
+    ``max_unreachable`` refusals the support is given up (a board the rotors cannot get under stays so).
+    """
     s = sc["supports"][support]
     c = obj.true_centroid_obj()
     lo, hi = obj.bounds()
@@ -164,8 +168,18 @@ def _sample_goal(rng, spec, sc, obj, support, shape, tries=60):
             continue
         T = make_T(rotation_about_axis(np.array([0, 0, 1.0]), yaw), [oxy[0], oxy[1], s["z"]])
         if contacts_ok(spec, T):
-            return T
+            if reachable is None or reachable(T):
+                return T
+            max_unreachable -= 1
+            if max_unreachable <= 0:
+                return None
     return None
+
+
+SHELF_REACH_CLEARANCE_M = 0.05
+"""Shelf goals are drawn where the AM itself (body, rotors, arm at its nominal posture) stays this far
+from the scene at the goal and on the descent above it, at some turn the planner may take: 2 cm more
+than the feasibility check's margin, for tracking error (tasks.bench.feasibility)."""
 
 
 def grasp_point_obj(obj) -> np.ndarray:
@@ -212,9 +226,18 @@ def sample_task(seed: int, plan: dict, sc: dict, robot_name: str = "tarot650") -
     obj = get_object(plan["object"])
     r_obj = object_radius(obj)
     spec = {"version": 1, "scene": sc, "object": {"id": obj.id}}
+    am = reachable = None
+    if plan["class"] == "shelf":
+        from tasks.bench.feasibility import AMClearance
+
+        # Boards the rotors cannot get under are common: only goals the AM can serve are drawn. The grasp
+        # is drawn later (checked again below); which way it faces the object is one of the checked turns.
+        T_ee_g, _, _ = _top_grasp(np.random.default_rng(0), obj, np.eye(4), robot)
+        am = AMClearance(spec, robot, T_ee_g, obj.true_centroid_obj(), clearance_m=SHELF_REACH_CLEARANCE_M)
+        reachable = lambda T: am.check(T).feasible  # noqa: E731
     T_goal = variant = None
     for variant in _region_variants(rng, plan["class"], sc, r_obj, obj.height):
-        T_goal = _sample_goal(rng, spec, sc, obj, variant[0], variant[1])
+        T_goal = _sample_goal(rng, spec, sc, obj, variant[0], variant[1], reachable=reachable)
         if T_goal is not None:
             break
     if T_goal is None:
@@ -240,6 +263,10 @@ def sample_task(seed: int, plan: dict, sc: dict, robot_name: str = "tarot650") -
                           np.asarray(cam["target"]) + rng.uniform(-0.04, 0.04, 3))
 
     T_ee_grasp, T_base_grasp, q_grasp = _top_grasp(rng, obj, T_view, robot)
+    if am is not None:
+        am.T_obj_ee = inv_T(T_view) @ T_ee_grasp
+        if not am.check(T_goal).feasible:
+            return None
     # Start: hovering 0.6-1.2 m from the goal on the viewer's side, facing it, above everything near it.
     tops = _scene_tops(sc)
     g = T_goal[:3, 3]

@@ -22,3 +22,48 @@ def test_main_writes_each_task_and_refuses_bad_usage(small_bench, tmp_path, caps
     assert len(res) == 4 and all(set(v) == {"feasible", "turn_deg", "blocked_by"} for v in res.values())
     assert "all: " in capsys.readouterr().out
     assert main([str(tmp_path / "missing")]) == 2
+
+
+def test_generated_shelf_goal_is_one_the_am_can_serve(small_bench):
+    from tasks.bench.tasks_gen import SHELF_REACH_CLEARANCE_M
+
+    out, _ = small_bench
+    shelf = next(p for p in sorted(out.iterdir()) if p.name.endswith("_shelf"))
+    assert check_task(shelf, clearance_m=SHELF_REACH_CLEARANCE_M).feasible
+
+
+def test_rotors_do_not_fit_under_a_board_but_serve_the_top_of_the_unit():
+    """The generator's reach check refuses every goal on the bottom board and accepts one on the top."""
+    import numpy as np
+
+    from tasks.bench.feasibility import AMClearance
+    from tasks.bench.regions import tabletop_shape
+    from tasks.bench.tasks_gen import SHELF_REACH_CLEARANCE_M, _sample_goal, _top_grasp
+    from tasks.robot import load_robot
+    from tasks.sim.objects import get_object
+    from tasks.sim.scenes import N_TABLE_SCENES, make_scene
+
+    sc = make_scene(0, N_TABLE_SCENES)
+    obj, robot = get_object("yellow_can"), load_robot("tarot650")
+    spec = {"version": 1, "scene": sc, "object": {"id": obj.id}}
+    T_ee, _, _ = _top_grasp(np.random.default_rng(0), obj, np.eye(4), robot)
+    am = AMClearance(spec, robot, T_ee, obj.true_centroid_obj(), clearance_m=SHELF_REACH_CLEARANCE_M)
+    refused = []
+
+    def reachable(T):
+        ok = am.check(T).feasible
+        refused.append(not ok)
+        return ok
+
+    sup = sc["supports"]
+    levels = sorted((k for k, v in sup.items() if v["kind"] == "shelf"), key=lambda k: sup[k]["z"])
+    for name, expect in ((levels[0], False), (levels[-1], True)):
+        s = sup[name]
+        refused.clear()
+        T = _sample_goal(np.random.default_rng(1), spec, sc, obj, name, tabletop_shape(s["rect"], "whole", 0.02),
+                         reachable=reachable, max_unreachable=4)
+        assert (T is not None) == expect, name
+        if not expect:
+            assert refused == [True] * 4  # given up after four refusals
+        else:
+            assert abs(T[2, 3] - s["z"]) < 1e-9
