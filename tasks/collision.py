@@ -358,7 +358,7 @@ def am_envelope_ee(robot: RobotConfig, spacing: float) -> np.ndarray:
 
 def carried_body(P_obj_grip: np.ndarray, T_world_obj_grip: np.ndarray, T_world_ee: np.ndarray, robot: RobotConfig,
                  voxel_m: float, max_points: int, clearance_m: float, envelope: str, envelope_clearance_m: float,
-                 envelope_spacing_m: float = 0.05, object_model: str = "box") -> CarriedBody:
+                 envelope_spacing_m: float = 0.035, object_model: str = "box") -> CarriedBody:
     """The collision points carried with the object, in the object frame.
 
     ``object_model``: ``box`` adds the surface of the object's bounding box (minimum-area rectangle in the

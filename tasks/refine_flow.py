@@ -60,6 +60,8 @@ class RefineFlowConfig(Section):
     """Carried collision model besides the object (as seed_path's)."""
     envelope_clearance_m: float = Field(0.03, ge=0)
     """Gripper and AM envelope clearance, metres (as seed_path's)."""
+    envelope_spacing_m: float = Field(0.035, gt=0, le=0.1)
+    """Spacing of the envelope's sample points, metres (as seed_path's)."""
     object_model: Literal["box", "cloud"] = "box"
     """The object's collision points (as seed_path's)."""
     collision_voxel_m: float = Field(0.015, gt=0)
@@ -438,7 +440,7 @@ def refine_flow(seed: SeedPath, placement: Placement, clouds: Clouds, task: Task
     world = flow_world(placement, clouds, task, cfg.clearance_m, cfg.envelope, cfg.envelope_clearance_m,
                        cfg.collision_voxel_m, cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m,
                        extra_flag_m=cfg.activation_m + 0.01, region_poses=Ts0, region_grow_m=0.1, preview=False,
-                       object_model=cfg.object_model)
+                       object_model=cfg.object_model, envelope_spacing_m=cfg.envelope_spacing_m)
     prob = _Problem(world, Ts0, n_esc, cfg.descent_waypoints, cfg)
     y, iters, converged = _scp(prob)
     Ts = prob.poses(y)

@@ -73,6 +73,10 @@ class SeedPathConfig(Section):
     gripper only, or nothing."""
     envelope_clearance_m: float = Field(0.03, ge=0)
     """Smallest distance of the gripper and AM envelope to the scene, metres (sample gaps added on top)."""
+    envelope_spacing_m: float = Field(0.035, gt=0, le=0.1)
+    """Spacing of the envelope's sample points, metres. Each sample's margin grows with it (0.71 x spacing
+    covers the gaps), so coarser samples are faster but keep the rotors further from walls: at 0.05 the
+    rotors needed 8 cm to a wall, more than some top-shelf goals leave."""
     object_model: Literal["box", "cloud"] = "box"
     """The object's collision points: its cloud plus the surface of its bounding box (``box``: the object
     view saw one side, and a hidden side against a tray wall is still the object), or the cloud alone."""
@@ -143,7 +147,8 @@ def support_plane(placement: Placement) -> tuple[np.ndarray, float]:
 def flow_world(placement: Placement, clouds: Clouds, task: TaskInputs, clearance_m: float, envelope: str,
                envelope_clearance_m: float, voxel_m: float, max_points: int, support_grow_m: float,
                grid_res_m: float, extra_flag_m: float = 0.06, region_poses: np.ndarray | None = None,
-               region_grow_m: float = 0.05, preview: bool = True, object_model: str = "box") -> FlowWorld:
+               region_grow_m: float = 0.05, preview: bool = True, object_model: str = "box",
+               envelope_spacing_m: float = 0.035) -> FlowWorld:
     """Scene index (without the goal's support patch) and carried body of a placement.
 
     ``region_poses`` (K, 4, 4): object poses the queries will be near; the scene index then holds the scene
@@ -152,7 +157,7 @@ def flow_world(placement: Placement, clouds: Clouds, task: TaskInputs, clearance
     n, h = support_plane(placement)
     body = carried_body(placement.P_obj_grip, placement.T_world_obj_grip, placement.T_world_ee,
                         load_robot(task.robot), voxel_m, max_points, clearance_m, envelope, envelope_clearance_m,
-                        object_model=object_model)
+                        envelope_spacing_m=envelope_spacing_m, object_model=object_model)
     # The goal may be turned about the support normal (goal_yaw_search_deg): the support under every turned
     # footprint is the object's own, so the patch is that of the footprint swept through a full turn.
     P_goal = np.asarray(placement.P_obj_goal, np.float64)
@@ -407,7 +412,7 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
     world = flow_world(placement, clouds, task, cfg.clearance_m, cfg.envelope, cfg.envelope_clearance_m,
                        cfg.collision_voxel_m, cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m,
                        extra_flag_m=0.005,  # validity needs exact distances only up to the largest margin
-                       region_poses=region, object_model=cfg.object_model)
+                       region_poses=region, object_model=cfg.object_model, envelope_spacing_m=cfg.envelope_spacing_m)
     n = world.normal
     body, step, yw = world.body, cfg.check_resolution_m, cfg.yaw_weight_m
     reasons = []

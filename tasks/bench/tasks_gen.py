@@ -3,7 +3,9 @@
 Everything is drawn from ``np.random.default_rng([seed, 1, task_index])`` so tasks are independent and
 reproducible. Poses: ``T_world_obj`` with the object frame of tasks.sim.objects (origin bottom-centre,
 z up), so an upright rest on a support at height z is ``[Rz(yaw) | (x, y, z)]``; it is then verified
-collision-free in MuJoCo (``contacts_ok``) before it is accepted.
+collision-free in MuJoCo (``contacts_ok``) before it is accepted. Shelf goals must also be ones the AM
+can serve (``SHELF_REACH_CLEARANCE_M``, checked with its own model): a benchmark task the robot cannot
+physically do would measure the robot, not the method.
 """
 
 from __future__ import annotations
