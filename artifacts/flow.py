@@ -54,7 +54,7 @@ class SeedPath:
 class ObjectFlow:
     """``refine_flow``: the object flow P[T, N, 3] and the end-effector trajectory realising it."""
 
-    SCHEMA = "2"
+    SCHEMA = "3"
 
     P: np.ndarray
     """(T, N, 3) float64 world metres: object points at each time step."""
@@ -84,6 +84,9 @@ class ObjectFlow:
     """(K, 3) float64 world metres: the seed path's object origins (for the preview)."""
     P_world_preview: np.ndarray
     """(M, 3) float64 world metres: the scene cloud downsampled to 3 cm (at most 4000 points), for previews only."""
+    envelope_unobserved_fraction: float = 0.0
+    """Fraction of the AM envelope's samples, at the waypoints within ``unobserved_radius_m`` of the goal,
+    outside the scene camera's field of view: there an obstacle is unseen and the clearance unchecked."""
 
     def previews(self) -> dict[str, np.ndarray]:
         return {"flow": path_views(self.P_world_preview, [(self.p_seed, (40, 90, 255)),

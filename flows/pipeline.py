@@ -36,7 +36,7 @@ DEFAULT = register_pipeline(Pipeline("default", (
     Stage("seed_path", seed_path, inputs=("place_object", "lift_clouds", "load_task"), config=("seed_path",),
           version="6"),
     Stage("refine_flow", refine_flow, inputs=("seed_path", "place_object", "lift_clouds", "load_task"),
-          config=("refine_flow",), version="6"),
+          config=("refine_flow",), version="7"),
     # The simulator is "reality": it reads the task folder's true world (sim/world.json), never the truth
     # the scorers read, so it takes the folder itself as an input.
     Stage("execute", execute, inputs=("refine_flow", "load_task", SOURCE), config=("execute",), version="4"),

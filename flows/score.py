@@ -80,6 +80,8 @@ def score_run(task_dir: Path, store: RunStore, refs: dict[str, dict]) -> dict[st
         "grounding_error_cm": None,
         "placed_in_goal_region": None,
         "flow_valid": _field(store, "refine_flow", "flow_valid") if "refine_flow" in refs else None,
+        "envelope_unobserved_fraction": (_field(store, "refine_flow", "envelope_unobserved_fraction")
+                                         if "refine_flow" in refs else None),
         "flow_success": None,
         "placement_success": _field(store, "execute", "success") if "execute" in refs else None,
     }

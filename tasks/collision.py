@@ -425,3 +425,19 @@ def support_patch_mask(P_world: np.ndarray, P_obj_goal: np.ndarray, normal: np.n
     _, d2 = nns.knn_search(o3d.core.Tensor(flat(P_world[cand])), 1)
     out[cand[np.sqrt(d2.numpy()[:, 0]) <= grow_m]] = True
     return out
+
+
+def unobserved_fraction(body: CarriedBody, Ts_world_obj: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
+                        image_hw: tuple[int, int]) -> float:
+    """Fraction of the AM envelope's samples (``body.kind == 2``) at the poses ``Ts_world_obj`` (K, 4, 4) that
+    lie outside the camera's field of view (image ``image_hw`` = (H, W) px, intrinsics ``K``, pose
+    ``T_world_cam``): space the scene view never observed, where the planner cannot see an obstacle (0 when
+    the body has no envelope)."""
+    from artifacts.geometry import depth_at_points
+
+    E = body.P_obj[body.kind == 2]
+    if not len(E) or not len(Ts_world_obj):
+        return 0.0
+    P = (E @ np.swapaxes(Ts_world_obj[:, :3, :3], 1, 2) + Ts_world_obj[:, None, :3, 3]).reshape(-1, 3)
+    inside, _, _ = depth_at_points(P, K, T_world_cam, np.zeros(image_hw, np.float32))
+    return float(1.0 - inside.mean())

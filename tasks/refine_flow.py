@@ -33,6 +33,7 @@ from artifacts.flow import ObjectFlow, SeedPath
 from artifacts.geometry import inv_T, slerp_batch, transform_points
 from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import TaskInputs
+from tasks.collision import unobserved_fraction
 from tasks.config_io import Section
 from tasks.errors import PlanningFailed, UnsafeTrajectory
 from tasks.robot import load_robot
@@ -62,6 +63,8 @@ class RefineFlowConfig(Section):
     """Gripper and AM envelope clearance, metres (as seed_path's)."""
     envelope_spacing_m: float = Field(0.035, gt=0, le=0.1)
     """Spacing of the envelope's sample points, metres (as seed_path's)."""
+    unobserved_radius_m: float = Field(0.3, gt=0)
+    """Waypoints whose object origin is within this of the goal count for ``envelope_unobserved_fraction``."""
     object_model: Literal["box", "cloud"] = "box"
     """The object's collision points (as seed_path's)."""
     collision_voxel_m: float = Field(0.015, gt=0)
@@ -466,6 +469,11 @@ def refine_flow(seed: SeedPath, placement: Placement, clouds: Clouds, task: Task
     P = np.einsum("kij,nj->kni", Ts[:, :3, :3], P_o) + Ts[:, None, :3, 3]
     P[0], P[-1] = placement.P_obj_grip, transform_points(T_goal @ inv_T(placement.T_world_obj_goal),
                                                           placement.P_obj_goal)
+    # Near the goal the AM flies close to the scene; what the scene view did not see there (a wall above a
+    # top shelf, outside the frame) the planner could not avoid: the flow is only as safe as the view.
+    near = np.linalg.norm(Ts[:, :3, 3] - T_goal[:3, 3], axis=1) <= cfg.unobserved_radius_m
+    unobserved = unobserved_fraction(world.body, Ts[near], task.K, task.scene_view.T_world_cam,
+                                     task.scene_view.depth.shape)
     dt = np.diff(t)
     V = np.vstack([np.zeros(3), np.diff(Ts[:, :3, 3], axis=0) / dt[:, None], np.zeros(3)])
     tau = np.r_[dt[0] / 2, 0.5 * (dt[:-1] + dt[1:]), dt[-1] / 2]
@@ -474,4 +482,4 @@ def refine_flow(seed: SeedPath, placement: Placement, clouds: Clouds, task: Task
                       smoothness_cost=float(((acc ** 2).sum(axis=1) * tau).sum()), n_iterations=iters,
                       solver=cfg.solver, converged=bool(converged), flow_valid=bool(worst <= cfg.dense_tol_m),
                       n_fixed_start=n_esc, n_descent=cfg.descent_waypoints, p_seed=seed.Ts_world_obj[:, :3, 3],
-                      P_world_preview=seed.P_world_preview)
+                      P_world_preview=seed.P_world_preview, envelope_unobserved_fraction=unobserved)

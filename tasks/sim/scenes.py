@@ -248,11 +248,14 @@ def _shelf_scene(rng, sc):
             if kind == "box" and k < n - 1 and gap < 0.3:
                 kind = "jar"
             _ref_object(rng, sc, f"clutter_{k}_{i}", cols[(3 * k + i) % len(cols)], kind, f"shelf_{k}")
-    # Far enough to frame the whole unit with fovy ~55 deg: distance ~ 1.1 x its larger side.
-    # The top shelf holds objects up to ~0.25 m tall, so frame the unit plus that much above it.
-    dist = 0.95 * max(W + 0.1, top + 0.4) + float(rng.uniform(0.05, 0.25))
+    # Far enough to frame the whole unit with fovy ~55 deg: distance ~ 1.1 x its larger side. Above the
+    # top shelf the view must also hold the space the AM flies in to set an object down there (its rotors
+    # pass 0.6-0.75 m above the board, beside the wall): the planner can only avoid what the view saw.
+    above = 0.8
+    dist = 0.95 * max(W + 0.1, top + above) + float(rng.uniform(0.05, 0.25))
     sc["camera"] = {"eye": [cx + float(rng.uniform(-0.25, 0.25)), cy - D / 2 - dist,
-                            float((top + 0.3) * 0.5 + rng.uniform(0.3, 0.5))], "target": [cx, cy, (top + 0.3) * 0.5]}
+                            float((top + above) * 0.5 + rng.uniform(0.3, 0.5))],
+                    "target": [cx, cy, (top + above) * 0.5]}
     return cx, cy, y_back
 
 

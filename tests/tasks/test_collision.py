@@ -127,3 +127,25 @@ def test_finer_envelope_samples_let_the_rotors_closer_to_a_wall_and_still_keep_t
             E = body.P_obj[body.kind == 2]  # object frame == world here
             hit = (idx.distances(E) < body.margins[body.kind == 2]).any()
             assert hit == expect, (gap, spacing)
+
+
+def test_unobserved_fraction_counts_the_envelope_outside_the_scene_view():
+    """A camera 3 m back sees the AM whole; pointed down at the floor in front of it, it sees none of it."""
+    from artifacts.geometry import make_T
+    from tasks.collision import unobserved_fraction
+    from tasks.sim.render import look_at
+
+    rng = np.random.default_rng(0)
+    robot = load_robot("tarot650")
+    P_o, _ = box_surface((-0.04, -0.04, -0.05), (0.04, 0.04, 0.05), 0.005, rng)
+    T_ee = np.eye(4)
+    T_ee[:3, :3] = [[0, 0, 1], [0, 1, 0], [-1, 0, 0]]
+    body = carried_body(P_o, np.eye(4), T_ee, robot, 0.015, 128, 0.02, "full", 0.03)
+    K = np.array([[460.0, 0, 320], [0, 460.0, 240], [0, 0, 1]])
+    Ts = np.stack([make_T(t=[0, 0, z]) for z in (0.0, 0.05, 0.1)])
+    whole = look_at(np.array([0.0, -3.0, 0.4]), np.array([0.0, 0.0, 0.3]))
+    floor = look_at(np.array([0.0, -3.0, 0.4]), np.array([0.0, -2.0, -1.0]))
+    assert unobserved_fraction(body, Ts, K, whole, (480, 640)) == 0.0
+    assert unobserved_fraction(body, Ts, K, floor, (480, 640)) == 1.0
+    no_env = carried_body(P_o, np.eye(4), T_ee, robot, 0.015, 128, 0.02, "gripper", 0.03)
+    assert unobserved_fraction(no_env, Ts, K, floor, (480, 640)) == 0.0

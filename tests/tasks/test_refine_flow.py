@@ -147,3 +147,23 @@ def test_dense_check_bounds_match_checking_every_pose(solved):
         assert worst >= ref_worst - 1e-9 and (worst > c.dense_tol_m) == (ref_worst > c.dense_tol_m)
         if ref_worst > 0:
             assert worst == pytest.approx(ref_worst, abs=1e-9)  # a violation is reported exactly
+
+
+def test_flow_near_the_goal_outside_the_scene_view_is_measured():
+    """``envelope_unobserved_fraction``: the AM envelope near the goal against the scene camera's field of
+    view; none of it is seen with the camera turned away, all of it from 4 m back."""
+    import dataclasses
+
+    from tasks.sim.render import look_at
+
+    pl, cl, task = gap_case(512)
+    sp = seed_path(pl, cl, task, SeedPathConfig())
+    goal = pl.T_world_obj_goal[:3, 3]
+    K = np.array([[460.0, 0, 320], [0, 460.0, 240], [0, 0, 1]])  # the case's own camera is a 4 x 4 px dummy
+    fractions = []
+    eye = goal + [0.0, -4.0, 0.8]
+    for target in (goal + [0.0, 0.0, 0.3], goal - [0, 5.0, 0]):
+        view = dataclasses.replace(task.scene_view, T_world_cam=look_at(eye, target), depth=np.zeros((480, 640)))
+        fl = refine_flow(sp, pl, cl, dataclasses.replace(task, K=K, scene_view=view), RefineFlowConfig())
+        fractions.append(fl.envelope_unobserved_fraction)
+    assert fractions == [0.0, 1.0]
