@@ -178,10 +178,12 @@ def _sample_goal(rng, spec, sc, obj, support, shape, tries=60, reachable=None, m
     return None
 
 
-SHELF_REACH_CLEARANCE_M = 0.05
+SHELF_REACH_CLEARANCE_M = 0.09
 """Shelf goals are drawn where the AM itself (body, rotors, arm at its nominal posture) stays this far
-from the scene at the goal and on the descent above it, at some turn the planner may take: 2 cm more
-than the feasibility check's margin, for tracking error (tasks.bench.feasibility)."""
+from the scene at the goal and on the descent above it, at some turn the planner may take
+(tasks.bench.feasibility). The planner keeps its sampled envelope 7 cm from the scene cloud (3 cm
+clearance, the samples' gaps and the rotor slab), and its goal is off by the grounding error (1-2 cm):
+at 5 cm, 4 of 23 seed-0 top-shelf goals were refused by the planner although the true AM cleared."""
 
 
 def grasp_point_obj(obj) -> np.ndarray:
