@@ -27,11 +27,14 @@ segment:
   plane_dist_m: 0.01
   plane_max_tilt_deg: 20.0
   plane_iterations: 300
+  plane_refits: 5
   above_plane_m: 0.005
   max_object_height_m: 0.35
   max_object_extent_m: 0.40
   max_planes: 4
   min_area_px: 30
+  thin_above_m: 0.002
+  thin_noise_factor: 4.0
   grabcut_iterations: 3
   change_threshold: 25.0
   change_min_threshold: 8.0

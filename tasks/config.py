@@ -81,6 +81,8 @@ class SegmentConfig(Section):
     """The support plane's normal must lie within this angle of world +z, degrees."""
     plane_iterations: int = Field(300, ge=10)
     """RANSAC iterations of the support-plane fit."""
+    plane_refits: int = Field(5, ge=1)
+    """Least-squares refits of the support plane, each on the previous fit's inliers."""
     above_plane_m: float = Field(0.005, gt=0)
     """Object-view pixels more than this above the support plane are object candidates, metres."""
     max_object_height_m: float = Field(0.35, gt=0)
@@ -91,6 +93,10 @@ class SegmentConfig(Section):
     """Near-horizontal planes tried as the object's support (floor, stand top, ...), found one after another."""
     min_area_px: int = Field(30, ge=1)
     """Connected components smaller than this (pixels) are ignored, in both images."""
+    thin_above_m: float = Field(0.002, gt=0)
+    """Around the object, parts this high above the locally refitted support still join it (thin plates), metres."""
+    thin_noise_factor: float = Field(4.0, gt=0)
+    """... and at least this many times that local support's depth noise (robust sigma) above it."""
     grabcut_iterations: int = Field(3, ge=0)
     """cv2.grabCut iterations refining the depth mask by colour (0 disables the refinement)."""
     change_threshold: float = Field(25.0, gt=0)

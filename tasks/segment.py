@@ -50,12 +50,20 @@ def fit_support_plane(P_world: np.ndarray, cfg: SegmentConfig, rng: np.random.Ge
             best, best_count = i, count
     if best is None or best_count < 3:
         raise SegmentationFailed("no near-horizontal support plane found in the object view depth")
-    # Least-squares refit on the inliers (the sample model comes from three points only).
-    inl = sample[np.abs(sample @ n[best] - a[best] @ n[best]) < cfg.plane_dist_m]
-    centre = inl.mean(axis=0)
-    normal = np.linalg.svd(inl - centre, full_matrices=False)[2][-1]
-    normal *= np.sign(normal[2] + 1e-12)
-    return normal, float(normal @ centre)
+    # Least-squares refit on the inliers (the sample model comes from three points only), repeated on the
+    # refitted model's inliers: three nearby points give a model tilted by a degree or so, whose inlier
+    # band cuts off the far end of a wide stand top, and one refit on that band keeps most of the tilt
+    # (half a centimetre across the stand, as high as a thin plate on it).
+    normal, dist = n[best], float(a[best] @ n[best])
+    for _ in range(cfg.plane_refits):
+        inl = sample[np.abs(sample @ normal - dist) < cfg.plane_dist_m]
+        if len(inl) < 3:
+            break
+        centre = inl.mean(axis=0)
+        normal = np.linalg.svd(inl - centre, full_matrices=False)[2][-1]
+        normal *= np.sign(normal[2] + 1e-12)
+        dist = float(normal @ centre)
+    return normal, dist
 
 
 def horizontal_planes(P_world: np.ndarray, cfg: SegmentConfig,
@@ -153,6 +161,48 @@ def _object_above(plane, P_world, P_cam_z, uv, shape, cfg: SegmentConfig) -> np.
     return comp
 
 
+def _with_thin_parts(comp: np.ndarray, plane, P_world: np.ndarray, uv: np.ndarray,
+                     cfg: SegmentConfig) -> np.ndarray:
+    """``comp`` (H, W) bool grown by the object's thin flat parts that touch it (an L-bracket's 4 mm plate).
+
+    The global test (``_height_threshold``) cannot see a part a few millimetres high: across the whole
+    view the measured support deviates from the RANSAC plane by that much (a slightly wrong camera pose,
+    a range-dependent depth bias), and the far end's noise sets the threshold. Around the object,
+    though, the support is flat and its noise small: a plane is refitted there (robustly, on what the
+    global test calls support, away from the object), and what stands more than ``thin_noise_factor``
+    x its noise (at least ``thin_above_m``) above it and is connected to ``comp`` is added."""
+    import cv2
+
+    h_img, w_img = comp.shape
+    ys, xs = np.nonzero(comp)
+    pad = max(ys.max() - ys.min() + 1, xs.max() - xs.min() + 1)  # a window the object's size around it
+    y0, y1 = max(ys.min() - pad, 0), min(ys.max() + pad + 1, h_img)
+    x0, x1 = max(xs.min() - pad, 0), min(xs.max() + pad + 1, w_img)
+    win = (uv[:, 1] >= y0) & (uv[:, 1] < y1) & (uv[:, 0] >= x0) & (uv[:, 0] < x1)
+    n, d = plane
+    P = P_world[win]
+    height = P @ n - d
+    away = ~(cv2.dilate(comp.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0)[uv[win, 1], uv[win, 0]]
+    keep = away & (np.abs(height) < cfg.plane_dist_m)
+    if keep.sum() < 50:
+        return comp
+    A = np.column_stack([np.ones(len(P)), P[:, 0] - P[keep, 0].mean(), P[:, 1] - P[keep, 1].mean()])
+    for _ in range(3):
+        r = height - A @ np.linalg.lstsq(A[keep], height[keep], rcond=None)[0]
+        sigma = 1.4826 * float(np.median(np.abs(r[keep])))
+        keep = keep & (np.abs(r) < max(3.0 * sigma, 1e-4))
+    above = (r > max(cfg.thin_noise_factor * sigma, cfg.thin_above_m)) & (height < cfg.max_object_height_m)
+    cand = np.zeros(comp.shape, np.uint8)
+    cand[uv[win][above, 1], uv[win][above, 0]] = 1
+    cand = cv2.morphologyEx(cand, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+    cand = (cv2.morphologyEx(cand, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0) | comp
+    _, labels = cv2.connectedComponents(cand.astype(np.uint8), connectivity=8)
+    grown = np.isin(labels, np.unique(labels[comp]))
+    Pg = P_world[grown[uv[:, 1], uv[:, 0]]]
+    lo, hi = np.percentile(Pg[:, :2], [2, 98], axis=0)
+    return grown if np.linalg.norm(hi - lo) <= cfg.max_object_extent_m else comp
+
+
 def segment_object_view(task: TaskInputs, cfg: SegmentConfig) -> tuple[np.ndarray, float, str]:
     """Object mask (H, W) bool in the object view, its confidence, and the method name.
 
@@ -172,12 +222,13 @@ def segment_object_view(task: TaskInputs, cfg: SegmentConfig) -> tuple[np.ndarra
     planes = horizontal_planes(P_world, cfg, rng)
     if not planes:
         raise SegmentationFailed("no near-horizontal support plane found in the object view depth")
-    comps = [c for c in (_object_above(p, P_world, P_cam[:, 2], uv, view.depth.shape, cfg) for p in planes)
-             if c is not None]
+    comps = [(c, p) for c, p in ((_object_above(p, P_world, P_cam[:, 2], uv, view.depth.shape, cfg), p)
+                                 for p in planes) if c is not None]
     if not comps:
         raise SegmentationFailed(f"nothing object-sized stands more than {cfg.above_plane_m * 100:.1f} cm above "
                                  f"any of the {len(planes)} support planes in the object view")
-    comp = max(comps, key=lambda c: int(c.sum()))
+    comp, plane = max(comps, key=lambda cp: int(cp[0].sum()))
+    comp = _with_thin_parts(comp, plane, P_world, uv, cfg)
     if cfg.grabcut_iterations == 0:
         return comp, 0.8, "depth-plane"
     refined = _grabcut(view.rgb, comp, cfg.grabcut_iterations)

@@ -148,3 +148,44 @@ def test_object_on_a_neighbour_recoloured_in_its_colour_is_trimmed_to_the_object
     assert iou > 0.7, iou
     # Without the size prior's trimming the mask would hold the box top too.
     assert m.goal_mask[100:115].sum() == 0
+
+
+def test_support_plane_refits_undo_the_three_point_tilt():
+    """A wide, noisy stand top: the best three-point sample is tilted by tenths of a degree; the repeated
+    least-squares refits on the inliers bring the normal back to within a few hundredths."""
+    from tasks.segment import fit_support_plane
+
+    tilts = []
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        P = np.column_stack([rng.uniform(-0.5, 0.5, 5000), rng.uniform(-0.5, 0.5, 5000), rng.normal(0, 0.006, 5000)])
+        n, d = fit_support_plane(P, SegmentConfig(plane_iterations=10), np.random.default_rng(0))
+        tilts.append(np.degrees(np.arccos(n[2])))
+        assert abs(d) < 0.002
+    assert max(tilts) < 0.1, tilts
+
+
+def test_thin_plate_of_an_l_bracket_joins_the_upright():
+    """An L-bracket seen from above: a 10 cm upright and a 4 mm plate, on a floor whose measured depth is
+    tilted by 1.2 cm across the view (a slightly wrong camera pose): the plate is under the global
+    height threshold but stands out against the support refitted around the object."""
+    rng = np.random.default_rng(0)
+    scene, goal, obj, obj_mask, reg = _scenes(rng)
+    K = np.array([[200.0, 0, W / 2], [0, 200.0, H / 2], [0, 0, 1]])  # 5 mm a pixel: a 15 cm bracket
+    tilt = np.linspace(-0.006, 0.006, W, dtype=np.float32)[None, :]
+    depth = np.full((H, W), 1.0, np.float32) + tilt + rng.normal(0, 0.0005, (H, W)).astype(np.float32)
+    upright, plate = np.zeros((H, W), bool), np.zeros((H, W), bool)
+    upright[45:75, 60:68] = True
+    plate[45:75, 68:100] = True
+    depth[upright] = 0.9
+    depth[plate] -= 0.004
+    obj = _background(rng)
+    obj[upright | plate] = RED
+    T_world_cam = make_T(np.diag([1.0, -1.0, -1.0]), [0, 0, 1.0])
+    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_depth=depth, K=K, scene_depth=np.ones((H, W), np.float32))
+    task = type(task)(**{**task.__dict__, "object_view": type(task.object_view)(rgb=obj, depth=depth,
+                                                                                T_world_cam=T_world_cam)})
+    m = segment(reg, task, SegmentConfig(grabcut_iterations=0))
+    truth = upright | plate
+    iou = (m.obj_mask & truth).sum() / (m.obj_mask | truth).sum()
+    assert iou > 0.85 and m.obj_mask[plate].mean() > 0.85, (iou, m.obj_mask[plate].mean())
