@@ -357,11 +357,14 @@ def expected_area_m2(task: TaskInputs, obj_mask: np.ndarray) -> float | None:
     return float(obj_mask.sum() * (np.median(z) / f) ** 2)
 
 
-def _grow_goal_candidate(goal: np.ndarray, seed: np.ndarray, changed: np.ndarray, iterations: int) -> np.ndarray:
+def _grow_goal_candidate(goal: np.ndarray, seed: np.ndarray, changed: np.ndarray, like: np.ndarray,
+                         iterations: int) -> np.ndarray:
     """Grow the candidate ``seed`` (H, W) bool into the object's outline with cv2.grabCut in a window
     around it: the colour model is learnt from the goal image itself (the object as lit there), pixels
-    that did not change are sure background, the eroded seed sure foreground. Returns the connected
-    part holding the seed."""
+    that did not change are sure background, the eroded seed sure foreground. Changed pixels near the
+    seed start as probable foreground only where they are ``like`` (H, W) bool the object's palette: a
+    recoloured neighbour or the cast shadow next to the object would otherwise teach grabCut's foreground
+    model their colours, and the mask would spread over them. Returns the connected part holding the seed."""
     import cv2
 
     ys, xs = np.nonzero(seed)
@@ -372,7 +375,7 @@ def _grow_goal_candidate(goal: np.ndarray, seed: np.ndarray, changed: np.ndarray
     near = cv2.dilate(sd, np.ones((9, 9), np.uint8), iterations=2) > 0
     gc = np.full(sd.shape, cv2.GC_BGD, np.uint8)
     gc[ch] = cv2.GC_PR_BGD
-    gc[ch & near] = cv2.GC_PR_FGD
+    gc[ch & near & like[win]] = cv2.GC_PR_FGD
     sure = cv2.erode(sd, np.ones((3, 3), np.uint8)) > 0
     gc[sure if sure.sum() >= 5 else sd > 0] = cv2.GC_FGD
     bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
@@ -396,15 +399,15 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
     1. The goal is colour-normalised to the scene and compared with it: changed pixels (adaptive threshold).
     2. The object's palette (k-means in lightness-weighted Lab) from the object view. A changed pixel
        is a candidate when it is nearer a palette colour than ``colour_tau`` *and* nearer the palette
-       than the scene's own colour there (a cast shadow is better explained by the scene, darker), and
-       is not a shadow unless it matches the palette closely.
+       than the scene's own colour there, and is not shadow-like (darker, the scene's chromaticity).
     3. Each connected candidate is scored by the Bhattacharyya coefficient of its palette histogram with
        the object's (a recoloured neighbour matches at most part of the palette; below
        ``min_similarity`` it is rejected), times the square root of its area, times how well that area
        fits the object's expected pixel area at the scene depth there (when ``area_m2`` is given). A best
        candidate far larger than expected is first trimmed of a recoloured surface (``recolour_mask``).
     4. The best is grown with grabCut into the whole outline (shaded and achromatic parts the palette
-       misses), unless that spreads into a same-coloured neighbour (``max_growth``), and holes are filled.
+       misses; its foreground model starts from the object-coloured changed pixels only), unless that
+       spreads into a same-coloured neighbour (``max_growth``), and holes are filled.
 
     Args:
         reg: the goal image registered onto the scene grid.
@@ -423,7 +426,11 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
     d_obj, nearest = d_all.min(axis=-1), d_all.argmin(axis=-1)
     d_scene = np.linalg.norm(lab_goal - _weighted_lab(scene_rgb, cfg.lightness_weight), axis=-1)
     looks = (d_obj < cfg.colour_tau) & (d_obj < d_scene)
-    cand = changed & looks & ~(_shadow_mask(goal, scene_rgb) & (d_obj > 0.5 * cfg.colour_tau))
+    # Shadow-like pixels (darker, the scene's chromaticity) are never candidates, even when they match the
+    # palette closely: the editor's cast shadow on a neighbour of the object's own colour (a purple
+    # cylinder beside a purple torus, a grey table under a grey bracket) does. The object's own parts that
+    # look like a darkened scene come back with the growth (step 4).
+    cand = changed & looks & ~_shadow_mask(goal, scene_rgb)
     cand = cv2.morphologyEx(cand.astype(np.uint8), cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
     cand = (cv2.morphologyEx(cand, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0) & changed
     n, labels, stats, _ = cv2.connectedComponentsWithStats(cand.astype(np.uint8), connectivity=8)
@@ -464,7 +471,7 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
                 best = lab_t == j
     mask = best
     if cfg.grabcut_goal_iterations > 0:
-        grown = _grow_goal_candidate(goal, best, changed, cfg.grabcut_goal_iterations)
+        grown = _grow_goal_candidate(goal, best, changed, d_obj < cfg.colour_tau, cfg.grabcut_goal_iterations)
         spread = best_expected is not None and grown.sum() > cfg.max_growth * max(best_expected, best.sum())
         mask = best if spread else grown
     # Fill holes inside the object's outline (markings of another colour on its surface).

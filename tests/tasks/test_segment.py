@@ -189,3 +189,53 @@ def test_thin_plate_of_an_l_bracket_joins_the_upright():
     truth = upright | plate
     iou = (m.obj_mask & truth).sum() / (m.obj_mask | truth).sum()
     assert iou > 0.85 and m.obj_mask[plate].mean() > 0.85, (iou, m.obj_mask[plate].mean())
+
+
+def _goal_task(scene, goal, obj_colour, obj_box, rng):
+    obj = _background(rng)
+    obj_mask = np.zeros((H, W), bool)
+    obj_mask[obj_box] = True
+    # Sensor noise on the object: a perfectly uniform object gives k-means identical centres.
+    noisy = np.asarray(obj_colour, np.float32) + rng.normal(0, 3, (int(obj_mask.sum()), 3))
+    obj[obj_mask] = np.clip(noisy, 0, 255).astype(np.uint8)
+    reg = GoalRegistration(H_scene_goal=np.eye(3), model="homography", rgb=goal, valid=np.ones((H, W), bool),
+                           n_matches=100, n_inliers=100, reproj_error_px=0.5)
+    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_mask=obj_mask, scene_depth=np.ones((H, W), np.float32))
+    return reg, task
+
+
+def test_cast_shadow_on_a_same_coloured_neighbour_is_not_the_object():
+    """The editor's shadow of the placed purple box falls on a purple block beside it: darker, the
+    block's chromaticity, and close to the object's palette; it is a shadow, not an object candidate
+    (growth off: the mask is the candidate)."""
+    rng = np.random.default_rng(0)
+    purple = np.array((120, 50, 160), np.float32)
+    scene = _background(rng)
+    scene[40:80, 80:110] = purple  # the neighbour, right of where the box is placed
+    goal = scene.copy()
+    placed = np.zeros((H, W), bool)
+    placed[45:75, 50:80] = True
+    goal[placed] = (purple * 0.85).astype(np.uint8)  # the placed box, a little darker than the block
+    goal[40:80, 80:100] = (purple * 0.7).astype(np.uint8)  # its shadow over the block's near part
+    reg, task = _goal_task(scene, goal, (purple * 0.85).astype(np.uint8), np.s_[40:70, 60:90], rng)
+    m = segment(reg, task, SegmentConfig(grabcut_goal_iterations=0))
+    iou = (m.goal_mask & placed).sum() / (m.goal_mask | placed).sum()
+    assert iou > 0.85 and m.goal_mask[40:80, 82:100].mean() < 0.1, (iou, m.goal_mask[40:80, 82:100].mean())
+
+
+def test_growth_does_not_spread_over_a_recoloured_neighbour():
+    """A white bowl placed against a green can the editor turned orange: the changed orange can touches the
+    object's candidate, but grabCut's foreground model starts from object-coloured pixels only."""
+    rng = np.random.default_rng(0)
+    scene = _background(rng)
+    scene[20:60, 70:90] = GREEN  # the can, standing behind the placement
+    goal = scene.copy()
+    goal[20:60, 70:90] = (230, 150, 40)  # recoloured by the editor
+    placed = np.zeros((H, W), bool)
+    placed[55:80, 55:100] = True  # the bowl, in front of the can's foot
+    bowl = np.array((235, 235, 230)) + rng.normal(0, 3, (int(placed.sum()), 3))
+    goal[placed] = np.clip(bowl, 0, 255).astype(np.uint8)
+    reg, task = _goal_task(scene, goal, (235, 235, 230), np.s_[50:75, 55:100], rng)
+    m = segment(reg, task, SegmentConfig())
+    iou = (m.goal_mask & placed).sum() / (m.goal_mask | placed).sum()
+    assert iou > 0.85 and m.goal_mask[20:55, 70:90].mean() < 0.1, (iou, m.goal_mask[20:55, 70:90].mean())
