@@ -148,3 +148,94 @@ def test_object_on_a_neighbour_recoloured_in_its_colour_is_trimmed_to_the_object
     assert iou > 0.7, iou
     # Without the size prior's trimming the mask would hold the box top too.
     assert m.goal_mask[100:115].sum() == 0
+
+
+def test_support_plane_refits_undo_the_three_point_tilt():
+    """A wide, noisy stand top: the best three-point sample is tilted by tenths of a degree; the repeated
+    least-squares refits on the inliers bring the normal back to within a few hundredths."""
+    from tasks.segment import fit_support_plane
+
+    tilts = []
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        P = np.column_stack([rng.uniform(-0.5, 0.5, 5000), rng.uniform(-0.5, 0.5, 5000), rng.normal(0, 0.006, 5000)])
+        n, d = fit_support_plane(P, SegmentConfig(plane_iterations=10), np.random.default_rng(0))
+        tilts.append(np.degrees(np.arccos(n[2])))
+        assert abs(d) < 0.002
+    assert max(tilts) < 0.1, tilts
+
+
+def test_thin_plate_of_an_l_bracket_joins_the_upright():
+    """An L-bracket seen from above: a 10 cm upright and a 4 mm plate, on a floor whose measured depth is
+    tilted by 1.2 cm across the view (a slightly wrong camera pose): the plate is under the global
+    height threshold but stands out against the support refitted around the object."""
+    rng = np.random.default_rng(0)
+    scene, goal, obj, obj_mask, reg = _scenes(rng)
+    K = np.array([[200.0, 0, W / 2], [0, 200.0, H / 2], [0, 0, 1]])  # 5 mm a pixel: a 15 cm bracket
+    tilt = np.linspace(-0.006, 0.006, W, dtype=np.float32)[None, :]
+    depth = np.full((H, W), 1.0, np.float32) + tilt + rng.normal(0, 0.0005, (H, W)).astype(np.float32)
+    upright, plate = np.zeros((H, W), bool), np.zeros((H, W), bool)
+    upright[45:75, 60:68] = True
+    plate[45:75, 68:100] = True
+    depth[upright] = 0.9
+    depth[plate] -= 0.004
+    obj = _background(rng)
+    obj[upright | plate] = RED
+    T_world_cam = make_T(np.diag([1.0, -1.0, -1.0]), [0, 0, 1.0])
+    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_depth=depth, K=K, scene_depth=np.ones((H, W), np.float32))
+    task = type(task)(**{**task.__dict__, "object_view": type(task.object_view)(rgb=obj, depth=depth,
+                                                                                T_world_cam=T_world_cam)})
+    m = segment(reg, task, SegmentConfig(grabcut_iterations=0))
+    truth = upright | plate
+    iou = (m.obj_mask & truth).sum() / (m.obj_mask | truth).sum()
+    assert iou > 0.85 and m.obj_mask[plate].mean() > 0.85, (iou, m.obj_mask[plate].mean())
+
+
+def _goal_task(scene, goal, obj_colour, obj_box, rng):
+    obj = _background(rng)
+    obj_mask = np.zeros((H, W), bool)
+    obj_mask[obj_box] = True
+    # Sensor noise on the object: a perfectly uniform object gives k-means identical centres.
+    noisy = np.asarray(obj_colour, np.float32) + rng.normal(0, 3, (int(obj_mask.sum()), 3))
+    obj[obj_mask] = np.clip(noisy, 0, 255).astype(np.uint8)
+    reg = GoalRegistration(H_scene_goal=np.eye(3), model="homography", rgb=goal, valid=np.ones((H, W), bool),
+                           n_matches=100, n_inliers=100, reproj_error_px=0.5)
+    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_mask=obj_mask, scene_depth=np.ones((H, W), np.float32))
+    return reg, task
+
+
+def test_cast_shadow_on_a_same_coloured_neighbour_is_not_the_object():
+    """The editor's shadow of the placed purple box falls on a purple block beside it: darker, the
+    block's chromaticity, and close to the object's palette; it is a shadow, not an object candidate
+    (growth off: the mask is the candidate)."""
+    rng = np.random.default_rng(0)
+    purple = np.array((120, 50, 160), np.float32)
+    scene = _background(rng)
+    scene[40:80, 80:110] = purple  # the neighbour, right of where the box is placed
+    goal = scene.copy()
+    placed = np.zeros((H, W), bool)
+    placed[45:75, 50:80] = True
+    goal[placed] = (purple * 0.85).astype(np.uint8)  # the placed box, a little darker than the block
+    goal[40:80, 80:100] = (purple * 0.7).astype(np.uint8)  # its shadow over the block's near part
+    reg, task = _goal_task(scene, goal, (purple * 0.85).astype(np.uint8), np.s_[40:70, 60:90], rng)
+    m = segment(reg, task, SegmentConfig(grabcut_goal_iterations=0))
+    iou = (m.goal_mask & placed).sum() / (m.goal_mask | placed).sum()
+    assert iou > 0.85 and m.goal_mask[40:80, 82:100].mean() < 0.1, (iou, m.goal_mask[40:80, 82:100].mean())
+
+
+def test_growth_does_not_spread_over_a_recoloured_neighbour():
+    """A white bowl placed against a green can the editor turned orange: the changed orange can touches the
+    object's candidate, but grabCut's foreground model starts from object-coloured pixels only."""
+    rng = np.random.default_rng(0)
+    scene = _background(rng)
+    scene[20:60, 70:90] = GREEN  # the can, standing behind the placement
+    goal = scene.copy()
+    goal[20:60, 70:90] = (230, 150, 40)  # recoloured by the editor
+    placed = np.zeros((H, W), bool)
+    placed[55:80, 55:100] = True  # the bowl, in front of the can's foot
+    bowl = np.array((235, 235, 230)) + rng.normal(0, 3, (int(placed.sum()), 3))
+    goal[placed] = np.clip(bowl, 0, 255).astype(np.uint8)
+    reg, task = _goal_task(scene, goal, (235, 235, 230), np.s_[50:75, 55:100], rng)
+    m = segment(reg, task, SegmentConfig())
+    iou = (m.goal_mask & placed).sum() / (m.goal_mask | placed).sum()
+    assert iou > 0.85 and m.goal_mask[20:55, 70:90].mean() < 0.1, (iou, m.goal_mask[20:55, 70:90].mean())
