@@ -45,11 +45,14 @@ class AMClearance:
         T_obj_ee: (4, 4) the grasp, EE in the object frame (rigid while held).
         c_obj: (3,) the object's true centroid in its own frame (turns are about the vertical through it).
         clearance_m: AM parts within this distance of a scene geom count as blocked.
+        frame_clearance_m: the same for the frame (body, rotor arms, rotors), when it needs more room than
+            the manipulator, whose palm comes within centimetres of the support by design; None: as
+            ``clearance_m``.
         descent_m: also checked at 0, 1/2 and all of this height above the goal (the final descent).
     """
 
     def __init__(self, spec: dict, robot, T_obj_ee: np.ndarray, c_obj, clearance_m: float = 0.03,
-                 descent_m: float = 0.10):
+                 descent_m: float = 0.10, frame_clearance_m: float | None = None):
         import mujoco
 
         from artifacts.geometry import make_T
@@ -74,6 +77,9 @@ class AMClearance:
         for name, q in zip(ARM_JOINTS, q_nom):
             d.qpos[m.jnt_qposadr[m.joint(name).id]] = q
         self._names = [m.geom(i).name or f"geom{i}" for i in range(m.ngeom)]
+        frame = np.array([n.startswith(("am/body", "am/arm", "am/rotor")) for n in self._names])
+        fc = clearance_m if frame_clearance_m is None else frame_clearance_m
+        self._margin = np.where(frame, fc, clearance_m)
         self._m, self._d = m, d
         self.T_obj_ee = np.asarray(T_obj_ee, float)
         self.c_obj = np.asarray(c_obj, float)
@@ -95,8 +101,9 @@ class AMClearance:
             d.qpos[qa + 3:qa + 7] = quat_wxyz_from_matrix(rotation_about_axis(UP, yaw))
             mujoco.mj_kinematics(m, d)
             for a in self._am_geoms:
+                c = float(self._margin[a])
                 for g in self._scene_geoms:
-                    if mujoco.mj_geomDistance(m, d, int(a), int(g), self.clearance_m, None) < self.clearance_m:
+                    if mujoco.mj_geomDistance(m, d, int(a), int(g), c, None) < c:
                         out.add(f"{self._names[a]}|{self._names[g]}")
         return sorted(out)
 
@@ -116,7 +123,8 @@ class AMClearance:
         return Feasibility(False, None, ", ".join(first or []))
 
 
-def check_task(task_dir, turns_deg=DEFAULT_TURNS, clearance_m: float = 0.03, descent_m: float = 0.10) -> Feasibility:
+def check_task(task_dir, turns_deg=DEFAULT_TURNS, clearance_m: float = 0.03, descent_m: float = 0.10,
+               frame_clearance_m: float | None = None) -> Feasibility:
     """Whether the AM at its nominal arm posture can hold the object at the task's true goal (see module)."""
     import yaml
 
@@ -129,7 +137,8 @@ def check_task(task_dir, turns_deg=DEFAULT_TURNS, clearance_m: float = 0.03, des
     gt = load_ground_truth(task_dir)
     robot = load_robot(yaml.safe_load((task_dir / "task.yaml").read_text())["robot"])
     T_obj_ee = inv_T(gt.T_world_obj_view) @ gt.T_world_ee_grasp  # the grasp is rigid
-    am = AMClearance(load_world_spec(task_dir), robot, T_obj_ee, gt.true_centroid_obj, clearance_m, descent_m)
+    am = AMClearance(load_world_spec(task_dir), robot, T_obj_ee, gt.true_centroid_obj, clearance_m, descent_m,
+                     frame_clearance_m)
     return am.check(np.asarray(gt.T_world_obj_goal, float), turns_deg)
 
 

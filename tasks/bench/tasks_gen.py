@@ -178,12 +178,13 @@ def _sample_goal(rng, spec, sc, obj, support, shape, tries=60, reachable=None, m
     return None
 
 
-SHELF_REACH_CLEARANCE_M = 0.09
-"""Shelf goals are drawn where the AM itself (body, rotors, arm at its nominal posture) stays this far
-from the scene at the goal and on the descent above it, at some turn the planner may take
-(tasks.bench.feasibility). The planner keeps its sampled envelope 7 cm from the scene cloud (3 cm
-clearance, the samples' gaps and the rotor slab), and its goal is off by the grounding error (1-2 cm):
-at 5 cm, 4 of 23 seed-0 top-shelf goals were refused by the planner although the true AM cleared."""
+SHELF_REACH_CLEARANCE_M = 0.08
+"""Shelf goals are drawn where the AM's frame (body, rotor arms, rotors; the arm at its nominal posture)
+stays this far from the scene, and its manipulator 3 cm, at the goal and on the descent above it, at
+some turn the planner may take (tasks.bench.feasibility). The planner keeps its sampled envelope 7 cm
+from the scene cloud (3 cm clearance, the samples' gaps and the rotor slab), and its goal carries the
+grounding error: at 5 cm for every part, 4 of 23 seed-0 top-shelf goals with good images were refused
+by the planner although the true AM cleared them."""
 
 
 def grasp_point_obj(obj) -> np.ndarray:
@@ -237,7 +238,7 @@ def sample_task(seed: int, plan: dict, sc: dict, robot_name: str = "tarot650") -
         # Boards the rotors cannot get under are common: only goals the AM can serve are drawn. The grasp
         # is drawn later (checked again below); which way it faces the object is one of the checked turns.
         T_ee_g, _, _ = _top_grasp(np.random.default_rng(0), obj, np.eye(4), robot)
-        am = AMClearance(spec, robot, T_ee_g, obj.true_centroid_obj(), clearance_m=SHELF_REACH_CLEARANCE_M)
+        am = AMClearance(spec, robot, T_ee_g, obj.true_centroid_obj(), frame_clearance_m=SHELF_REACH_CLEARANCE_M)
         reachable = lambda T: am.check(T).feasible  # noqa: E731
     T_goal = variant = None
     for variant in _region_variants(rng, plan["class"], sc, r_obj, obj.height):

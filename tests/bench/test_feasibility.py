@@ -29,7 +29,7 @@ def test_generated_shelf_goal_is_one_the_am_can_serve(small_bench):
 
     out, _ = small_bench
     shelf = next(p for p in sorted(out.iterdir()) if p.name.endswith("_shelf"))
-    assert check_task(shelf, clearance_m=SHELF_REACH_CLEARANCE_M).feasible
+    assert check_task(shelf, frame_clearance_m=SHELF_REACH_CLEARANCE_M).feasible
 
 
 def test_rotors_do_not_fit_under_a_board_but_serve_the_top_of_the_unit():
@@ -47,7 +47,7 @@ def test_rotors_do_not_fit_under_a_board_but_serve_the_top_of_the_unit():
     obj, robot = get_object("yellow_can"), load_robot("tarot650")
     spec = {"version": 1, "scene": sc, "object": {"id": obj.id}}
     T_ee, _, _ = _top_grasp(np.random.default_rng(0), obj, np.eye(4), robot)
-    am = AMClearance(spec, robot, T_ee, obj.true_centroid_obj(), clearance_m=SHELF_REACH_CLEARANCE_M)
+    am = AMClearance(spec, robot, T_ee, obj.true_centroid_obj(), frame_clearance_m=SHELF_REACH_CLEARANCE_M)
     refused = []
 
     def reachable(T):
