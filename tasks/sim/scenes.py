@@ -251,10 +251,12 @@ def _shelf_scene(rng, sc):
     # Far enough to frame the whole unit with fovy ~55 deg: distance ~ 1.1 x its larger side. Above the
     # top shelf the view must also hold the space the AM flies in to set an object down there (its rotors
     # pass 0.6-0.75 m above the board, beside the wall): the planner can only avoid what the view saw.
+    # The eye is where the AM hovers to look, 0.6-0.9 m above the top board, so the board is seen from
+    # above (15-25 deg), not edge-on.
     above = 0.8
     dist = 0.95 * max(W + 0.1, top + above) + float(rng.uniform(0.05, 0.25))
     sc["camera"] = {"eye": [cx + float(rng.uniform(-0.25, 0.25)), cy - D / 2 - dist,
-                            float((top + above) * 0.5 + rng.uniform(0.3, 0.5))],
+                            float(top + rng.uniform(0.6, 0.9))],
                     "target": [cx, cy, (top + above) * 0.5]}
     return cx, cy, y_back
 
