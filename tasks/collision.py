@@ -428,16 +428,16 @@ def support_patch_mask(P_world: np.ndarray, P_obj_goal: np.ndarray, normal: np.n
 
 
 def unobserved_fraction(body: CarriedBody, Ts_world_obj: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
-                        image_hw: tuple[int, int]) -> float:
+                        depth: np.ndarray) -> float:
     """Fraction of the AM envelope's samples (``body.kind == 2``) at the poses ``Ts_world_obj`` (K, 4, 4) that
-    lie outside the camera's field of view (image ``image_hw`` = (H, W) px, intrinsics ``K``, pose
-    ``T_world_cam``): space the scene view never observed, where the planner cannot see an obstacle (0 when
-    the body has no envelope)."""
+    lie outside the field of view of the camera (intrinsics ``K``, pose ``T_world_cam``) whose depth image
+    (H, W) is ``depth``: space the scene view never observed, where the planner cannot see an obstacle (0
+    when the body has no envelope)."""
     from artifacts.geometry import depth_at_points
 
     E = body.P_obj[body.kind == 2]
     if not len(E) or not len(Ts_world_obj):
         return 0.0
     P = (E @ np.swapaxes(Ts_world_obj[:, :3, :3], 1, 2) + Ts_world_obj[:, None, :3, 3]).reshape(-1, 3)
-    inside, _, _ = depth_at_points(P, K, T_world_cam, np.zeros(image_hw, np.float32))
+    inside, _, _ = depth_at_points(P, K, T_world_cam, depth)
     return float(1.0 - inside.mean())

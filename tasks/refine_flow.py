@@ -472,8 +472,7 @@ def refine_flow(seed: SeedPath, placement: Placement, clouds: Clouds, task: Task
     # Near the goal the AM flies close to the scene; what the scene view did not see there (a wall above a
     # top shelf, outside the frame) the planner could not avoid: the flow is only as safe as the view.
     near = np.linalg.norm(Ts[:, :3, 3] - T_goal[:3, 3], axis=1) <= cfg.unobserved_radius_m
-    unobserved = unobserved_fraction(world.body, Ts[near], task.K, task.scene_view.T_world_cam,
-                                     task.scene_view.depth.shape)
+    unobserved = unobserved_fraction(world.body, Ts[near], task.K, task.scene_view.T_world_cam, task.scene_view.depth)
     dt = np.diff(t)
     V = np.vstack([np.zeros(3), np.diff(Ts[:, :3, 3], axis=0) / dt[:, None], np.zeros(3)])
     tau = np.r_[dt[0] / 2, 0.5 * (dt[:-1] + dt[1:]), dt[-1] / 2]

@@ -21,10 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
+from tasks.seed_path import SeedPathConfig
+
 __all__ = ["AMClearance", "Feasibility", "check_task", "main"]
 
 UP = np.array([0.0, 0.0, 1.0])
-DEFAULT_TURNS = (0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0, 90.0, -90.0, 135.0, -135.0, 180.0)
+DEFAULT_TURNS = (0.0, *SeedPathConfig().goal_yaw_search_deg)
+"""The goal turns the planner tries, degrees, in its order (unturned first)."""
 
 
 @dataclass(frozen=True)
@@ -83,7 +86,7 @@ class AMClearance:
         self._m, self._d = m, d
         self.T_obj_ee = np.asarray(T_obj_ee, float)
         self.c_obj = np.asarray(c_obj, float)
-        self.clearance_m, self.descent_m = float(clearance_m), float(descent_m)
+        self.descent_m = float(descent_m)
 
     def blocked(self, T_world_obj_goal: np.ndarray) -> list[str]:
         """``"am_part|scene_geom"`` pairs closer than the clearance with the object at the goal or above it."""

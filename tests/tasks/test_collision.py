@@ -145,7 +145,7 @@ def test_unobserved_fraction_counts_the_envelope_outside_the_scene_view():
     Ts = np.stack([make_T(t=[0, 0, z]) for z in (0.0, 0.05, 0.1)])
     whole = look_at(np.array([0.0, -3.0, 0.4]), np.array([0.0, 0.0, 0.3]))
     floor = look_at(np.array([0.0, -3.0, 0.4]), np.array([0.0, -2.0, -1.0]))
-    assert unobserved_fraction(body, Ts, K, whole, (480, 640)) == 0.0
-    assert unobserved_fraction(body, Ts, K, floor, (480, 640)) == 1.0
+    assert unobserved_fraction(body, Ts, K, whole, np.zeros((480, 640))) == 0.0
+    assert unobserved_fraction(body, Ts, K, floor, np.zeros((480, 640))) == 1.0
     no_env = carried_body(P_o, np.eye(4), T_ee, robot, 0.015, 128, 0.02, "gripper", 0.03)
-    assert unobserved_fraction(no_env, Ts, K, floor, (480, 640)) == 0.0
+    assert unobserved_fraction(no_env, Ts, K, floor, np.zeros((480, 640))) == 0.0
