@@ -294,8 +294,17 @@ def colour_palette(rgb: np.ndarray, mask: np.ndarray, cfg: SegmentConfig) -> tup
     cv2.setRNGSeed(0)
     crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.5)
     _, labels, centres = cv2.kmeans(np.ascontiguousarray(X), k, None, crit, 3, cv2.KMEANS_PP_CENTERS)
-    share = np.bincount(labels.ravel(), minlength=k).astype(np.float64)
-    return centres, share / share.sum()
+    share = np.bincount(labels.ravel(), minlength=k).astype(np.float64) / len(labels)
+    # An object of fewer than k colours gets duplicate centres; a goal pixel equally near them all would go
+    # to any one of them (a float tie) and count for that one's tiny share only. Merge duplicates.
+    keep: list[int] = []
+    for i in np.argsort(-share):
+        j = next((j for j in keep if np.linalg.norm(centres[i] - centres[j]) < 1.0), None)
+        if j is None:
+            keep.append(int(i))
+        else:
+            share[j] += share[i]
+    return centres[keep], share[keep]
 
 
 def change_mask(goal: np.ndarray, scene: np.ndarray, valid: np.ndarray, cfg: SegmentConfig) -> np.ndarray:
@@ -391,6 +400,35 @@ def _grow_goal_candidate(goal: np.ndarray, seed: np.ndarray, changed: np.ndarray
     return labels == ids[np.argmax(counts)] if len(ids) else seed
 
 
+def _trim_recoloured(region: np.ndarray, goal: np.ndarray, scene: np.ndarray, min_area_px: float) -> np.ndarray:
+    """``region`` (H, W) bool less its recoloured surface (``recolour_mask``): the largest part left if it
+    holds at least ``min_area_px`` pixels, else ``region`` unchanged."""
+    import cv2
+
+    trimmed = region & ~recolour_mask(goal, scene, region)
+    trimmed = cv2.morphologyEx(trimmed.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    k, labels, stats, _ = cv2.connectedComponentsWithStats(trimmed, connectivity=8)
+    if k > 1:
+        j = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        if stats[j, cv2.CC_STAT_AREA] >= min_area_px:
+            return labels == j
+    return region
+
+
+def _changed_around(mask: np.ndarray, changed: np.ndarray, max_area_px: float) -> np.ndarray:
+    """The connected part of ``changed`` (H, W) bool, opened, that holds most of ``mask``; ``mask`` itself when
+    that part is no larger or exceeds ``max_area_px``."""
+    import cv2
+
+    opened = cv2.morphologyEx(changed.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    _, labels = cv2.connectedComponents(opened | mask.astype(np.uint8), connectivity=8)
+    ids, counts = np.unique(labels[mask], return_counts=True)
+    if not len(ids):
+        return mask
+    part = labels == ids[np.argmax(counts)]
+    return part if mask.sum() < part.sum() <= max_area_px else mask
+
+
 def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarray, scene_rgb: np.ndarray,
                  cfg: SegmentConfig, area_m2: float | None = None,
                  scene_depth: np.ndarray | None = None, f_px: float | None = None) -> tuple[np.ndarray, float]:
@@ -403,11 +441,14 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
     3. Each connected candidate is scored by the Bhattacharyya coefficient of its palette histogram with
        the object's (a recoloured neighbour matches at most part of the palette; below
        ``min_similarity`` it is rejected), times the square root of its area, times how well that area
-       fits the object's expected pixel area at the scene depth there (when ``area_m2`` is given). A best
-       candidate far larger than expected is first trimmed of a recoloured surface (``recolour_mask``).
+       fits the object's expected pixel area at the scene depth there (when ``area_m2`` is given). A
+       candidate far larger than expected (over 2 ``max_growth`` times) is first trimmed of a recoloured
+       surface (``recolour_mask``), before it is judged: the surface's colours would swamp the object's.
     4. The best is grown with grabCut into the whole outline (shaded and achromatic parts the palette
        misses; its foreground model starts from the object-coloured changed pixels only), unless that
-       spreads into a same-coloured neighbour (``max_growth``), and holes are filled.
+       spreads into a same-coloured neighbour (``max_growth``). A mask still far smaller than expected
+       (under 1 / (2 ``max_growth``)) is replaced by the changed region around it, less cast shadows, when
+       that fits the size. Holes are filled.
 
     Args:
         reg: the goal image registered onto the scene grid.
@@ -440,18 +481,24 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
         if area < cfg.min_area_px:
             continue
         region = labels == i
-        q = np.bincount(nearest[region & looks], minlength=len(share)).astype(np.float64)
-        sim = float(np.sqrt(share * q / max(q.sum(), 1.0)).sum())
-        if sim < cfg.min_similarity:
-            rejected.append(f"{area} px at similarity {sim:.2f}")
-            continue
-        fit, expected = 1.0, None
+        expected = None
         if area_m2 is not None and scene_depth is not None and f_px is not None:
             z = scene_depth[region]
             z = z[np.isfinite(z) & (z > 0)]
             if len(z):
                 expected = area_m2 * (f_px / float(np.median(z))) ** 2
-                fit = 0.3 + float(np.exp(-abs(np.log(area / expected))))
+        if expected is not None and area > 2 * cfg.max_growth * expected:
+            # Far too large: the object merged with a neighbour the editor recoloured in a colour near the
+            # object's (a grey bracket on a mat turned grey). Trim the recoloured surface away before the
+            # region is judged: its colours would otherwise swamp the object's in the palette histogram.
+            region = _trim_recoloured(region, goal, scene_rgb, 0.3 * expected)
+            area = int(region.sum())
+        q = np.bincount(nearest[region & looks], minlength=len(share)).astype(np.float64)
+        sim = float(np.sqrt(share * q / max(q.sum(), 1.0)).sum())
+        if sim < cfg.min_similarity:
+            rejected.append(f"{area} px at similarity {sim:.2f}")
+            continue
+        fit = 1.0 if expected is None else 0.3 + float(np.exp(-abs(np.log(area / expected))))
         score = sim * np.sqrt(area) * fit
         if score > best_score:
             best, best_score, best_sim, best_expected = region, score, sim, expected
@@ -459,21 +506,16 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
         why = f"; rejected look-alike regions: {', '.join(rejected)}" if rejected else ""
         raise SegmentationFailed(f"no changed region of the goal image looks like the object "
                                  f"({int(changed.sum())} changed px, {n - 1} object-coloured changed regions){why}")
-    if best_expected is not None and best.sum() > 2 * cfg.max_growth * best_expected:
-        # Far too large: the object merged with a neighbour the editor recoloured in the object's colour
-        # (an object stacked on a box turned the same red). Trim the recoloured surface away.
-        trimmed = best & ~recolour_mask(goal, scene_rgb, best)
-        trimmed = cv2.morphologyEx(trimmed.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-        k, lab_t, st, _ = cv2.connectedComponentsWithStats(trimmed, connectivity=8)
-        if k > 1:
-            j = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
-            if st[j, cv2.CC_STAT_AREA] >= 0.3 * best_expected:
-                best = lab_t == j
     mask = best
     if cfg.grabcut_goal_iterations > 0:
         grown = _grow_goal_candidate(goal, best, changed, d_obj < cfg.colour_tau, cfg.grabcut_goal_iterations)
         spread = best_expected is not None and grown.sum() > cfg.max_growth * max(best_expected, best.sum())
         mask = best if spread else grown
+    if best_expected is not None and mask.sum() < best_expected / (2 * cfg.max_growth):
+        # Far too small: only a part of the object looks like its palette (a grey body lit like the grey wall
+        # behind it, only the red cap matching). The change itself still outlines the object: take the
+        # changed region around the candidate, less cast shadows, when its size fits.
+        mask = _changed_around(mask, changed & ~_shadow_mask(goal, scene_rgb), cfg.max_growth * best_expected)
     # Fill holes inside the object's outline (markings of another colour on its surface).
     contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     filled = np.zeros(mask.shape, np.uint8)

@@ -239,3 +239,74 @@ def test_growth_does_not_spread_over_a_recoloured_neighbour():
     m = segment(reg, task, SegmentConfig())
     iou = (m.goal_mask & placed).sum() / (m.goal_mask | placed).sum()
     assert iou > 0.85 and m.goal_mask[20:55, 70:90].mean() < 0.1, (iou, m.goal_mask[20:55, 70:90].mean())
+
+
+def test_palette_of_a_two_colour_object_has_two_colours():
+    """k-means asks for 8 centres; a two-colour object must not get six duplicates with tiny shares (a goal
+    pixel would tie between duplicates and count for a tiny share only)."""
+    from tasks.segment import colour_palette
+
+    rgb = np.zeros((H, W, 3), np.uint8)
+    mask = np.zeros((H, W), bool)
+    mask[40:80, 60:100] = True
+    rgb[40:72, 60:100] = (150, 150, 165)
+    rgb[72:80, 60:100] = (70, 70, 80)
+    centres, share = colour_palette(rgb, mask, SegmentConfig())
+    assert len(centres) == 2 and np.isclose(share.sum(), 1.0)
+    assert share.max() > 0.75
+
+
+def test_object_on_a_surface_recoloured_into_its_accent_colour_is_found():
+    """The editor turned the green mat under the placed grey object dark grey, the colour of a small mark
+    on the object. The changed, object-coloured region is the mat plus the object, 30 times the object's
+    expected size, and its colours are mostly the mark's: judged whole, its palette similarity is below
+    ``min_similarity`` and it would be rejected. The recoloured surface is trimmed away first."""
+    rng = np.random.default_rng(0)
+    scene = _background(rng)
+    mat = np.zeros((H, W), bool)
+    mat[46:116, 4:156] = True
+    shade = np.where((np.arange(W)[None, :] // 12 + np.arange(H)[:, None] // 12) % 2 == 0, 1.0, 0.9)
+    green, grey, dark = (np.array(c, np.float32) for c in ((60, 150, 70), (150, 150, 165), (70, 70, 80)))
+    scene[mat] = (green * shade[..., None])[mat].astype(np.uint8)
+    goal = scene.copy()
+    goal[mat] = (green * shade[..., None] * (dark / green))[mat].astype(np.uint8)
+    placed = np.zeros((H, W), bool)
+    placed[62:82, 70:86] = True
+    goal[placed] = grey.astype(np.uint8)
+    goal[70:72, 77:79] = dark.astype(np.uint8)  # the mark
+    obj, obj_mask = _background(rng), np.zeros((H, W), bool)
+    obj_mask[40:60, 70:86] = True
+    obj[obj_mask] = grey.astype(np.uint8)
+    obj[48:50, 77:79] = dark.astype(np.uint8)
+    reg = GoalRegistration(H_scene_goal=np.eye(3), model="homography", rgb=goal, valid=np.ones((H, W), bool),
+                           n_matches=100, n_inliers=100, reproj_error_px=0.5)
+    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_mask=obj_mask, scene_depth=np.ones((H, W), np.float32))
+    m = segment(reg, task, SegmentConfig())
+    iou = (m.goal_mask & placed).sum() / (m.goal_mask | placed).sum()
+    assert iou > 0.85, iou
+    assert m.goal_confidence > 0.5
+
+
+def test_object_matching_its_palette_only_in_a_small_part_is_taken_whole_from_the_change():
+    """A spray can on a shelf: under the shelf's light its grey body is nearer the lilac wall's colour than
+    the bright grey the object view shows, so only the red cap looks like the object (a candidate a tenth
+    of the expected size). The change still outlines the whole can."""
+    rng = np.random.default_rng(0)
+    wall, body_goal, body_obj, cap = (np.array(c, np.uint8) for c in ((150, 145, 162), (182, 176, 196),
+                                                                      (232, 232, 236), (200, 30, 30)))
+    scene = np.clip(wall.astype(int) + rng.integers(-3, 4, (H, W, 1)), 0, 255).astype(np.uint8)
+    goal = scene.copy()
+    placed = np.zeros((H, W), bool)
+    placed[40:90, 70:84] = True
+    goal[placed] = body_goal
+    goal[40:47, 70:84] = cap
+    obj, obj_mask = _background(rng), np.zeros((H, W), bool)
+    obj_mask[30:80, 70:84] = True
+    obj[obj_mask] = body_obj
+    obj[30:37, 70:84] = cap
+    reg = GoalRegistration(H_scene_goal=np.eye(3), model="homography", rgb=goal, valid=np.ones((H, W), bool),
+                           n_matches=100, n_inliers=100, reproj_error_px=0.5)
+    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_mask=obj_mask, scene_depth=np.ones((H, W), np.float32))
+    m = segment(reg, task, SegmentConfig())
+    iou = (m.goal_mask & placed).sum() / (m.goal_mask | placed).sum()
+    assert iou > 0.75, iou
