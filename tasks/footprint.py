@@ -121,7 +121,9 @@ def check_heights(P_obj: np.ndarray, P_gen: np.ndarray, n: np.ndarray, h: float,
     gripper and at the goal (orientation consistency), so the two heights are comparable."""
     lo_z, hi_z = np.percentile(P_obj[:, 2], [2, 98])
     h_real = float(hi_z - lo_z)
-    h_gen = float(np.percentile(P_gen @ n, 95) - h)
+    # The top is a small part of what the scene camera sees of some objects (an L-bracket's upright seen
+    # edge-on above its plate): a high percentile, the cleaned cloud has few outliers.
+    h_gen = float(np.percentile(P_gen @ n, 99) - h)
     ratio = h_gen / max(h_real, 1e-3)
     lo, hi = cfg.height_ratio_range
     if not lo <= ratio <= hi:

@@ -84,6 +84,21 @@ def test_goal_object_much_taller_or_flatter_than_the_real_one_is_inconsistent():
     assert fp.height_m == pytest.approx(0.5, abs=0.002)
 
 
+def test_l_bracket_seen_from_the_front_is_as_tall_as_the_real_one():
+    """An L-bracket seen from the front above: its 12 x 10 cm plate fills most of the goal mask and its
+    8 cm upright, seen edge-on, only a strip. Its height is its top, not the height most points have."""
+    rng = np.random.default_rng(0)
+    plate = box_surface((0.2, 0.1), (0.12, 0.10, 0.004), 0.5, rng, step=0.003)
+    upright = box_surface((0.2, 0.15), (0.12, 0.004, 0.08), 0.5, rng, faces=("top", "-y"), step=0.006)[::3]
+    P_gen = np.concatenate([plate, upright])
+    assert np.percentile(P_gen[:, 2] - 0.5, 95) < 0.3 * 0.08  # the bulk is low
+    real = np.concatenate([box_surface((0.0, 0.0), (0.12, 0.10, 0.004), 0.0, rng),
+                           box_surface((0.0, 0.05), (0.12, 0.004, 0.08), 0.0, rng)])
+    c = Clouds(P_obj=real, P_obj_gen=P_gen, P_world=plane(0.5, rng), N_world=np.tile([0, 0, 1.0], (10201, 1)),
+               voxel_m=0.005, world_voxel_m=0.01)
+    assert footprint(c, None, FootprintConfig()).height_m == pytest.approx(0.5, abs=0.002)
+
+
 def test_goal_depth_off_in_scale_is_rescaled_along_the_camera_rays():
     """The generated object's depth is 15% too far: its lowest points sink 15 cm below the table, out of
     the search tolerance. Scaled back about the camera centre it stands on the table where it should."""
