@@ -211,7 +211,7 @@ class ContactFootprint:
 class Placement:
     """``place_object``: the real object geometry in the gripper and set on the footprint."""
 
-    SCHEMA = "5"
+    SCHEMA = "6"
 
     T_world_ee: np.ndarray
     """(4, 4) float64 current end-effector pose from the AM pose, joints and forward kinematics."""
@@ -247,6 +247,11 @@ class Placement:
     None: unknown (the planner then fits one to ``P_contact``)."""
     support_height_m: float | None = None
     """Its offset: points p on it satisfy ``support_normal . p = support_height_m``."""
+    drawn_scale: float = float("nan")
+    """The silhouette fit's estimate of the size the editor drew the object at, relative to the real one
+    (used for the visible refit, never applied to the object: it keeps its size); NaN: no fit."""
+    drawn_yaw_rad: float = float("nan")
+    """... and of how far the drawn object is turned about the support normal from the placement."""
 
     def previews(self) -> dict[str, np.ndarray]:
         return {"placement": scatter_render([(self.P_contact, (40, 200, 40)), (self.P_obj_grip, (220, 40, 40)),

@@ -248,13 +248,24 @@ class PlaceObjectConfig(Section):
     ``silhouette``: fit the object's box to the goal mask in the image and move part of the way there
     (tasks/silhouette.py). ``visible+silhouette``: the first, then the second from there. ``none``: the
     footprint placement as is (the paper)."""
-    silhouette_weight_across: float = Field(0.5, ge=0, le=1)
+    silhouette_model: Literal["hull", "box"] = "hull"
+    """The outline the silhouette fit projects: the convex hull of the object's cloud and its base
+    (``tasks.silhouette.hull_outline``) or its bounding box (``box_outline``, the version 6 model)."""
+    silhouette_weight_across: float = Field(0.75, ge=0, le=1)
     """Fraction of the silhouette fit's shift applied across the scene camera's line of sight (in the
     support plane): there the goal mask is sharp (1: the silhouette alone)."""
     silhouette_weight_along: float = Field(0.0, ge=0, le=1)
     """... and along it, where the silhouette knows the distance only from the object's apparent size and
     image height, confounded by the editor's size error. 0 trusts the aligned depth there; raise it
     (0.5) when the monocular depth is poor (the seed-0 ``hard`` profile measured better so)."""
+    silhouette_scales: tuple[float, ...] = Field((0.8, 0.85, 0.9, 0.95, 1.0, 1.05, 1.1, 1.15, 1.2, 1.25), min_length=1)
+    """Sizes of the drawn object relative to the real one the silhouette fit tries (editors draw it larger
+    or smaller)."""
+    silhouette_yaws_deg: tuple[float, ...] = Field((-10.0, -6.0, -3.0, 0.0, 3.0, 6.0, 10.0), min_length=1)
+    """Turns of the drawn object about the support normal it tries, degrees."""
+    visible_refit: bool = True
+    """``visible+silhouette``: redo the visible alignment along the line of sight with the box at the size
+    and turn the silhouette fit found (False: the version 6 placement)."""
     silhouette_search_m: float = Field(0.08, gt=0, le=0.3)
     """Half-width of the in-plane square searched by the silhouette fit, metres."""
     min_silhouette_iou: float = Field(0.25, ge=0, le=1)

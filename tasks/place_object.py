@@ -22,14 +22,19 @@ the scene camera would see has its centroid on ``P_obj_gen``'s (tasks/visible_fi
 are one-sided, seen from the same camera, so the footprint's bias towards the camera (up to half the
 object's depth in a level view) cancels.
 
-With ``refine: silhouette`` the object's box is slid over the plane until its projected outline
-matches the goal mask best (tasks/silhouette.py). ``refine: visible+silhouette`` (default) runs that
-fit from the visible alignment's answer. The two estimates have different errors: across the camera's
-line of sight the mask is sharp, while along it the silhouette knows the distance only from the
-object's apparent size and image height (confounded by the editor's size error) and the aligned depth
-is better. So the fit's shift is applied with one weight across the line of sight and another along
-it (``silhouette_weight_across`` 0.5, ``silhouette_weight_along`` 0 by default); on the seed-0
-benchmark this measured better than either estimate alone or an isotropic blend.
+With ``refine: silhouette`` the object is slid over the plane until its projected outline matches the
+goal mask best (tasks/silhouette.py); the outline is that of the convex hull of the object's cloud and
+its base (``silhouette_model: hull``) or of its box (``box``). The fit also finds the size and turn the
+editor drew the object at (``drawn_scale``, ``drawn_yaw_rad``; never applied to the real object).
+``refine: visible+silhouette`` (default) runs that fit from the visible alignment's answer. The two
+estimates have different errors: across the camera's line of sight the mask is sharp, while along it
+the silhouette knows the distance only from the object's apparent size and image height (confounded by
+the editor's size error) and the aligned depth is better. So the fit's shift is applied with one weight
+across the line of sight and another along it (``silhouette_weight_across`` 0.75,
+``silhouette_weight_along`` 0 by default); on the seed-0 benchmark this measured better than either
+estimate alone or an isotropic blend. With ``visible_refit`` the position along the line of sight is
+then taken from the visible alignment redone with the box drawn at the fit's size and turn (the
+editor's size error biases the first one).
 """
 
 from __future__ import annotations
@@ -41,7 +46,7 @@ from artifacts.grounding import Clouds, ContactFootprint, Masks, Placement
 from artifacts.inputs import TaskInputs
 from tasks.config import PlaceObjectConfig
 from tasks.robot import T_world_ee_from_joints, load_robot
-from tasks.silhouette import box_outline, fit_silhouette, silhouette_iou
+from tasks.silhouette import box_outline, fit_silhouette, hull_outline, silhouette_iou
 from tasks.visible_fit import visible_shift
 
 __all__ = ["place_object", "grip_transform", "anchor_in_plane", "principal_yaw"]
@@ -89,6 +94,26 @@ def _weighted_along_and_across(shift: np.ndarray, ray: np.ndarray, n: np.ndarray
     return w_along * along + w_across * (shift - along)
 
 
+def _refit_along(shift: np.ndarray, fit, base: np.ndarray, corners: np.ndarray, n: np.ndarray, ray: np.ndarray,
+                 P_gen: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, scene_depth: np.ndarray) -> np.ndarray:
+    """(3,) in-plane ``shift`` with its component along the camera ray's projection replaced by where the
+    visible surface of the object's box ``corners`` (8, 3), drawn as the silhouette ``fit`` found it (scaled
+    and turned about ``base``, at ``base + fit.shift``), has its centroid on ``P_gen``'s (M, 3) as the scene
+    camera (K, T_world_cam, scene_depth) sees it.
+
+    The first visible alignment used the real object's size, but the editor drew it up to 20 % larger or
+    smaller: a smaller drawn object shows its visible faces nearer its base centre, so matching the real
+    size's faces to them puts the object too far along the line of sight."""
+    R = rotation_about_axis(n, fit.yaw_rad)
+    drawn = base + fit.shift + fit.scale * (corners - base) @ R.T
+    v = visible_shift(drawn, n, P_gen, K, T_world_cam, scene_depth)
+    r = ray - (ray @ n) * n
+    if np.linalg.norm(r) < 1e-9:
+        return shift
+    r /= np.linalg.norm(r)
+    return shift - (shift @ r) * r + ((fit.shift + v) @ r) * r
+
+
 def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: Masks | None,
                  cfg: PlaceObjectConfig, grounding: str = "contact") -> Placement:
     """Set the real object (P_obj, moved to the gripper) on the footprint; see the module docstring.
@@ -122,22 +147,33 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         T_world_obj_goal = T_world_obj_goal.copy()
         T_world_obj_goal[:3, 3] += v_shift
         P_goal = P_goal + v_shift
+    def outline(P: np.ndarray) -> np.ndarray:
+        return hull_outline(P, n, 0.5 * clouds.voxel_m) if cfg.silhouette_model == "hull" else box_outline(P, n)
+
     if masks is not None and masks.goal_mask.any():  # the outline's agreement with the goal mask, as a check
-        iou0 = iou = silhouette_iou(box_outline(P_goal, n), masks.goal_mask, task.K, view.T_world_cam, view.depth)
+        iou0 = iou = silhouette_iou(outline(P_goal), masks.goal_mask, task.K, view.T_world_cam, view.depth)
+    drawn_scale = drawn_yaw = float("nan")
     if cfg.refine in ("silhouette", "visible+silhouette") and masks is not None and masks.goal_mask.any():
         base = anchor_in_plane(P_goal, n, cfg.anchor) + fp.height_m * n
-        fit = fit_silhouette(box_outline(P_goal, n), base, n, masks.goal_mask, task.K, view.T_world_cam,
-                             view.depth, search_m=cfg.silhouette_search_m)
+        fit = fit_silhouette(outline(P_goal), base, n, masks.goal_mask, task.K, view.T_world_cam,
+                             view.depth, search_m=cfg.silhouette_search_m, scales=cfg.silhouette_scales,
+                             yaws_deg=cfg.silhouette_yaws_deg)
         iou0 = fit.iou_start
         if fit.iou >= cfg.min_silhouette_iou:
-            shift, applied = _weighted_along_and_across(fit.shift, P_goal.mean(axis=0) - view.T_world_cam[:3, 3], n,
-                                                        cfg.silhouette_weight_along, cfg.silhouette_weight_across), True
+            drawn_scale, drawn_yaw = fit.scale, fit.yaw_rad
+            ray = P_goal.mean(axis=0) - view.T_world_cam[:3, 3]
+            shift, applied = _weighted_along_and_across(fit.shift, ray, n, cfg.silhouette_weight_along,
+                                                        cfg.silhouette_weight_across), True
+            if cfg.refine == "visible+silhouette" and cfg.visible_refit and len(clouds.P_obj_gen) >= 3:
+                shift = _refit_along(shift, fit, base, box_outline(P_goal, n), n, ray, clouds.P_obj_gen, task.K,
+                                     view.T_world_cam, view.depth)
             T_world_obj_goal = T_world_obj_goal.copy()
             T_world_obj_goal[:3, 3] += shift
             P_goal = P_goal + shift
-        iou = silhouette_iou(box_outline(P_goal, n), masks.goal_mask, task.K, view.T_world_cam, view.depth)
+        iou = silhouette_iou(outline(P_goal), masks.goal_mask, task.K, view.T_world_cam, view.depth)
     return Placement(T_world_ee=T_world_ee, P_obj_grip=P_grip, T_world_obj_grip=T_world_obj_grip,
                      T_world_obj_goal=T_world_obj_goal, P_obj_goal=P_goal, yaw_correction_rad=yaw,
                      P_contact=fp.P_contact, grounding=grounding, silhouette_shift=shift,
                      silhouette_iou=float(iou), silhouette_iou_start=float(iou0), silhouette_applied=applied,
-                     visible_shift=v_shift, support_normal=n, support_height_m=float(fp.height_m))
+                     visible_shift=v_shift, support_normal=n, support_height_m=float(fp.height_m),
+                     drawn_scale=float(drawn_scale), drawn_yaw_rad=float(drawn_yaw))

@@ -21,7 +21,7 @@ import numpy as np
 
 from artifacts.geometry import inv_T, pixels_from_points, plane_basis, rotation_about_axis, transform_points
 
-__all__ = ["SilhouetteFit", "box_outline", "fit_silhouette", "silhouette_iou"]
+__all__ = ["SilhouetteFit", "box_outline", "hull_outline", "fit_silhouette", "silhouette_iou"]
 
 
 @dataclass(frozen=True)
@@ -88,6 +88,31 @@ def box_outline(P: np.ndarray, n: np.ndarray) -> np.ndarray:
     corners = cv2.boxPoints(rect).astype(np.float64) @ B
     z = P @ n
     return np.array([c + h * n for c in corners for h in (z.min(), z.max())])
+
+
+def hull_outline(P: np.ndarray, n: np.ndarray, inflate_m: float = 0.0) -> np.ndarray:
+    """(M, 3) vertices of the convex hull of ``P`` (N, 3) and of ``P`` dropped along the unit normal ``n``
+    onto its lowest level, each pushed ``inflate_m`` away from the hull's centre: a closer stand-in for the
+    object's silhouette than ``box_outline`` (a cylinder's is a cylinder's, not its bounding box's).
+
+    The object camera saw the object's top whole and one side: dropping the cloud onto the base the
+    object stands on completes the far side for any prism-like object. Voxel-downsampled points lie up to
+    half a voxel inside the surface, hence ``inflate_m``. A degenerate cloud (flat or collinear) falls
+    back to ``box_outline``."""
+    import open3d as o3d
+
+    z = P @ n
+    X = np.concatenate([P, P - (z - z.min())[:, None] * n])
+    try:
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(X, np.float64)))
+        mesh, _ = pcd.compute_convex_hull()
+        V = np.asarray(mesh.vertices)
+    except RuntimeError:  # qhull refuses a flat or collinear set
+        return box_outline(P, n)
+    if len(V) < 4:
+        return box_outline(P, n)
+    D = V - V.mean(axis=0)
+    return V + inflate_m * D / np.maximum(np.linalg.norm(D, axis=1, keepdims=True), 1e-12)
 
 
 def silhouette_iou(P_world: np.ndarray, mask: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,

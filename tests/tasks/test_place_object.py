@@ -120,3 +120,38 @@ def test_silhouette_shift_weighted_along_and_across_the_line_of_sight():
     np.testing.assert_allclose(out, [0.02, 0.03, 0.0], atol=1e-12)
     out = _weighted_along_and_across(np.array([0.02, 0.0, 0.0]), np.array([0.0, 0.0, -1.0]), n, 0.0, 0.5)
     np.testing.assert_allclose(out, [0.01, 0.0, 0.0], atol=1e-12)  # straight down: all of it is across
+
+
+def test_refit_along_the_line_of_sight_undoes_the_drawn_size_error():
+    """The editor drew the box 20 % smaller about its base centre. Its visible faces then sit nearer the
+    centre than the real box's would, so the visible alignment at the real size lands too far along the
+    line of sight. The silhouette fit finds the drawn size; the alignment redone at that size is right."""
+    import cv2
+
+    from tasks.bench.toy import look_at
+    from tasks.place_object import _refit_along
+    from tasks.silhouette import fit_silhouette
+    from tasks.visible_fit import visible_shift
+    from tests.tasks.test_visible_fit import K, N_UP, _box, _seen
+
+    rng = np.random.default_rng(0)
+    T_world_cam = look_at(np.array([0.1, -1.0, 0.85]), np.array([0.3, 0.2, 0.8]))  # a shelf at eye height
+    depth = np.zeros((480, 640), np.float32)
+    true_xy = np.array([0.3, 0.2])
+    drawn = _box(true_xy, size=(0.064, 0.048, 0.096), yaw=0.5)  # 0.8 x (0.08, 0.06, 0.12)
+    P_gen = _seen(drawn, T_world_cam, depth, rng)
+    P_cam = transform_points(inv_T(T_world_cam), drawn)
+    uv = P_cam[:, :2] / P_cam[:, 2:3] * [K[0, 0], K[1, 1]] + K[:2, 2]
+    mask = np.zeros((480, 640), np.uint8)
+    cv2.fillConvexPoly(mask, cv2.convexHull(np.round(uv).astype(np.int32)), 1)
+    start = _box(true_xy + [0.02, 0.03], yaw=0.5)
+    placed = start + visible_shift(start, N_UP, P_gen, K, T_world_cam, depth)
+    ray = np.r_[true_xy, 0.8] - T_world_cam[:3, 3]
+    r = np.r_[ray[:2], 0.0] / np.linalg.norm(ray[:2])
+    along = lambda C: float((C[0::2].mean(axis=0)[:2] - true_xy) @ r[:2])  # noqa: E731
+    assert along(placed) > 0.004  # too far, by the drawn size error
+    base = placed[0::2].mean(axis=0)
+    fit = fit_silhouette(placed, base, N_UP, mask > 0, K, T_world_cam, depth, scales=(0.8, 0.9, 1.0, 1.1, 1.2))
+    assert fit.scale == pytest.approx(0.8)
+    shift = _refit_along(fit.shift, fit, base, placed, N_UP, ray, P_gen, K, T_world_cam, depth)
+    assert abs(along(placed + shift)) < 0.002

@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 
 from artifacts.geometry import inv_T, make_T, transform_points
-from tasks.silhouette import box_outline, fit_silhouette, silhouette_iou
+from tasks.silhouette import box_outline, fit_silhouette, hull_outline, silhouette_iou
 from tests.tasks.test_footprint import box_surface
 
 H, W = 240, 320
@@ -86,3 +86,45 @@ def test_box_outline_of_a_one_sided_cloud_spans_the_whole_box():
     ext = np.ptp(C[:, :2], axis=0)
     np.testing.assert_allclose(sorted(ext), [0.06, 0.08], atol=0.006)
     np.testing.assert_allclose(C[:, :2].mean(axis=0), [0.3, -0.2], atol=0.003)
+
+
+def _cylinder(centre_xy, r, h, z0, rng, front_only=False, step=0.004):
+    """Surface points (N, 3) of an upright cylinder: its top disc and its side (only the -y half when
+    ``front_only``: what one camera in front sees)."""
+    k = int(np.pi * r * r / step ** 2)
+    rho, phi = r * np.sqrt(rng.random(k)), rng.random(k) * 2 * np.pi
+    top = np.stack([rho * np.cos(phi), rho * np.sin(phi), np.full(k, h)], axis=1)
+    m = int(2 * np.pi * r * h / step ** 2)
+    phi = rng.random(m) * (np.pi if front_only else 2 * np.pi) + (np.pi if front_only else 0.0)
+    side = np.stack([r * np.cos(phi), r * np.sin(phi), rng.random(m) * h], axis=1)
+    return np.concatenate([top, side]) + [*centre_xy, z0]
+
+
+def test_hull_outline_of_a_one_sided_cylinder_cloud_is_the_whole_cylinder():
+    rng = np.random.default_rng(2)
+    P = _cylinder((0.3, -0.2), 0.04, 0.1, PLANE_Z, rng, front_only=True)
+    V = hull_outline(P, np.array([0, 0, 1.0]), inflate_m=0.002)
+    d = V[:, :2] - [0.3, -0.2]
+    ang = np.arctan2(d[:, 1], d[:, 0])
+    for a in np.linspace(-np.pi, np.pi, 12, endpoint=False):  # reaches the rim all round, back included
+        near = np.abs(np.angle(np.exp(1j * (ang - a)))) < 0.3
+        assert near.any() and np.linalg.norm(d[near], axis=1).max() > 0.039
+    assert np.linalg.norm(d, axis=1).max() < 0.04 + 0.003  # and no further (a box's corners would be at 5.7 cm)
+    np.testing.assert_allclose([V[:, 2].min(), V[:, 2].max()], [PLANE_Z, PLANE_Z + 0.1], atol=0.003)
+
+
+def test_fit_with_the_hull_outline_matches_a_cylinder_better_than_its_box():
+    rng = np.random.default_rng(3)
+    T_world_cam = _camera()
+    drawn = _cylinder(TRUE_XY, 0.04 * 1.1, 0.1 * 1.1, PLANE_Z, rng)
+    mask = _mask_of(drawn, T_world_cam)
+    off = TRUE_XY + [0.04, -0.03]
+    P_goal = _cylinder(off, 0.04, 0.1, PLANE_Z, rng, front_only=True)
+    base, n, depth = np.array([*off, PLANE_Z]), np.array([0, 0, 1.0]), np.zeros((H, W), np.float32)
+    fit_h = fit_silhouette(hull_outline(P_goal, n), base, n, mask, K, T_world_cam, depth)
+    fit_b = fit_silhouette(box_outline(P_goal, n), base, n, mask, K, T_world_cam, depth)
+    err = base[:2] + fit_h.shift[:2] - TRUE_XY
+    # Across the line of sight (x) the mask is sharp; along it (y) the drawn size error is confounded with
+    # the distance (why place_object weights the fit's along component 0).
+    assert abs(err[0]) < 0.003 and abs(err[1]) < 0.01, err
+    assert fit_h.iou > 0.9 and fit_h.iou > fit_b.iou + 0.05, (fit_h.iou, fit_b.iou)
