@@ -169,9 +169,10 @@ class LiftCloudsConfig(Section):
     """Voxel size of P_world, metres."""
     obj_erode_px: int = Field(0, ge=0)
     """Object-view mask erosion, pixels (edge pixels mix object and background depth)."""
-    gen_erode_px: int = Field(0, ge=0)
-    """Goal mask erosion, pixels (monocular depth is blurred across the object's edges; but at a grazing view one
-    pixel of a top face spans centimetres, so the default keeps the whole mask and relies on the cloud filters)."""
+    gen_erode_px: int = Field(2, ge=0)
+    """Goal mask erosion, pixels: monocular depth is blurred across the object's edges, so the outer pixels
+    take depth from the background behind and pull P_obj_gen away from the camera (on the seed-0 realistic
+    goal images the outer 2 px were 2.1 % deeper than the truth at the median, the interior 0.1 %)."""
     sor_neighbors: int = Field(20, ge=2)
     """Statistical outlier removal: neighbours considered."""
     sor_std_ratio: float = Field(2.0, gt=0)
