@@ -132,7 +132,7 @@ def test_refit_along_the_line_of_sight_undoes_the_drawn_size_error():
     from tasks.place_object import _refit_along
     from tasks.silhouette import fit_silhouette
     from tasks.visible_fit import visible_shift
-    from tests.tasks.test_visible_fit import K, N_UP, _box, _seen
+    from tests.tasks.test_visible_fit import N_UP, K, _box, _seen
 
     rng = np.random.default_rng(0)
     T_world_cam = look_at(np.array([0.1, -1.0, 0.85]), np.array([0.3, 0.2, 0.8]))  # a shelf at eye height
