@@ -46,7 +46,7 @@ from artifacts.grounding import Clouds, ContactFootprint, Masks, Placement
 from artifacts.inputs import TaskInputs
 from tasks.config import PlaceObjectConfig
 from tasks.robot import T_world_ee_from_joints, load_robot
-from tasks.silhouette import box_outline, fit_silhouette, hull_outline, silhouette_iou
+from tasks.silhouette import SilhouetteFit, box_outline, fit_silhouette, hull_outline, silhouette_iou
 from tasks.visible_fit import visible_shift
 
 __all__ = ["place_object", "grip_transform", "anchor_in_plane", "principal_yaw"]
@@ -94,8 +94,9 @@ def _weighted_along_and_across(shift: np.ndarray, ray: np.ndarray, n: np.ndarray
     return w_along * along + w_across * (shift - along)
 
 
-def _refit_along(shift: np.ndarray, fit, base: np.ndarray, corners: np.ndarray, n: np.ndarray, ray: np.ndarray,
-                 P_gen: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, scene_depth: np.ndarray) -> np.ndarray:
+def _refit_along(shift: np.ndarray, fit: SilhouetteFit, base: np.ndarray, corners: np.ndarray, n: np.ndarray,
+                 ray: np.ndarray, P_gen: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
+                 scene_depth: np.ndarray) -> np.ndarray:
     """(3,) in-plane ``shift`` with its component along the camera ray's projection replaced by where the
     visible surface of the object's box ``corners`` (8, 3), drawn as the silhouette ``fit`` found it (scaled
     and turned about ``base``, at ``base + fit.shift``), has its centroid on ``P_gen``'s (M, 3) as the scene
@@ -147,6 +148,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         T_world_obj_goal = T_world_obj_goal.copy()
         T_world_obj_goal[:3, 3] += v_shift
         P_goal = P_goal + v_shift
+
     def outline(P: np.ndarray) -> np.ndarray:
         return hull_outline(P, n, 0.5 * clouds.voxel_m) if cfg.silhouette_model == "hull" else box_outline(P, n)
 
