@@ -154,7 +154,7 @@ class AlignedDepth:
 class Clouds:
     """``lift_clouds``: the three point clouds of the paper, in the world frame."""
 
-    SCHEMA = "2"
+    SCHEMA = "3"
 
     P_obj: np.ndarray
     """(N, 3) float64 world metres: the real object as seen in the object view (before grasp)."""
@@ -168,6 +168,10 @@ class Clouds:
     """Voxel size used for downsampling the object clouds P_obj and P_obj_gen, metres."""
     world_voxel_m: float
     """Voxel size used for downsampling P_world, metres."""
+    P_obj_gen_core: np.ndarray | None = None
+    """(M', 3) float64 world metres: ``P_obj_gen`` from the goal mask eroded by ``gen_core_erode_px``: without
+    the outline, where the monocular depth mixes object and background (for the visible-surface alignment;
+    the footprint needs the outline: the lowest points, the tops of thin parts). None: not made."""
 
     def previews(self) -> dict[str, np.ndarray]:
         return {"clouds": scatter_render([(self.P_world, (150, 150, 150)), (self.P_obj_gen, (40, 90, 255))]),

@@ -169,10 +169,14 @@ class LiftCloudsConfig(Section):
     """Voxel size of P_world, metres."""
     obj_erode_px: int = Field(0, ge=0)
     """Object-view mask erosion, pixels (edge pixels mix object and background depth)."""
-    gen_erode_px: int = Field(2, ge=0)
-    """Goal mask erosion, pixels: monocular depth is blurred across the object's edges, so the outer pixels
-    take depth from the background behind and pull P_obj_gen away from the camera (on the seed-0 realistic
-    goal images the outer 2 px were 2.1 % deeper than the truth at the median, the interior 0.1 %)."""
+    gen_erode_px: int = Field(0, ge=0)
+    """Goal mask erosion for P_obj_gen, pixels (0: the footprint needs the outline: the lowest points, the
+    tops of thin parts such as an L-bracket's upright seen edge-on)."""
+    gen_core_erode_px: int = Field(2, ge=0)
+    """Goal mask erosion for P_obj_gen_core, pixels: monocular depth is blurred across the object's edges,
+    so the outer pixels take depth from the background behind and pull the cloud away from the camera (on
+    the seed-0 realistic goal images the outer 2 px were 2.1 % deeper than the truth at the median, the
+    interior 0.1 %)."""
     sor_neighbors: int = Field(20, ge=2)
     """Statistical outlier removal: neighbours considered."""
     sor_std_ratio: float = Field(2.0, gt=0)

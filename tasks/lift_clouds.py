@@ -106,6 +106,10 @@ def lift_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: Lift
     if len(P_gen) < cfg.min_points:
         raise SegmentationFailed(f"the goal mask holds {len(P_gen)} clean aligned-depth points "
                                  f"(need {cfg.min_points})")
+    core_mask = _erode(masks.goal_mask, cfg.gen_core_erode_px)
+    P_core = clean_object_cloud(lift_masked(aligned.depth_gen, task.K, sv.T_world_cam, core_mask), cfg.obj_voxel_m, cfg)
+    if len(P_core) < cfg.min_points:  # a small or thin object has no core to speak of: the whole cloud
+        P_core = P_gen
     P_world, N_world = clean_world_cloud(lift_masked(sv.depth, task.K, sv.T_world_cam), sv.T_world_cam[:3, 3], cfg)
     return Clouds(P_obj=P_obj, P_obj_gen=P_gen, P_world=P_world, N_world=N_world, voxel_m=cfg.obj_voxel_m,
-                  world_voxel_m=cfg.world_voxel_m)
+                  world_voxel_m=cfg.world_voxel_m, P_obj_gen_core=P_core)

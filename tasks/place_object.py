@@ -18,9 +18,9 @@ exactly on the support plane, and its anchor lies over the target in the plane:
   projected on the plane (``grounding="centroid"``, the ablation).
 
 With ``refine: visible`` the placement is then slid over the plane until the part of the object's box
-the scene camera would see has its centroid on ``P_obj_gen``'s (tasks/visible_fit.py): both clouds
-are one-sided, seen from the same camera, so the footprint's bias towards the camera (up to half the
-object's depth in a level view) cancels.
+the scene camera would see has its centroid on ``P_obj_gen``'s (tasks/visible_fit.py; its core, without
+the outline where the monocular depth is blurred): both clouds are one-sided, seen from the same camera,
+so the footprint's bias towards the camera (up to half the object's depth in a level view) cancels.
 
 With ``refine: silhouette`` the object is slid over the plane until its projected outline matches the
 goal mask best (tasks/silhouette.py); the outline is that of the convex hull of the object's cloud and
@@ -143,8 +143,10 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     shift, iou, iou0, applied = np.zeros(3), float("nan"), float("nan"), False
     v_shift = np.zeros(3)
     view = task.scene_view
-    if cfg.refine in ("visible", "visible+silhouette") and len(clouds.P_obj_gen) >= 3:
-        v_shift = visible_shift(box_outline(P_goal, n), n, clouds.P_obj_gen, task.K, view.T_world_cam, view.depth)
+    # The visible alignment compares centroids: the cloud without the blurred outline (lift_clouds).
+    P_vis = clouds.P_obj_gen if clouds.P_obj_gen_core is None else clouds.P_obj_gen_core
+    if cfg.refine in ("visible", "visible+silhouette") and len(P_vis) >= 3:
+        v_shift = visible_shift(box_outline(P_goal, n), n, P_vis, task.K, view.T_world_cam, view.depth)
         T_world_obj_goal = T_world_obj_goal.copy()
         T_world_obj_goal[:3, 3] += v_shift
         P_goal = P_goal + v_shift
@@ -166,8 +168,8 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
             ray = P_goal.mean(axis=0) - view.T_world_cam[:3, 3]
             shift, applied = _weighted_along_and_across(fit.shift, ray, n, cfg.silhouette_weight_along,
                                                         cfg.silhouette_weight_across), True
-            if cfg.refine == "visible+silhouette" and cfg.visible_refit and len(clouds.P_obj_gen) >= 3:
-                shift = _refit_along(shift, fit, base, box_outline(P_goal, n), n, ray, clouds.P_obj_gen, task.K,
+            if cfg.refine == "visible+silhouette" and cfg.visible_refit and len(P_vis) >= 3:
+                shift = _refit_along(shift, fit, base, box_outline(P_goal, n), n, ray, P_vis, task.K,
                                      view.T_world_cam, view.depth)
             T_world_obj_goal = T_world_obj_goal.copy()
             T_world_obj_goal[:3, 3] += shift

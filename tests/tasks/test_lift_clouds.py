@@ -57,17 +57,18 @@ def test_empty_object_mask_fails():
         lift_clouds(aligned, masks, task, LiftCloudsConfig())
 
 
-def test_goal_depth_blurred_across_the_outline_is_left_out():
-    """A monocular depth blurs the box top into the floor 10 cm below at the outline; the default goal mask
-    erosion keeps those mixed pixels out of P_obj_gen."""
+def test_goal_depth_blurred_across_the_outline_is_left_out_of_the_core():
+    """A monocular depth blurs the box top into the floor 10 cm below at the outline: P_obj_gen_core (the
+    goal mask eroded by gen_core_erode_px) keeps those mixed pixels out; P_obj_gen keeps the outline."""
     import cv2
 
     rng = np.random.default_rng(0)
     aligned, masks, task = _inputs(rng)
     sharp = np.where(masks.goal_mask, 0.9, 1.0).astype(np.float32)
-    blurred = cv2.GaussianBlur(sharp, (0, 0), 1.5)
-    aligned = AlignedDepth(**{**aligned.__dict__, "depth_gen": blurred})
-    depth_error = {k: float(np.mean(1.0 - lift_clouds(aligned, masks, task, LiftCloudsConfig(gen_erode_px=k))
-                                    .P_obj_gen[:, 2]) - 0.9) for k in (0, LiftCloudsConfig().gen_erode_px)}
-    assert LiftCloudsConfig().gen_erode_px == 2
-    assert depth_error[0] > 0.002 and depth_error[2] < 0.3 * depth_error[0], depth_error
+    aligned = AlignedDepth(**{**aligned.__dict__, "depth_gen": cv2.GaussianBlur(sharp, (0, 0), 1.5)})
+    c = lift_clouds(aligned, masks, task, LiftCloudsConfig())
+    depth_error = {k: float(np.mean(1.0 - P[:, 2]) - 0.9) for k, P in (("whole", c.P_obj_gen),
+                                                                        ("core", c.P_obj_gen_core))}
+    assert LiftCloudsConfig().gen_core_erode_px == 2 and LiftCloudsConfig().gen_erode_px == 0
+    assert depth_error["whole"] > 0.002 and depth_error["core"] < 0.3 * depth_error["whole"], depth_error
+    assert np.ptp(c.P_obj_gen[:, 0]) > np.ptp(c.P_obj_gen_core[:, 0]) + 0.02  # the outline: 2 px = 2 cm each side

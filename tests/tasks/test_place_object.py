@@ -155,3 +155,15 @@ def test_refit_along_the_line_of_sight_undoes_the_drawn_size_error():
     assert fit.scale == pytest.approx(0.8)
     shift = _refit_along(fit.shift, fit, base, placed, N_UP, ray, P_gen, K, T_world_cam, depth)
     assert abs(along(placed + shift)) < 0.002
+
+
+def test_visible_alignment_follows_the_core_cloud_without_the_blurred_outline():
+    import dataclasses
+
+    rng = np.random.default_rng(0)
+    task, clouds, fp = _setup(rng)
+    cfg = PlaceObjectConfig(refine="visible")
+    whole = place_object(fp, clouds, task, None, cfg)
+    core = dataclasses.replace(clouds, P_obj_gen_core=clouds.P_obj_gen + [0.01, 0.0, 0.0])
+    moved = place_object(fp, core, task, None, cfg)
+    np.testing.assert_allclose(moved.T_world_obj_goal[:3, 3] - whole.T_world_obj_goal[:3, 3], [0.01, 0, 0], atol=1e-3)
