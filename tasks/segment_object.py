@@ -1,0 +1,232 @@
+"""Object-view mask for ``segment``: what stands on the support in the object view.
+
+A user mask is taken as is; otherwise the object is what stands above a near-horizontal support plane
+(z-up RANSAC on the world-lifted depth, refitted on its inliers), the object-sized connected component
+nearest the image centre with the thin flat parts touching it, refined by colour with ``cv2.grabCut``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from artifacts.geometry import points_from_depth, transform_points
+from artifacts.inputs import TaskInputs
+from tasks.config import SegmentConfig
+from tasks.errors import SegmentationFailed
+
+__all__ = ["segment_object_view", "fit_support_plane", "horizontal_planes"]
+
+
+def fit_support_plane(P_world: np.ndarray, cfg: SegmentConfig, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+    """RANSAC plane ``n . p = d`` with unit normal n (3,) near world +z; returns (n, d), n pointing up.
+
+    Args:
+        P_world: (N, 3) world metres.
+    """
+    if len(P_world) < 3:
+        raise SegmentationFailed(f"object view has only {len(P_world)} valid depth pixels: no support plane")
+    cos_tilt = np.cos(np.radians(cfg.plane_max_tilt_deg))
+    sample = P_world[rng.choice(len(P_world), min(len(P_world), 20000), replace=False)]
+    best, best_count = None, -1
+    idx = rng.integers(0, len(sample), (cfg.plane_iterations, 3))
+    a, b, c = sample[idx[:, 0]], sample[idx[:, 1]], sample[idx[:, 2]]
+    n = np.cross(b - a, c - a)
+    norm = np.linalg.norm(n, axis=1)
+    ok = norm > 1e-12
+    n[ok] /= norm[ok, None]
+    n *= np.sign(n[:, 2:3] + 1e-12)  # up-pointing
+    ok &= n[:, 2] >= cos_tilt  # a z-up world: the stand or floor is near horizontal
+    for i in np.flatnonzero(ok):
+        count = int(np.count_nonzero(np.abs(sample @ n[i] - a[i] @ n[i]) < cfg.plane_dist_m))
+        if count > best_count:
+            best, best_count = i, count
+    if best is None or best_count < 3:
+        raise SegmentationFailed("no near-horizontal support plane found in the object view depth")
+    # Least-squares refit on the inliers (the sample model comes from three points only), repeated on the
+    # refitted model's inliers: three nearby points give a model tilted by a degree or so, whose inlier
+    # band cuts off the far end of a wide stand top, and one refit on that band keeps most of the tilt
+    # (half a centimetre across the stand, as high as a thin plate on it).
+    normal, dist = n[best], float(a[best] @ n[best])
+    for _ in range(cfg.plane_refits):
+        inl = sample[np.abs(sample @ normal - dist) < cfg.plane_dist_m]
+        if len(inl) < 3:
+            break
+        centre = inl.mean(axis=0)
+        normal = np.linalg.svd(inl - centre, full_matrices=False)[2][-1]
+        normal *= np.sign(normal[2] + 1e-12)
+        dist = float(normal @ centre)
+    return normal, dist
+
+
+def horizontal_planes(P_world: np.ndarray, cfg: SegmentConfig,
+                      rng: np.random.Generator) -> list[tuple[np.ndarray, float]]:
+    """Up to ``cfg.max_planes`` near-horizontal planes (n, d), found one after another by RANSAC, each
+    holding at least 2% of the points (floor, stand top, a flat object top, ...)."""
+    planes, rest = [], P_world
+    min_inliers = max(50, int(0.02 * len(P_world)))
+    for _ in range(cfg.max_planes):
+        if len(rest) < min_inliers:
+            break
+        try:
+            n, d = fit_support_plane(rest, cfg, rng)
+        except SegmentationFailed:
+            break
+        on = np.abs(rest @ n - d) < cfg.plane_dist_m
+        if on.sum() < min_inliers:
+            break
+        planes.append((n, d))
+        rest = rest[~on]
+    return planes
+
+
+def _nearest_centre_component(mask: np.ndarray, min_area: int) -> np.ndarray | None:
+    """The connected component of ``mask`` (H, W) whose centroid is nearest the image centre, or None."""
+    import cv2
+
+    n, labels, stats, cents = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    h, w = mask.shape
+    best, best_d = None, np.inf
+    for i in range(1, n):
+        if stats[i, cv2.CC_STAT_AREA] < min_area:
+            continue
+        d = float(np.hypot(cents[i, 0] - w / 2, cents[i, 1] - h / 2))
+        if d < best_d:
+            best, best_d = i, d
+    return None if best is None else labels == best
+
+
+def _grabcut(rgb: np.ndarray, seed: np.ndarray, iterations: int) -> np.ndarray:
+    """Refine the bool mask ``seed`` (H, W) by colour: eroded seed sure foreground, far pixels sure background."""
+    import cv2
+
+    k = np.ones((5, 5), np.uint8)
+    sure_fg = cv2.erode(seed.astype(np.uint8), k) > 0
+    maybe = cv2.dilate(seed.astype(np.uint8), k, iterations=3) > 0
+    gc = np.full(seed.shape, cv2.GC_BGD, np.uint8)
+    gc[maybe] = cv2.GC_PR_BGD
+    gc[seed] = cv2.GC_PR_FGD
+    gc[sure_fg] = cv2.GC_FGD
+    bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
+    cv2.setRNGSeed(0)  # grabCut's GMM initialisation uses OpenCV's RNG: keep the stage deterministic
+    cv2.grabCut(np.ascontiguousarray(rgb[..., ::-1]), gc, None, bgd, fgd, iterations, cv2.GC_INIT_WITH_MASK)
+    return (gc == cv2.GC_FGD) | (gc == cv2.GC_PR_FGD)
+
+
+def _height_threshold(height: np.ndarray, z_cam: np.ndarray, cfg: SegmentConfig) -> np.ndarray:
+    """(N,) per-point height (m) above which a point stands *on* the plane rather than being part of it.
+
+    Depth noise grows with range (about quadratically for stereo and structured light), so the far end
+    of a stand top scatters above a fixed threshold and would join the object. The noise scale ``a``
+    of ``sigma(z) = a z^2`` is measured on the points near the plane (robustly, 1.4826 x median |h| / z^2);
+    the threshold is 3 sigma(z), at least ``above_plane_m``."""
+    near = np.abs(height) < 2 * cfg.plane_dist_m
+    if near.sum() < 20:
+        return np.full(len(height), cfg.above_plane_m)
+    a = 1.4826 * float(np.median(np.abs(height[near]) / np.maximum(z_cam[near], 0.1) ** 2))
+    return np.maximum(cfg.above_plane_m, 3.0 * a * z_cam ** 2)
+
+
+def _object_above(plane, P_world, P_cam_z, uv, shape, cfg: SegmentConfig) -> np.ndarray | None:
+    """Mask (H, W) of the object standing on ``plane`` (n, d): the component nearest the image centre of
+    what lies above it, or None when that is not object-sized (e.g. the stand seen above the floor)."""
+    import cv2
+
+    n, d = plane
+    height = P_world @ n - d
+    above = (height > _height_threshold(height, P_cam_z, cfg)) & (height < cfg.max_object_height_m)
+    cand = np.zeros(shape, bool)
+    cand[uv[above, 1], uv[above, 0]] = True
+    # Closing first: specular surfaces drop depth pixels at random (salt and pepper), which an opening
+    # alone would erase; then the opening removes isolated speckles of noise.
+    cand = cv2.morphologyEx(cand.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+    cand = cv2.morphologyEx(cand, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
+    comp = _nearest_centre_component(cand, cfg.min_area_px)
+    if comp is None:
+        return None
+    above = above & comp[uv[:, 1], uv[:, 0]]
+    if not above.any():
+        return None
+    P = P_world[above]
+    lo, hi = np.percentile(P[:, :2], [2, 98], axis=0)
+    if np.linalg.norm(hi - lo) > cfg.max_object_extent_m:
+        return None
+    return comp
+
+
+def _with_thin_parts(comp: np.ndarray, plane, P_world: np.ndarray, uv: np.ndarray,
+                     cfg: SegmentConfig) -> np.ndarray:
+    """``comp`` (H, W) bool grown by the object's thin flat parts that touch it (an L-bracket's 4 mm plate).
+
+    The global test (``_height_threshold``) cannot see a part a few millimetres high: across the whole
+    view the measured support deviates from the RANSAC plane by that much (a slightly wrong camera pose,
+    a range-dependent depth bias), and the far end's noise sets the threshold. Around the object,
+    though, the support is flat and its noise small: a plane is refitted there (robustly, on what the
+    global test calls support, away from the object), and what stands more than ``thin_noise_factor``
+    x its noise (at least ``thin_above_m``) above it and is connected to ``comp`` is added."""
+    import cv2
+
+    h_img, w_img = comp.shape
+    ys, xs = np.nonzero(comp)
+    pad = max(ys.max() - ys.min() + 1, xs.max() - xs.min() + 1)  # a window the object's size around it
+    y0, y1 = max(ys.min() - pad, 0), min(ys.max() + pad + 1, h_img)
+    x0, x1 = max(xs.min() - pad, 0), min(xs.max() + pad + 1, w_img)
+    win = (uv[:, 1] >= y0) & (uv[:, 1] < y1) & (uv[:, 0] >= x0) & (uv[:, 0] < x1)
+    n, d = plane
+    P = P_world[win]
+    height = P @ n - d
+    away = ~(cv2.dilate(comp.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0)[uv[win, 1], uv[win, 0]]
+    keep = away & (np.abs(height) < cfg.plane_dist_m)
+    if keep.sum() < 50:
+        return comp
+    A = np.column_stack([np.ones(len(P)), P[:, 0] - P[keep, 0].mean(), P[:, 1] - P[keep, 1].mean()])
+    for _ in range(3):
+        r = height - A @ np.linalg.lstsq(A[keep], height[keep], rcond=None)[0]
+        sigma = 1.4826 * float(np.median(np.abs(r[keep])))
+        keep = keep & (np.abs(r) < max(3.0 * sigma, 1e-4))
+    above = (r > max(cfg.thin_noise_factor * sigma, cfg.thin_above_m)) & (height < cfg.max_object_height_m)
+    cand = np.zeros(comp.shape, np.uint8)
+    cand[uv[win][above, 1], uv[win][above, 0]] = 1
+    cand = cv2.morphologyEx(cand, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+    cand = (cv2.morphologyEx(cand, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0) | comp
+    _, labels = cv2.connectedComponents(cand.astype(np.uint8), connectivity=8)
+    grown = np.isin(labels, np.unique(labels[comp]))
+    Pg = P_world[grown[uv[:, 1], uv[:, 0]]]
+    lo, hi = np.percentile(Pg[:, :2], [2, 98], axis=0)
+    return grown if np.linalg.norm(hi - lo) <= cfg.max_object_extent_m else comp
+
+
+def segment_object_view(task: TaskInputs, cfg: SegmentConfig) -> tuple[np.ndarray, float, str]:
+    """Object mask (H, W) bool in the object view, its confidence, and the method name.
+
+    The support is not always the dominant plane (the floor may fill more of the view than the stand
+    top), and an object's own flat top is a plane too. So every near-horizontal plane is tried; each
+    gives the object-sized component above it nearest the image centre, and the largest wins: the
+    stand top yields the whole object, the floor only furniture (rejected by size) and the object's
+    own top only what sits on it (smaller)."""
+    import cv2
+
+    view = task.object_view
+    if view.mask is not None:
+        return view.mask.astype(bool), 1.0, "user"
+    rng = np.random.default_rng(0)
+    P_cam, uv = points_from_depth(view.depth, task.K)
+    P_world = transform_points(view.T_world_cam, P_cam)
+    planes = horizontal_planes(P_world, cfg, rng)
+    if not planes:
+        raise SegmentationFailed("no near-horizontal support plane found in the object view depth")
+    comps = [(c, p) for c, p in ((_object_above(p, P_world, P_cam[:, 2], uv, view.depth.shape, cfg), p)
+                                 for p in planes) if c is not None]
+    if not comps:
+        raise SegmentationFailed(f"nothing object-sized stands more than {cfg.above_plane_m * 100:.1f} cm above "
+                                 f"any of the {len(planes)} support planes in the object view")
+    comp, plane = max(comps, key=lambda cp: int(cp[0].sum()))
+    comp = _with_thin_parts(comp, plane, P_world, uv, cfg)
+    if cfg.grabcut_iterations == 0:
+        return comp, 0.8, "depth-plane"
+    refined = _grabcut(view.rgb, comp, cfg.grabcut_iterations)
+    # Colour may leak into similar-coloured background: keep the refinement near the depth evidence.
+    refined &= cv2.dilate(comp.astype(np.uint8), np.ones((11, 11), np.uint8)) > 0
+    iou = float((refined & comp).sum() / max((refined | comp).sum(), 1))
+    if iou < 0.5:  # grabCut went astray; the depth mask is the safer answer
+        return comp, 0.5 * iou + 0.3, "depth-plane"
+    return refined, iou, "depth-plane+grabcut"
