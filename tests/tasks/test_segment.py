@@ -21,6 +21,18 @@ def _background(rng):
     return cv2.resize(tex, (W, H), interpolation=cv2.INTER_NEAREST)
 
 
+def _registered_task(scene, goal, obj, obj_mask):
+    """The goal registered exactly onto the scene grid, and a task with the user mask ``obj_mask``."""
+    reg = GoalRegistration(H_scene_goal=np.eye(3), model="homography", rgb=goal, valid=np.ones((H, W), bool),
+                           n_matches=100, n_inliers=100, reproj_error_px=0.5)
+    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_mask=obj_mask, scene_depth=np.ones((H, W), np.float32))
+    return reg, task
+
+
+def _iou(a, b):
+    return (a & b).sum() / (a | b).sum()
+
+
 def _scenes(rng):
     scene = _background(rng)
     scene[20:45, 110:140] = GREEN  # another object in the scene
@@ -140,11 +152,9 @@ def test_object_on_a_neighbour_recoloured_in_its_colour_is_trimmed_to_the_object
     obj_mask[50:73, 70:90] = True  # the object view: as large as the placed box will look
     obj = _background(rng)
     obj[obj_mask] = RED
-    reg = GoalRegistration(H_scene_goal=np.eye(3), model="homography", rgb=goal, valid=np.ones((H, W), bool),
-                           n_matches=100, n_inliers=100, reproj_error_px=0.5)
-    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_mask=obj_mask, scene_depth=np.ones((H, W), np.float32))
+    reg, task = _registered_task(scene, goal, obj, obj_mask)
     m = segment(reg, task, SegmentConfig())
-    iou = (m.goal_mask & placed).sum() / (m.goal_mask | placed).sum()
+    iou = _iou(m.goal_mask, placed)
     assert iou > 0.7, iou
     # Without the size prior's trimming the mask would hold the box top too.
     assert m.goal_mask[100:115].sum() == 0
@@ -198,10 +208,7 @@ def _goal_task(scene, goal, obj_colour, obj_box, rng):
     # Sensor noise on the object: a perfectly uniform object gives k-means identical centres.
     noisy = np.asarray(obj_colour, np.float32) + rng.normal(0, 3, (int(obj_mask.sum()), 3))
     obj[obj_mask] = np.clip(noisy, 0, 255).astype(np.uint8)
-    reg = GoalRegistration(H_scene_goal=np.eye(3), model="homography", rgb=goal, valid=np.ones((H, W), bool),
-                           n_matches=100, n_inliers=100, reproj_error_px=0.5)
-    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_mask=obj_mask, scene_depth=np.ones((H, W), np.float32))
-    return reg, task
+    return _registered_task(scene, goal, obj, obj_mask)
 
 
 def test_cast_shadow_on_a_same_coloured_neighbour_is_not_the_object():
@@ -219,7 +226,7 @@ def test_cast_shadow_on_a_same_coloured_neighbour_is_not_the_object():
     goal[40:80, 80:100] = (purple * 0.7).astype(np.uint8)  # its shadow over the block's near part
     reg, task = _goal_task(scene, goal, (purple * 0.85).astype(np.uint8), np.s_[40:70, 60:90], rng)
     m = segment(reg, task, SegmentConfig(grabcut_goal_iterations=0))
-    iou = (m.goal_mask & placed).sum() / (m.goal_mask | placed).sum()
+    iou = _iou(m.goal_mask, placed)
     assert iou > 0.85 and m.goal_mask[40:80, 82:100].mean() < 0.1, (iou, m.goal_mask[40:80, 82:100].mean())
 
 
@@ -237,7 +244,7 @@ def test_growth_does_not_spread_over_a_recoloured_neighbour():
     goal[placed] = np.clip(bowl, 0, 255).astype(np.uint8)
     reg, task = _goal_task(scene, goal, (235, 235, 230), np.s_[50:75, 55:100], rng)
     m = segment(reg, task, SegmentConfig())
-    iou = (m.goal_mask & placed).sum() / (m.goal_mask | placed).sum()
+    iou = _iou(m.goal_mask, placed)
     assert iou > 0.85 and m.goal_mask[20:55, 70:90].mean() < 0.1, (iou, m.goal_mask[20:55, 70:90].mean())
 
 
@@ -278,11 +285,9 @@ def test_object_on_a_surface_recoloured_into_its_accent_colour_is_found():
     obj_mask[40:60, 70:86] = True
     obj[obj_mask] = grey.astype(np.uint8)
     obj[48:50, 77:79] = dark.astype(np.uint8)
-    reg = GoalRegistration(H_scene_goal=np.eye(3), model="homography", rgb=goal, valid=np.ones((H, W), bool),
-                           n_matches=100, n_inliers=100, reproj_error_px=0.5)
-    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_mask=obj_mask, scene_depth=np.ones((H, W), np.float32))
+    reg, task = _registered_task(scene, goal, obj, obj_mask)
     m = segment(reg, task, SegmentConfig())
-    iou = (m.goal_mask & placed).sum() / (m.goal_mask | placed).sum()
+    iou = _iou(m.goal_mask, placed)
     assert iou > 0.85, iou
     assert m.goal_confidence > 0.5
 
@@ -304,9 +309,7 @@ def test_object_matching_its_palette_only_in_a_small_part_is_taken_whole_from_th
     obj_mask[30:80, 70:84] = True
     obj[obj_mask] = body_obj
     obj[30:37, 70:84] = cap
-    reg = GoalRegistration(H_scene_goal=np.eye(3), model="homography", rgb=goal, valid=np.ones((H, W), bool),
-                           n_matches=100, n_inliers=100, reproj_error_px=0.5)
-    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_mask=obj_mask, scene_depth=np.ones((H, W), np.float32))
+    reg, task = _registered_task(scene, goal, obj, obj_mask)
     m = segment(reg, task, SegmentConfig())
-    iou = (m.goal_mask & placed).sum() / (m.goal_mask | placed).sum()
+    iou = _iou(m.goal_mask, placed)
     assert iou > 0.75, iou
