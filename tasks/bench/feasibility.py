@@ -88,16 +88,18 @@ class AMClearance:
         self.c_obj = np.asarray(c_obj, float)
         self.descent_m = float(descent_m)
 
-    def blocked(self, T_world_obj_goal: np.ndarray) -> list[str]:
-        """``"am_part|scene_geom"`` pairs closer than the clearance with the object at the goal or above it."""
+    def blocked(self, T_world_obj_goal: np.ndarray, T_obj_ee: np.ndarray | None = None) -> list[str]:
+        """``"am_part|scene_geom"`` pairs closer than the clearance with the object at the goal or above it,
+        held by the grasp ``T_obj_ee`` (None: the one given at construction)."""
         import mujoco
 
         from artifacts.geometry import quat_wxyz_from_matrix, rotation_about_axis
         from tasks.sim.controllers import base_target_from_ee
 
         m, d, qa, out = self._m, self._d, self._qa, set()
+        T_obj_ee = self.T_obj_ee if T_obj_ee is None else np.asarray(T_obj_ee, float)
         for dz in np.linspace(0.0, self.descent_m, 3):
-            T_ee = T_world_obj_goal @ self.T_obj_ee
+            T_ee = T_world_obj_goal @ T_obj_ee
             T_ee[2, 3] += dz
             p, yaw = base_target_from_ee(T_ee, self._T_base_ee)
             d.qpos[qa:qa + 3] = p
@@ -110,15 +112,17 @@ class AMClearance:
                         out.add(f"{self._names[a]}|{self._names[g]}")
         return sorted(out)
 
-    def check(self, T_world_obj_goal: np.ndarray, turns_deg=DEFAULT_TURNS) -> Feasibility:
-        """The first turn of the goal (about the vertical through the centroid) at which the AM is clear."""
+    def check(self, T_world_obj_goal: np.ndarray, turns_deg=DEFAULT_TURNS, T_obj_ee: np.ndarray | None = None
+              ) -> Feasibility:
+        """The first turn of the goal (about the vertical through the centroid) at which the AM is clear
+        (``T_obj_ee``: as in ``blocked``)."""
         from artifacts.geometry import make_T, rotation_about_axis
 
         c_goal = T_world_obj_goal[:3, :3] @ self.c_obj + T_world_obj_goal[:3, 3]
         first = None
         for turn in turns_deg:
             R = rotation_about_axis(UP, np.radians(turn)) @ T_world_obj_goal[:3, :3]
-            hit = self.blocked(make_T(R, c_goal - R @ self.c_obj))
+            hit = self.blocked(make_T(R, c_goal - R @ self.c_obj), T_obj_ee)
             if first is None:
                 first = hit
             if not hit:

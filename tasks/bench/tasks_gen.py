@@ -268,10 +268,8 @@ def sample_task(seed: int, plan: dict, sc: dict, robot_name: str = "tarot650") -
                           np.asarray(cam["target"]) + rng.uniform(-0.04, 0.04, 3))
 
     T_ee_grasp, T_base_grasp, q_grasp = _top_grasp(rng, obj, T_view, robot)
-    if am is not None:
-        am.T_obj_ee = inv_T(T_view) @ T_ee_grasp
-        if not am.check(T_goal).feasible:
-            return None
+    if am is not None and not am.check(T_goal, T_obj_ee=inv_T(T_view) @ T_ee_grasp).feasible:
+        return None
     # Start: hovering 0.6-1.2 m from the goal on the viewer's side, facing it, above everything near it.
     tops = _scene_tops(sc)
     g = T_goal[:3, 3]
