@@ -25,8 +25,11 @@ import numpy as np
 from artifacts.geometry import inv_T, make_T, rotation_about_axis, transform_points
 from tasks.robot import RobotConfig, T_world_ee_from_joints
 
-__all__ = ["SceneIndex", "CarriedBody", "voxel_downsample", "carried_body", "support_patch_mask", "am_envelope_ee",
-           "gripper_points_ee"]
+ENVELOPE_SPACING_M = 0.035
+"""Default spacing of the AM envelope's sample points, metres (seed_path and refine_flow configs)."""
+
+__all__ = ["ENVELOPE_SPACING_M", "SceneIndex", "CarriedBody", "voxel_downsample", "carried_body", "support_patch_mask",
+           "am_envelope_ee", "gripper_points_ee", "unobserved_fraction"]
 
 
 def voxel_downsample(P: np.ndarray, voxel_m: float, max_points: int | None = None, seed: int = 0) -> np.ndarray:
@@ -358,7 +361,7 @@ def am_envelope_ee(robot: RobotConfig, spacing: float) -> np.ndarray:
 
 def carried_body(P_obj_grip: np.ndarray, T_world_obj_grip: np.ndarray, T_world_ee: np.ndarray, robot: RobotConfig,
                  voxel_m: float, max_points: int, clearance_m: float, envelope: str, envelope_clearance_m: float,
-                 envelope_spacing_m: float = 0.035, object_model: str = "box") -> CarriedBody:
+                 envelope_spacing_m: float = ENVELOPE_SPACING_M, object_model: str = "box") -> CarriedBody:
     """The collision points carried with the object, in the object frame.
 
     ``object_model``: ``box`` adds the surface of the object's bounding box (minimum-area rectangle in the

@@ -33,7 +33,7 @@ from artifacts.flow import ObjectFlow, SeedPath
 from artifacts.geometry import inv_T, slerp_batch, transform_points
 from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import TaskInputs
-from tasks.collision import unobserved_fraction
+from tasks.collision import ENVELOPE_SPACING_M, unobserved_fraction
 from tasks.config_io import Section
 from tasks.errors import PlanningFailed, UnsafeTrajectory
 from tasks.robot import load_robot
@@ -61,7 +61,7 @@ class RefineFlowConfig(Section):
     """Carried collision model besides the object (as seed_path's)."""
     envelope_clearance_m: float = Field(0.03, ge=0)
     """Gripper and AM envelope clearance, metres (as seed_path's)."""
-    envelope_spacing_m: float = Field(0.035, gt=0, le=0.1)
+    envelope_spacing_m: float = Field(ENVELOPE_SPACING_M, gt=0, le=0.1)
     """Spacing of the envelope's sample points, metres (as seed_path's)."""
     unobserved_radius_m: float = Field(0.3, gt=0)
     """Waypoints whose object origin is within this of the goal count for ``envelope_unobserved_fraction``."""

@@ -38,7 +38,14 @@ from artifacts.geometry import (
 )
 from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import TaskInputs
-from tasks.collision import CarriedBody, SceneIndex, carried_body, support_patch_mask, voxel_downsample
+from tasks.collision import (
+    ENVELOPE_SPACING_M,
+    CarriedBody,
+    SceneIndex,
+    carried_body,
+    support_patch_mask,
+    voxel_downsample,
+)
 from tasks.config_io import Section
 from tasks.errors import PlanningFailed
 from tasks.robot import load_robot
@@ -73,7 +80,7 @@ class SeedPathConfig(Section):
     gripper only, or nothing."""
     envelope_clearance_m: float = Field(0.03, ge=0)
     """Smallest distance of the gripper and AM envelope to the scene, metres (sample gaps added on top)."""
-    envelope_spacing_m: float = Field(0.035, gt=0, le=0.1)
+    envelope_spacing_m: float = Field(ENVELOPE_SPACING_M, gt=0, le=0.1)
     """Spacing of the envelope's sample points, metres. Each sample's margin grows with it (0.71 x spacing
     covers the gaps), so coarser samples are faster but keep the rotors further from walls: at 0.05 the
     rotors needed 8 cm to a wall, more than some top-shelf goals leave."""
@@ -148,7 +155,7 @@ def flow_world(placement: Placement, clouds: Clouds, task: TaskInputs, clearance
                envelope_clearance_m: float, voxel_m: float, max_points: int, support_grow_m: float,
                grid_res_m: float, extra_flag_m: float = 0.06, region_poses: np.ndarray | None = None,
                region_grow_m: float = 0.05, preview: bool = True, object_model: str = "box",
-               envelope_spacing_m: float = 0.035) -> FlowWorld:
+               envelope_spacing_m: float = ENVELOPE_SPACING_M) -> FlowWorld:
     """Scene index (without the goal's support patch) and carried body of a placement.
 
     ``region_poses`` (K, 4, 4): object poses the queries will be near; the scene index then holds the scene
