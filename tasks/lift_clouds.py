@@ -21,7 +21,7 @@ from artifacts.inputs import TaskInputs
 from tasks.config import LiftCloudsConfig
 from tasks.errors import SegmentationFailed
 
-__all__ = ["lift_clouds", "lift_masked", "clean_object_cloud", "clean_world_cloud"]
+__all__ = ["lift_clouds", "goal_clouds", "lift_masked", "clean_object_cloud", "clean_world_cloud"]
 
 
 def _erode(mask: np.ndarray, px: int) -> np.ndarray:
@@ -91,14 +91,11 @@ def clean_world_cloud(P: np.ndarray, camera_world: np.ndarray, cfg: LiftCloudsCo
     return np.asarray(pcd.points).copy(), np.asarray(pcd.normals).copy()
 
 
-def lift_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: LiftCloudsConfig) -> Clouds:
-    """The three world clouds; raise ``SegmentationFailed`` when an object mask holds too few valid points."""
-    ov, sv = task.object_view, task.scene_view
-    P_obj = clean_object_cloud(lift_masked(ov.depth, task.K, ov.T_world_cam, _erode(masks.obj_mask, cfg.obj_erode_px)),
-                               cfg.obj_voxel_m, cfg)
-    if len(P_obj) < cfg.min_points:
-        raise SegmentationFailed(f"the object mask holds {len(P_obj)} clean depth points in the object view "
-                                 f"(need {cfg.min_points})")
+def goal_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: LiftCloudsConfig
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """``P_obj_gen`` and ``P_obj_gen_core`` (world, metres): the aligned goal depth inside the goal mask,
+    and inside the mask eroded by ``gen_core_erode_px``; ``SegmentationFailed`` when too few points."""
+    sv = task.scene_view
     gen_mask = _erode(masks.goal_mask, cfg.gen_erode_px)
     if not gen_mask.any():  # a thin mask would vanish entirely: keep it uneroded then
         gen_mask = masks.goal_mask.astype(bool)
@@ -110,6 +107,18 @@ def lift_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: Lift
     P_core = clean_object_cloud(lift_masked(aligned.depth_gen, task.K, sv.T_world_cam, core_mask), cfg.obj_voxel_m, cfg)
     if len(P_core) < cfg.min_points:  # a small or thin object has no core to speak of: the whole cloud
         P_core = P_gen
+    return P_gen, P_core
+
+
+def lift_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: LiftCloudsConfig) -> Clouds:
+    """The three world clouds; raise ``SegmentationFailed`` when an object mask holds too few valid points."""
+    ov, sv = task.object_view, task.scene_view
+    P_obj = clean_object_cloud(lift_masked(ov.depth, task.K, ov.T_world_cam, _erode(masks.obj_mask, cfg.obj_erode_px)),
+                               cfg.obj_voxel_m, cfg)
+    if len(P_obj) < cfg.min_points:
+        raise SegmentationFailed(f"the object mask holds {len(P_obj)} clean depth points in the object view "
+                                 f"(need {cfg.min_points})")
+    P_gen, P_core = goal_clouds(aligned, masks, task, cfg)
     P_world, N_world = clean_world_cloud(lift_masked(sv.depth, task.K, sv.T_world_cam), sv.T_world_cam[:3, 3], cfg)
     return Clouds(P_obj=P_obj, P_obj_gen=P_gen, P_world=P_world, N_world=N_world, voxel_m=cfg.obj_voxel_m,
                   world_voxel_m=cfg.world_voxel_m, P_obj_gen_core=P_core)

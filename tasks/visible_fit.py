@@ -7,8 +7,17 @@ the support under those points, inherits that bias. Here the real object's box (
 put at the candidate placement, its surface is sampled, and only the samples the scene camera would
 see are kept: faces turned towards the camera, not hidden behind nearer scene surfaces (the scene
 depth). The in-plane offset between the centroid of those samples and the centroid of ``P_obj_gen`` is
-the shift that makes the two views agree. ``P_obj_gen`` is voxel-downsampled, so it is about uniform
-per surface area, and so are the samples.
+the shift that makes the two views agree.
+
+Known bias (measured, stop 12): the box samples are uniform per surface area, ``P_obj_gen`` is not (a
+voxel grid keeps more points per area on faces oblique to it, and the outlier filters thin the edges).
+For the true box of a box-shaped object at its true pose, against the goal cloud lifted from the true
+depth (15 realistic seed-0 tasks), the two centroids differ by 0.69 cm RMS along the line of sight
+(mean +0.56: the samples' centroid is farther) and 0.67 cm across it. Casting the camera's pixel rays at
+the box and treating the hits like the goal cloud leaves 0.17 and 0.06 cm, but on the pipeline's goal depth
+that placed objects worse (grounding error 1.52 -> 1.76 cm mean, realistic seed 0): this bias partly
+cancels others (the one-sided object cloud is shallower than the object; the aligned depth is blurred
+outward), so those must be fixed first (``python -m tasks.bench.error_budget``).
 """
 
 from __future__ import annotations
