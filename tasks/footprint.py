@@ -204,6 +204,10 @@ def footprint(clouds: Clouds, task: TaskInputs | None, cfg: FootprintConfig) -> 
             f"also after rescaling the goal depth by up to {cfg.max_depth_rescale:g}x along the camera rays")
     rng = np.random.default_rng(0)
     n, h, inl = fit_plane_robust(P_sup[matched], cfg.plane_dist_m, cfg.normal_tol_deg, rng)
+    if inl.sum() < 3:  # up-facing points that lie on no level plane (a slope, scattered noise): no support
+        raise NoSupportFound(
+            f"the {int(matched.sum())} support points under the contact candidates lie on no plane within "
+            f"{cfg.normal_tol_deg:g} deg of level (none holds 3 of them within {cfg.plane_dist_m * 100:.1f} cm)")
     # Dense footprint: the whole support plane under the generated object's xy extent.
     on_plane = np.abs(P_sup @ n - h) < cfg.plane_dist_m
     under = on_plane & inside_convex_hull_xy(P_sup, P_gen, cfg.hull_margin_m)

@@ -67,6 +67,18 @@ def test_no_support_raises():
         footprint(clouds(P_gen, plane(0.5, rng)), None, FootprintConfig())
 
 
+def test_support_points_on_no_level_plane_raise_instead_of_a_nan_footprint():
+    """Up-facing normals (what the scene cloud reports) on points that climb 45 degrees: the candidates
+    match them, but no plane within the level tolerance holds three; the footprint must fail, not come
+    out with an empty contact set and a NaN centre (hard seed-1 t032 did, then crashed place_object)."""
+    rng = np.random.default_rng(0)
+    g = np.arange(-0.1, 0.1 + 1e-9, 0.02)
+    P_world = np.c_[g + 0.2, np.full(g.size, 0.1), 0.5 + g] + rng.normal(0, 0.0005, (g.size, 3))
+    P_gen = box_surface((0.2, 0.1), (0.08, 0.06, 0.1), 0.5, rng)
+    with pytest.raises(NoSupportFound, match="lie on no plane within 25 deg of level"):
+        footprint(clouds(P_gen, P_world), None, FootprintConfig())
+
+
 def test_goal_object_much_taller_or_flatter_than_the_real_one_is_inconsistent():
     """A goal mask on a flat recoloured patch (or an object-view mask on half the object) gives heights
     that disagree; placing by it would be wrong, so it is an error, not a placement."""
