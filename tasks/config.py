@@ -271,6 +271,13 @@ class PlaceObjectConfig(Section):
     visible_refit: bool = True
     """``visible+silhouette``: redo the visible alignment along the line of sight with the box at the size
     and turn the silhouette fit found (False: the version 6 placement)."""
+    silhouette_along_huber_m: float = Field(0.015, ge=0, le=0.2)
+    """> 0: the position along the line of sight is the Huber-robust mean of two estimates, the visible
+    alignment's (after ``visible_refit``) and the silhouette fit's own: their average when they differ by
+    up to twice this, else the first moved this far towards the second. The two fail apart (the aligned
+    depth's scale error grows with the distance; the fit, where the base of the object is hidden or the
+    mask is off), so a gross error of one moves the answer by this much at most. 0: the first alone (the
+    version 7 placement)."""
     silhouette_search_m: float = Field(0.08, gt=0, le=0.3)
     """Half-width of the in-plane square searched by the silhouette fit, metres."""
     min_silhouette_iou: float = Field(0.25, ge=0, le=1)

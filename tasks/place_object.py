@@ -34,7 +34,11 @@ across the line of sight and another along it (``silhouette_weight_across`` 0.75
 ``silhouette_weight_along`` 0 by default); on the seed-0 benchmark this measured better than either
 estimate alone or an isotropic blend. With ``visible_refit`` the position along the line of sight is
 then taken from the visible alignment redone with the box drawn at the fit's size and turn (the
-editor's size error biases the first one).
+editor's size error biases the first one). With ``silhouette_along_huber_m`` > 0 the position along the
+line of sight is finally the Huber-robust mean of that answer and the silhouette fit's own: the two fail
+apart (the aligned depth's scale error grows with the distance, 1-2 % of 1.2-2.4 m on the benchmark; the
+fit errs where the object's base is hidden or the mask is off), so their average is better than either
+where they agree, and a gross error of one moves the answer by at most that threshold.
 """
 
 from __future__ import annotations
@@ -115,6 +119,25 @@ def _refit_along(shift: np.ndarray, fit: SilhouetteFit, base: np.ndarray, corner
     return shift - (shift @ r) * r + ((fit.shift + v) @ r) * r
 
 
+def _along(v: np.ndarray, ray: np.ndarray, n: np.ndarray) -> tuple[float, np.ndarray | None]:
+    """Component of ``v`` (3,) along the camera ray's projection on the plane of the unit normal ``n``, and
+    that unit direction (None, component 0, when the camera looks straight down the normal)."""
+    r = ray - (ray @ n) * n
+    if np.linalg.norm(r) < 1e-9:
+        return 0.0, None
+    r = r / np.linalg.norm(r)
+    return float(v @ r), r
+
+
+def _huber_along(shift: np.ndarray, fit_shift: np.ndarray, ray: np.ndarray, n: np.ndarray, delta_m: float
+                 ) -> np.ndarray:
+    """(3,) in-plane ``shift`` with its component along the camera ray's projection on the plane of ``n``
+    replaced by the Huber-robust mean (threshold ``delta_m``) of it and ``fit_shift``'s: the average when
+    they differ by up to ``2 * delta_m``, else ``shift``'s moved ``delta_m`` towards ``fit_shift``'s."""
+    d, r = _along(fit_shift - shift, ray, n)
+    return shift if r is None else shift + float(np.clip(0.5 * d, -delta_m, delta_m)) * r
+
+
 def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: Masks | None,
                  cfg: PlaceObjectConfig, grounding: str = "contact") -> Placement:
     """Set the real object (P_obj, moved to the gripper) on the footprint; see the module docstring.
@@ -156,7 +179,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
 
     if masks is not None and masks.goal_mask.any():  # the outline's agreement with the goal mask, as a check
         iou0 = iou = silhouette_iou(outline(P_goal), masks.goal_mask, task.K, view.T_world_cam, view.depth)
-    drawn_scale = drawn_yaw = float("nan")
+    drawn_scale = drawn_yaw = disagree = float("nan")
     if cfg.refine in ("silhouette", "visible+silhouette") and masks is not None and masks.goal_mask.any():
         base = anchor_in_plane(P_goal, n, cfg.anchor) + fp.height_m * n
         fit = fit_silhouette(outline(P_goal), base, n, masks.goal_mask, task.K, view.T_world_cam,
@@ -171,6 +194,9 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
             if cfg.refine == "visible+silhouette" and cfg.visible_refit and len(P_vis) >= 3:
                 shift = _refit_along(shift, fit, base, box_outline(P_goal, n), n, ray, P_vis, task.K,
                                      view.T_world_cam, view.depth)
+            disagree = _along(fit.shift - shift, ray, n)[0]
+            if cfg.silhouette_along_huber_m > 0:
+                shift = _huber_along(shift, fit.shift, ray, n, cfg.silhouette_along_huber_m)
             T_world_obj_goal = T_world_obj_goal.copy()
             T_world_obj_goal[:3, 3] += shift
             P_goal = P_goal + shift
@@ -180,4 +206,5 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
                      P_contact=fp.P_contact, grounding=grounding, silhouette_shift=shift,
                      silhouette_iou=float(iou), silhouette_iou_start=float(iou0), silhouette_applied=applied,
                      visible_shift=v_shift, support_normal=n, support_height_m=float(fp.height_m),
-                     drawn_scale=float(drawn_scale), drawn_yaw_rad=float(drawn_yaw))
+                     drawn_scale=float(drawn_scale), drawn_yaw_rad=float(drawn_yaw),
+                     along_disagreement_m=float(disagree))

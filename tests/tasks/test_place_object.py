@@ -157,6 +157,56 @@ def test_refit_along_the_line_of_sight_undoes_the_drawn_size_error():
     assert abs(along(placed + shift)) < 0.002
 
 
+def test_huber_mean_along_the_line_of_sight_leaves_the_across_part():
+    from tasks.place_object import _huber_along
+    from tests.tasks.test_visible_fit import N_UP
+
+    ray, n = np.array([0.0, 2.0, -1.0]), N_UP  # the camera looks along +y (and down)
+    shift, fit_shift = np.array([0.004, 0.03, 0.0]), np.array([-0.01, 0.0, 0.0])
+    np.testing.assert_allclose(_huber_along(shift, fit_shift, ray, n, 0.02), [0.004, 0.015, 0.0])  # the average
+    np.testing.assert_allclose(_huber_along(shift, fit_shift, ray, n, 0.01), [0.004, 0.02, 0.0])  # pulled 1 cm
+    np.testing.assert_allclose(_huber_along(shift, fit_shift, np.array([0.0, 0.0, -1.0]), n, 0.01), shift)
+
+
+def test_huber_fusion_halves_a_depth_scale_error_along_the_line_of_sight():
+    """The aligned depth is 2 % too far (a monocular scale error; 2.4 cm at this distance): the visible
+    alignment follows it. The goal mask is exact, so the silhouette fit is not fooled; the Huber mean of
+    the two moves half the way back, or ``delta`` when they differ by more than twice that."""
+    import cv2
+
+    from tasks.bench.toy import look_at
+    from tasks.place_object import _huber_along
+    from tasks.silhouette import fit_silhouette
+    from tasks.visible_fit import visible_shift
+    from tests.tasks.test_visible_fit import N_UP, K, _box, _seen
+
+    rng = np.random.default_rng(0)
+    T_world_cam = look_at(np.array([0.1, -0.9, 1.4]), np.array([0.3, 0.2, 0.8]))
+    cam = T_world_cam[:3, 3]
+    depth = np.zeros((480, 640), np.float32)
+    true_xy = np.array([0.3, 0.2])
+    box = _box(true_xy, yaw=0.5)
+    P_gen = cam + 1.02 * (_seen(box, T_world_cam, depth, rng) - cam)
+    P_cam = transform_points(inv_T(T_world_cam), box)
+    uv = P_cam[:, :2] / P_cam[:, 2:3] * [K[0, 0], K[1, 1]] + K[:2, 2]
+    mask = np.zeros((480, 640), np.uint8)
+    cv2.fillConvexPoly(mask, cv2.convexHull(np.round(uv).astype(np.int32)), 1)
+    start = _box(true_xy + [0.02, -0.01], yaw=0.5)
+    placed = start + visible_shift(start, N_UP, P_gen, K, T_world_cam, depth)
+    ray = np.r_[true_xy, 0.8] - cam
+    r = np.r_[ray[:2], 0.0] / np.linalg.norm(ray[:2])
+    along = lambda C: float((C[0::2].mean(axis=0)[:2] - true_xy) @ r[:2])  # noqa: E731
+    e_vis = along(placed)
+    assert e_vis > 0.012  # the depth error carried the visible alignment away from the camera
+    fit = fit_silhouette(placed, placed[0::2].mean(axis=0), N_UP, mask > 0, K, T_world_cam, depth, scales=(1.0,))
+    assert abs(along(placed + fit.shift)) < 0.004  # the silhouette is not fooled by the depth
+    e_sil = along(placed + fit.shift)
+    for delta in (0.02, 0.004):
+        fused = along(placed + _huber_along(np.zeros(3), fit.shift, ray, N_UP, delta))
+        assert fused == pytest.approx(e_vis + np.clip(0.5 * (e_sil - e_vis), -delta, delta), abs=1e-9)
+    assert abs(along(placed + _huber_along(np.zeros(3), fit.shift, ray, N_UP, 0.02))) < 0.6 * e_vis
+
+
 def test_visible_alignment_follows_the_core_cloud_without_the_blurred_outline():
     import dataclasses
 
@@ -167,3 +217,32 @@ def test_visible_alignment_follows_the_core_cloud_without_the_blurred_outline():
     core = dataclasses.replace(clouds, P_obj_gen_core=clouds.P_obj_gen + [0.01, 0.0, 0.0])
     moved = place_object(fp, core, task, None, cfg)
     np.testing.assert_allclose(moved.T_world_obj_goal[:3, 3] - whole.T_world_obj_goal[:3, 3], [0.01, 0, 0], atol=1e-3)
+
+
+def test_place_object_reports_the_two_along_estimates_and_fuses_them(tmp_path):
+    """On a toy task with its goal depth (stages run as plain functions): the placement with the Huber
+    fusion differs from the one without only along the line of sight, by half the reported disagreement
+    or the threshold."""
+    from flows.pipeline import DEFAULT
+    from flows.stages import SOURCE
+    from tasks.bench.toy import write_toy_task
+    from tasks.config import load_config
+
+    toy_task_dir = write_toy_task(tmp_path / "toy", seed=0, goal_depth="metric")
+    cfg = load_config()
+    out: dict = {}
+    for s in DEFAULT.upto("footprint"):
+        args = [toy_task_dir if i == SOURCE else out[i] for i in s.inputs]
+        out[s.name] = s.fn(*args, getattr(cfg, s.config[0]), **{k: getattr(cfg, k) for k in s.config[1:]})
+    task, clouds, fp, masks = out["load_task"], out["lift_clouds"], out["footprint"], out["segment"]
+    delta = 0.015
+    with_huber = lambda m: cfg.place_object.model_copy(update={"silhouette_along_huber_m": m})  # noqa: E731
+    fused = place_object(fp, clouds, task, masks, with_huber(delta))
+    plain = place_object(fp, clouds, task, masks, with_huber(0.0))
+    assert fused.silhouette_applied and np.isfinite(fused.along_disagreement_m)
+    assert fused.along_disagreement_m == pytest.approx(plain.along_disagreement_m)
+    d = fused.T_world_obj_goal[:3, 3] - plain.T_world_obj_goal[:3, 3]
+    ray = plain.P_obj_goal.mean(axis=0) - task.scene_view.T_world_cam[:3, 3]
+    r = np.r_[ray[:2], 0.0] / np.linalg.norm(ray[:2])
+    expected = float(np.clip(0.5 * plain.along_disagreement_m, -delta, delta))
+    np.testing.assert_allclose(d, expected * r, atol=1e-5)  # the ray there: before the fit's shift
