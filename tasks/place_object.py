@@ -86,16 +86,24 @@ def principal_yaw(P: np.ndarray, n: np.ndarray) -> float:
     return a - np.pi if a > np.pi / 2 else a + np.pi if a <= -np.pi / 2 else a
 
 
+def _along(v: np.ndarray, ray: np.ndarray, n: np.ndarray) -> tuple[float, np.ndarray | None]:
+    """Component of ``v`` (3,) along the camera ray's projection on the plane of the unit normal ``n``, and
+    that unit direction (None, component 0, when the camera looks straight down the normal)."""
+    r = ray - (ray @ n) * n
+    if np.linalg.norm(r) < 1e-9:
+        return 0.0, None
+    r = r / np.linalg.norm(r)
+    return float(v @ r), r
+
+
 def _weighted_along_and_across(shift: np.ndarray, ray: np.ndarray, n: np.ndarray, w_along: float,
                                w_across: float) -> np.ndarray:
     """(3,) in-plane ``shift`` scaled by ``w_along`` along the camera ray's projection on the plane of the
     unit normal ``n`` and by ``w_across`` across it (``ray``: camera to object, world)."""
-    r = ray - (ray @ n) * n
-    if np.linalg.norm(r) < 1e-9:  # looking straight down the normal: no along direction
+    a, r = _along(shift, ray, n)
+    if r is None:  # looking straight down the normal: no along direction
         return w_across * shift
-    r /= np.linalg.norm(r)
-    along = (shift @ r) * r
-    return w_along * along + w_across * (shift - along)
+    return w_along * a * r + w_across * (shift - a * r)
 
 
 def _refit_along(shift: np.ndarray, fit: SilhouetteFit, base: np.ndarray, corners: np.ndarray, n: np.ndarray,
@@ -112,21 +120,8 @@ def _refit_along(shift: np.ndarray, fit: SilhouetteFit, base: np.ndarray, corner
     R = rotation_about_axis(n, fit.yaw_rad)
     drawn = base + fit.shift + fit.scale * (corners - base) @ R.T
     v = visible_shift(drawn, n, P_gen, K, T_world_cam, scene_depth)
-    r = ray - (ray @ n) * n
-    if np.linalg.norm(r) < 1e-9:
-        return shift
-    r /= np.linalg.norm(r)
-    return shift - (shift @ r) * r + ((fit.shift + v) @ r) * r
-
-
-def _along(v: np.ndarray, ray: np.ndarray, n: np.ndarray) -> tuple[float, np.ndarray | None]:
-    """Component of ``v`` (3,) along the camera ray's projection on the plane of the unit normal ``n``, and
-    that unit direction (None, component 0, when the camera looks straight down the normal)."""
-    r = ray - (ray @ n) * n
-    if np.linalg.norm(r) < 1e-9:
-        return 0.0, None
-    r = r / np.linalg.norm(r)
-    return float(v @ r), r
+    a, r = _along(shift, ray, n)
+    return shift if r is None else shift - a * r + ((fit.shift + v) @ r) * r
 
 
 def _huber_along(shift: np.ndarray, fit_shift: np.ndarray, ray: np.ndarray, n: np.ndarray, delta_m: float
