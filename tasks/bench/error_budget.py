@@ -89,6 +89,7 @@ def budget_task(task_dir: Path, arts: dict, config, candidate: int, truth: TrueG
     Returns:
         {variant: {"error_cm", "along_cm", "across_cm"} or {"failed": "<stage>: <reason>"}}.
     """
+    from tasks.errors import AeroplaceError
     from tasks.footprint import footprint
     from tasks.lift_clouds import goal_clouds
     from tasks.place_object import place_object
@@ -113,7 +114,7 @@ def budget_task(task_dir: Path, arts: dict, config, candidate: int, truth: TrueG
             fp = footprint(clouds, task, config.footprint)
             stage = "place_object"
             p = place_object(fp, clouds, task, m, config.place_object, config.grounding)
-        except Exception as exc:  # a variant's stage failing is a finding, not a crash
+        except AeroplaceError as exc:  # a stage refusing a variant's input is a finding, not a crash
             out[name] = {"failed": f"{stage}: {type(exc).__name__}: {exc}"[:200]}
             continue
         out[name] = _errors(p.T_world_obj_goal @ inv_T(p.T_world_obj_grip), gt, T_dep, cam)
