@@ -167,7 +167,11 @@ def _load_run(run_dir: Path) -> tuple[dict, dict] | None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    import os
+
     from tasks.config import PipelineConfig
+
+    os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering, before MuJoCo is first imported
 
     ap = argparse.ArgumentParser(prog="python -m tasks.bench.error_budget", description=__doc__.splitlines()[0])
     ap.add_argument("runs", type=Path, help="a sweep's runs folder (one sub-folder per task)")
