@@ -33,7 +33,7 @@ def _plain_stage_times(task_dir: Path, config: dict, repeats: int) -> dict[str, 
         for s in stages:
             args = [task_dir if i == SOURCE else out[i] for i in s.inputs]
             t0 = time.perf_counter()
-            out[s.name] = s.fn(*args, getattr(cfg, s.config[0]), **{k: getattr(cfg, k) for k in s.config[1:]})
+            out[s.name] = s.run(cfg, *args)
             times[s.name].append(time.perf_counter() - t0)
     return {k: float(np.median(v)) for k, v in times.items()}
 

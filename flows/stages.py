@@ -45,6 +45,10 @@ class Stage:
     version: str
     """Bump when the stage's logic changes: old cache entries stop matching."""
 
+    def run(self, cfg: PipelineConfig, *inputs: Any) -> Any:
+        """``fn`` on the input artifacts (or the task folder for ``source``), with its config from ``cfg``."""
+        return self.fn(*inputs, getattr(cfg, self.config[0]), **{k: getattr(cfg, k) for k in self.config[1:]})
+
 
 @dataclass(frozen=True)
 class Pipeline:
@@ -68,6 +72,13 @@ class Pipeline:
         for s in self.stages:
             if any(i in out for i in s.inputs):
                 out.add(s.name)
+        return out
+
+    def run_plain(self, task_dir: Path | str, cfg: PipelineConfig, until: str | None = None) -> dict[str, Any]:
+        """Every stage up to ``until`` as a plain function (no Prefect, no store): {stage: artifact}."""
+        out: dict[str, Any] = {}
+        for s in self.upto(until):
+            out[s.name] = s.run(cfg, *[task_dir if i == SOURCE else out[i] for i in s.inputs])
         return out
 
     def upto(self, until: str | None) -> list[Stage]:
@@ -112,10 +123,8 @@ def _stage_task(pipeline: str, stage: str, run_dir: str, inputs: list[Any], conf
     """Run one stage and store its artifact; returns the ArtifactRef as JSON (what Prefect caches)."""
     spec = PIPELINES[pipeline].get(stage)
     args = [x if name == SOURCE else load_artifact(Path(x["path"])) for name, x in zip(spec.inputs, inputs)]
-    cfg = PipelineConfig.model_validate(config)
-    extra = {k: getattr(cfg, k) for k in spec.config[1:]}
     try:
-        artifact = spec.fn(*args, getattr(cfg, spec.config[0]), **extra)
+        artifact = spec.run(PipelineConfig.model_validate(config), *args)
     except Exception as e:
         # Prefect keeps the exception in the task's state; drop the frames' locals (point clouds, open3d
         # indices) so they are freed, while the traceback's lines stay for --debug.

@@ -17,17 +17,13 @@ def placed(small_bench):
     """(task folder, stage outputs up to place_object, config) of the small benchmark's first task whose
     first goal image is good."""
     from flows.pipeline import DEFAULT
-    from flows.stages import SOURCE
     from tasks.config import load_config
 
     out, index = small_bench
     d = next(out / t["id"] for t in index["tasks"]
              if load_record(out / t["id"])["candidates"][0]["outcome"] == "success")
     cfg = load_config()
-    arts: dict = {}
-    for s in DEFAULT.upto("place_object"):
-        args = [d if i == SOURCE else arts[i] for i in s.inputs]
-        arts[s.name] = s.fn(*args, getattr(cfg, s.config[0]), **{k: getattr(cfg, k) for k in s.config[1:]})
+    arts = DEFAULT.run_plain(d, cfg, until="place_object")
     assert load_record(d)["candidates"][arts["foresight"].attempt]["outcome"] == "success"
     return d, arts, cfg
 

@@ -224,16 +224,11 @@ def test_place_object_reports_the_two_along_estimates_and_fuses_them(tmp_path):
     fusion differs from the one without only along the line of sight, by half the reported disagreement
     or the threshold."""
     from flows.pipeline import DEFAULT
-    from flows.stages import SOURCE
     from tasks.bench.toy import write_toy_task
     from tasks.config import load_config
 
-    toy_task_dir = write_toy_task(tmp_path / "toy", seed=0, goal_depth="metric")
     cfg = load_config()
-    out: dict = {}
-    for s in DEFAULT.upto("footprint"):
-        args = [toy_task_dir if i == SOURCE else out[i] for i in s.inputs]
-        out[s.name] = s.fn(*args, getattr(cfg, s.config[0]), **{k: getattr(cfg, k) for k in s.config[1:]})
+    out = DEFAULT.run_plain(write_toy_task(tmp_path / "toy", seed=0, goal_depth="metric"), cfg, until="footprint")
     task, clouds, fp, masks = out["load_task"], out["lift_clouds"], out["footprint"], out["segment"]
     delta = 0.015
     with_huber = lambda m: cfg.place_object.model_copy(update={"silhouette_along_huber_m": m})  # noqa: E731
