@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from artifacts.geometry import inv_T
-from tasks.bench.scoring import T_world_obj_grip_true, load_ground_truth, load_record
+from tasks.bench.scoring import centroid_after, depicted_centroid, load_ground_truth, load_record
 
 __all__ = ["VARIANTS", "TrueGoal", "render_true_goal", "budget_task", "summarise", "main"]
 
@@ -63,12 +63,10 @@ def render_true_goal(task_dir: Path, candidate: int, width: int, height: int) ->
     return TrueGoal(depth=view["depth"].astype(np.float32), mask=np.isin(view["geom"], obj_geoms))
 
 
-def _errors(T_world_motion: np.ndarray, gt, T_world_obj_depicted: np.ndarray, cam_xyz: np.ndarray) -> dict:
-    """Grounding error (cm) of a planned motion, and its split along / across the line of sight (cm)."""
-    T = T_world_motion @ T_world_obj_grip_true(gt)
-    c = T[:3, :3] @ gt.true_centroid_obj + T[:3, 3]
-    c_dep = T_world_obj_depicted[:3, :3] @ gt.true_centroid_obj + T_world_obj_depicted[:3, 3]
-    e = 100.0 * (c - c_dep)
+def _errors(T_world_motion: np.ndarray, gt, c_dep: np.ndarray, cam_xyz: np.ndarray) -> dict:
+    """Grounding error (cm) of a planned motion against the depicted centroid ``c_dep`` (3,), and its split
+    along / across the line of sight from ``cam_xyz`` (cm)."""
+    e = 100.0 * (centroid_after(T_world_motion, gt) - c_dep)
     ray = (c_dep - cam_xyz)[:2]
     along = ray / max(np.linalg.norm(ray), 1e-12)
     across = np.array([-along[1], along[0]])
@@ -96,11 +94,11 @@ def budget_task(task_dir: Path, arts: dict, config, candidate: int, truth: TrueG
 
     task = arts["load_task"]
     gt = load_ground_truth(task_dir)
-    T_dep = np.asarray(load_record(task_dir)["candidates"][candidate]["T_world_obj_depicted"], float)
+    c_dep = depicted_centroid(gt, load_record(task_dir), candidate)
     cam = task.scene_view.T_world_cam[:3, 3]
     truth = truth if truth is not None else render_true_goal(task_dir, candidate, task.width, task.height)
     pl = arts["place_object"]
-    out = {"pipeline": _errors(pl.T_world_obj_goal @ inv_T(pl.T_world_obj_grip), gt, T_dep, cam)}
+    out = {"pipeline": _errors(pl.T_world_obj_goal @ inv_T(pl.T_world_obj_grip), gt, c_dep, cam)}
     masks, aligned = arts["segment"], arts["align_depth"]
     true_masks = dataclasses.replace(masks, goal_mask=truth.mask)
     true_aligned = dataclasses.replace(aligned, depth_gen=truth.depth)
@@ -117,7 +115,7 @@ def budget_task(task_dir: Path, arts: dict, config, candidate: int, truth: TrueG
         except AeroplaceError as exc:  # a stage refusing a variant's input is a finding, not a crash
             out[name] = {"failed": f"{stage}: {type(exc).__name__}: {exc}"[:200]}
             continue
-        out[name] = _errors(p.T_world_obj_goal @ inv_T(p.T_world_obj_grip), gt, T_dep, cam)
+        out[name] = _errors(p.T_world_obj_goal @ inv_T(p.T_world_obj_grip), gt, c_dep, cam)
     return out
 
 

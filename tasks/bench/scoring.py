@@ -20,7 +20,7 @@ from tasks.bench.regions import pose_in_region
 from tasks.sim.objects import get_object, sample_surface_points
 
 __all__ = ["GroundTruth", "load_ground_truth", "load_record", "in_goal_region", "cpe_cm", "grounding_error_cm",
-           "T_world_obj_grip_true"]
+           "T_world_obj_grip_true", "centroid_after", "depicted_centroid"]
 
 
 @dataclass(frozen=True)
@@ -86,18 +86,23 @@ def T_world_obj_grip_true(gt: GroundTruth) -> np.ndarray:
     return gt.T_world_ee_start @ inv_T(gt.T_world_ee_grasp) @ gt.T_world_obj_view
 
 
-def _centroid_after(T_world_motion: np.ndarray, gt: GroundTruth) -> np.ndarray:
+def centroid_after(T_world_motion: np.ndarray, gt: GroundTruth) -> np.ndarray:
+    """(3,) world: the true centroid of the gripped object after the planned motion ``T_world_motion``."""
     T = np.asarray(T_world_motion, float) @ T_world_obj_grip_true(gt)
     return T[:3, :3] @ gt.true_centroid_obj + T[:3, 3]
 
 
+def depicted_centroid(gt: GroundTruth, record: dict, candidate: int) -> np.ndarray:
+    """(3,) world: the true centroid at the rest pose goal image ``candidate`` depicts."""
+    T_dep = np.asarray(record["candidates"][candidate]["T_world_obj_depicted"], float)
+    return T_dep[:3, :3] @ gt.true_centroid_obj + T_dep[:3, 3]
+
+
 def cpe_cm(T_world_motion: np.ndarray, gt: GroundTruth) -> float:
     """Centroid pose error, cm: the planned motion applied to the true gripped object vs the true goal."""
-    return float(100.0 * np.linalg.norm(_centroid_after(T_world_motion, gt) - gt.c_goal_world))
+    return float(100.0 * np.linalg.norm(centroid_after(T_world_motion, gt) - gt.c_goal_world))
 
 
 def grounding_error_cm(T_world_motion: np.ndarray, gt: GroundTruth, record: dict, candidate: int) -> float:
     """Like ``cpe_cm`` but against the rest pose candidate ``candidate``'s image depicts, cm."""
-    T_dep = np.asarray(record["candidates"][candidate]["T_world_obj_depicted"], float)
-    c_dep = T_dep[:3, :3] @ gt.true_centroid_obj + T_dep[:3, 3]
-    return float(100.0 * np.linalg.norm(_centroid_after(T_world_motion, gt) - c_dep))
+    return float(100.0 * np.linalg.norm(centroid_after(T_world_motion, gt) - depicted_centroid(gt, record, candidate)))
