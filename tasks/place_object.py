@@ -172,10 +172,9 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     def outline(P: np.ndarray) -> np.ndarray:
         return hull_outline(P, n, 0.5 * clouds.voxel_m) if cfg.silhouette_model == "hull" else box_outline(P, n)
 
-    if masks is not None and masks.goal_mask.any():  # the outline's agreement with the goal mask, as a check
-        iou0 = iou = silhouette_iou(outline(P_goal), masks.goal_mask, task.K, view.T_world_cam, view.depth)
+    has_mask = masks is not None and masks.goal_mask.any()
     drawn_scale = drawn_yaw = disagree = float("nan")
-    if cfg.refine in ("silhouette", "visible+silhouette") and masks is not None and masks.goal_mask.any():
+    if cfg.refine in ("silhouette", "visible+silhouette") and has_mask:
         base = anchor_in_plane(P_goal, n, cfg.anchor) + fp.height_m * n
         fit = fit_silhouette(outline(P_goal), base, n, masks.goal_mask, task.K, view.T_world_cam,
                              view.depth, search_m=cfg.silhouette_search_m, scales=cfg.silhouette_scales,
@@ -196,6 +195,8 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
             T_world_obj_goal[:3, 3] += shift
             P_goal = P_goal + shift
         iou = silhouette_iou(outline(P_goal), masks.goal_mask, task.K, view.T_world_cam, view.depth)
+    elif has_mask:  # no fit: the outline's agreement with the goal mask, as a check
+        iou0 = iou = silhouette_iou(outline(P_goal), masks.goal_mask, task.K, view.T_world_cam, view.depth)
     return Placement(T_world_ee=T_world_ee, P_obj_grip=P_grip, T_world_obj_grip=T_world_obj_grip,
                      T_world_obj_goal=T_world_obj_goal, P_obj_goal=P_goal, yaw_correction_rad=yaw,
                      P_contact=fp.P_contact, grounding=grounding, silhouette_shift=shift,

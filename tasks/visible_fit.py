@@ -9,8 +9,9 @@ see are kept: faces turned towards the camera, not hidden behind nearer scene su
 depth). The in-plane offset between the centroid of those samples and the centroid of ``P_obj_gen`` is
 the shift that makes the two views agree.
 
-Known bias (measured, stop 12): the box samples are uniform per surface area, ``P_obj_gen`` is not (a
-voxel grid keeps more points per area on faces oblique to it, and the outlier filters thin the edges).
+Known bias (measured on the seed-0 benchmark, not yet corrected): the box samples are uniform per
+surface area, ``P_obj_gen`` is not (a voxel grid keeps more points per area on faces oblique to it, and
+the outlier filters thin the edges).
 For the true box of a box-shaped object at its true pose, against the goal cloud lifted from the true
 depth (15 realistic seed-0 tasks), the two centroids differ by 0.69 cm RMS along the line of sight
 (mean +0.56: the samples' centroid is farther) and 0.67 cm across it. Casting the camera's pixel rays at
