@@ -23,6 +23,8 @@ register_goal:
   min_inliers: 25
   max_reproj_px: 2.5
   max_scale_change: 0.5
+  changed_grey: 40.0
+  changed_window_px: 9
 segment:
   plane_dist_m: 0.01
   plane_max_tilt_deg: 20.0

@@ -72,6 +72,12 @@ class RegisterGoalConfig(Section):
     """Median inlier reprojection error above this: RegistrationFailed."""
     max_scale_change: float = Field(0.5, gt=0)
     """Relative scale of the fitted map must be within 1 +- this."""
+    changed_grey: float = Field(40.0, ge=0, le=255)
+    """Second pass: matches whose scene point lies where the goal, warped by the first fit, differs from
+    the scene by more than this (grey levels, mean over ``changed_window_px``) are dropped and the map is
+    refitted; they are on the placed object or its shadow, which has no true match. 0: no second pass."""
+    changed_window_px: int = Field(9, ge=1)
+    """Side of the square window the difference is averaged over, pixels."""
 
 
 class SegmentConfig(Section):

@@ -2,9 +2,10 @@
 
 Editors return another size and aspect, a crop or shift, and altered lighting. We match SIFT (or
 ORB) features, keep Lowe-ratio survivors, fit a homography or similarity with RANSAC, then refit
-on the inliers only. Features on the placed object have no true match in the scene and fall out
-as RANSAC outliers; a second pass drops matches where the warped goal differs strongly from the
-scene (the placed object, shadows) so they cannot pull the fit.
+on the inliers only. Features on the placed object mostly have no true match in the scene and fall
+out as RANSAC outliers; those that pass by chance (a look-alike texture a pixel or two off) are
+caught by a second pass, which drops the matches where the goal, warped by that fit, differs from the
+scene (the placed object, its shadow: ``changed_grey``) and fits again on the rest.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from artifacts.inputs import TaskInputs
 from tasks.config import RegisterGoalConfig
 from tasks.errors import RegistrationFailed
 
-__all__ = ["register_goal", "match_features", "fit_map"]
+__all__ = ["register_goal", "match_features", "fit_map", "changed_at"]
 
 
 def _gray(rgb: np.ndarray) -> np.ndarray:
@@ -79,14 +80,37 @@ def _warp(goal: np.ndarray, H: np.ndarray, w: int, h: int) -> tuple[np.ndarray, 
     return rgb, cover
 
 
+def changed_at(goal: np.ndarray, scene: np.ndarray, H: np.ndarray, uv_scene: np.ndarray, cfg: RegisterGoalConfig
+               ) -> np.ndarray:
+    """(M,) bool: scene points ``uv_scene`` (M, 2) px where ``goal`` (RGB), warped into the scene by ``H``,
+    differs from ``scene`` by more than ``cfg.changed_grey`` (mean absolute grey difference over a window)."""
+    import cv2
+
+    h, w = scene.shape[:2]
+    warped, cover = _warp(goal, H, w, h)
+    diff = np.abs(_gray(warped).astype(np.float32) - _gray(scene).astype(np.float32))
+    k = cfg.changed_window_px
+    diff = cv2.blur(np.where(cover, diff, 0.0).astype(np.float32), (k, k))
+    u = np.clip(np.round(uv_scene[:, 0]).astype(int), 0, w - 1)
+    v = np.clip(np.round(uv_scene[:, 1]).astype(int), 0, h - 1)
+    return diff[v, u] > cfg.changed_grey
+
+
 def register_goal(goal: GoalImage, task: TaskInputs, cfg: RegisterGoalConfig) -> GoalRegistration:
     """Warp ``goal.rgb`` into the scene camera; raise ``RegistrationFailed`` if it is not the same scene."""
     scene = task.scene_view.rgb
     uv_g, uv_s = match_features(goal.rgb, scene, cfg)
     H, inl = fit_map(uv_g, uv_s, cfg)
     # Refit on inliers by least squares (RANSAC's model comes from a minimal sample).
-    H, inl2 = fit_map(uv_g[inl], uv_s[inl], cfg.model_copy(update={"ransac_px": cfg.ransac_px}))
+    H, inl2 = fit_map(uv_g[inl], uv_s[inl], cfg)
     uv_g, uv_s = uv_g[inl][inl2], uv_s[inl][inl2]
+    if cfg.changed_grey > 0 and len(uv_g):
+        # Matches on what the editor changed (the placed object, its shadow) can pass RANSAC by chance
+        # (a repeated texture, a small shift): drop them and refit, if enough matches remain.
+        keep = ~changed_at(goal.rgb, scene, H, uv_s, cfg)
+        if 0 < keep.sum() < len(keep) and keep.sum() >= cfg.min_inliers:
+            H, inl3 = fit_map(uv_g[keep], uv_s[keep], cfg)
+            uv_g, uv_s = uv_g[keep][inl3], uv_s[keep][inl3]
     n_in = int(len(uv_g))
     err = _reproj(H, uv_g, uv_s)
     med = float(np.median(err)) if n_in else float("inf")
