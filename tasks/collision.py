@@ -22,14 +22,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from artifacts.geometry import inv_T, make_T, rotation_about_axis, transform_points
-from tasks.robot import RobotConfig, T_world_ee_from_joints
+from artifacts.geometry import inv_T, transform_points
+from tasks.envelope import am_envelope_ee
+from tasks.robot import RobotConfig
 
 ENVELOPE_SPACING_M = 0.035
 """Default spacing of the AM envelope's sample points, metres (seed_path and refine_flow configs)."""
 
 __all__ = ["ENVELOPE_SPACING_M", "SceneIndex", "CarriedBody", "voxel_downsample", "carried_body", "support_patch_mask",
-           "am_envelope_ee", "gripper_points_ee", "unobserved_fraction"]
+           "gripper_points_ee", "unobserved_fraction"]
 
 
 def voxel_downsample(P: np.ndarray, voxel_m: float, max_points: int | None = None, seed: int = 0) -> np.ndarray:
@@ -312,17 +313,6 @@ def _box_surface(lo: np.ndarray, hi: np.ndarray, spacing: float) -> np.ndarray:
     return G[on]
 
 
-def _disc(centre: np.ndarray, radius: float, spacing: float) -> np.ndarray:
-    """Points (K, 3) filling a horizontal (base-frame z) disc of ``radius`` on a ``spacing`` grid, plus its rim."""
-    g = np.arange(-radius, radius + 1e-9, spacing)
-    X, Y = np.meshgrid(g, g)
-    xy = np.stack([X.ravel(), Y.ravel()], 1)
-    xy = xy[np.linalg.norm(xy, axis=1) <= radius]
-    ang = np.linspace(0, 2 * np.pi, max(8, int(2 * np.pi * radius / spacing)), endpoint=False)
-    xy = np.concatenate([xy, radius * np.stack([np.cos(ang), np.sin(ang)], 1)])
-    return np.c_[xy, np.zeros(len(xy))] + centre
-
-
 def gripper_points_ee(robot: RobotConfig, half_width_m: float, spacing: float) -> np.ndarray:
     """(K, 3) gripper points in the EE frame (x along the approach, pointing down at the nominal arm; fingers
     close along y): two finger plates at y = +-``half_width_m`` from the palm (x = -finger length) to the EE
@@ -335,30 +325,6 @@ def gripper_points_ee(robot: RobotConfig, half_width_m: float, spacing: float) -
     return np.concatenate(fingers + [palm])
 
 
-def am_envelope_ee(robot: RobotConfig, spacing: float) -> np.ndarray:
-    """(K, 3) points of the AM at its nominal arm configuration, EE frame: body cylinder, four rotor discs
-    (X layout, one layer each: the margin covers the slab's half thickness) and the arm links as point chains."""
-    b = robot.base
-    T_base_ee = T_world_ee_from_joints(np.eye(4), np.array(robot.arm.nominal_joint_angles), robot)
-    parts = []
-    for k in range(4):  # X layout: rotors at 45 deg off the body axes
-        a = np.pi / 4 + k * np.pi / 2
-        parts.append(_disc(np.array([b.rotor_arm_m * np.cos(a), b.rotor_arm_m * np.sin(a), b.rotor_height_m]),
-                           b.rotor_radius_m, spacing))
-    parts += [_disc(np.array([0.0, 0.0, z]), b.body_radius_m, spacing)
-              for z in np.linspace(-b.body_height_m / 2, b.body_height_m / 2, 3)]
-    # Arm links: joint origins at the nominal angles, sampled along each link (the last one stops at the palm).
-    T = make_T(t=robot.arm.T_base_mount_xyz)
-    pts = [T[:3, 3]]
-    for q, j in zip(robot.arm.nominal_joint_angles, robot.arm.joints):
-        T = T @ make_T(t=j.origin_xyz) @ make_T(R=rotation_about_axis(np.array(j.axis), q))
-        pts.append(T[:3, 3])
-    for p0, p1 in zip(pts[:-1], pts[1:]):
-        n = max(2, int(np.linalg.norm(p1 - p0) / spacing) + 1)
-        parts.append(p0 + np.linspace(0, 1, n)[:, None] * (p1 - p0))
-    return transform_points(inv_T(T_base_ee), np.concatenate(parts))
-
-
 def carried_body(P_obj_grip: np.ndarray, T_world_obj_grip: np.ndarray, T_world_ee: np.ndarray, robot: RobotConfig,
                  voxel_m: float, max_points: int, clearance_m: float, envelope: str, envelope_clearance_m: float,
                  envelope_spacing_m: float = ENVELOPE_SPACING_M, object_model: str = "box") -> CarriedBody:
@@ -368,9 +334,9 @@ def carried_body(P_obj_grip: np.ndarray, T_world_obj_grip: np.ndarray, T_world_e
     horizontal plane x its height; it stands upright in the gripper) to its one-sided cloud: the side
     the object view did not see is still the object. ``cloud``: the cloud alone.
 
-    ``envelope``: ``full`` (gripper + AM body, rotors, arm), ``gripper`` or ``none``. Envelope margins add
-    the largest gap between samples (spacing / sqrt 2 on a square grid) and, for the one-layer discs, half
-    a 3 cm rotor/body slab, so an obstacle between two samples still keeps ``envelope_clearance_m``.
+    ``envelope``: ``full`` (gripper + AM body, rotors, arm), ``gripper`` or ``none``. The gripper's margins
+    add the largest gap between its samples (spacing / sqrt 2 on a square grid); the AM's add each sample's
+    measured cover (tasks.envelope), so an obstacle between samples still keeps ``envelope_clearance_m``.
     """
     T_obj_world = inv_T(T_world_obj_grip)
     P_src = np.asarray(P_obj_grip, np.float64)
@@ -392,9 +358,10 @@ def carried_body(P_obj_grip: np.ndarray, T_world_obj_grip: np.ndarray, T_world_e
         marg.append(np.full(len(G), envelope_clearance_m + 0.71 * envelope_spacing_m / 2))
         kind.append(np.ones(len(G), np.int8))
     if envelope == "full":
-        E = transform_points(T_obj_ee, am_envelope_ee(robot, envelope_spacing_m))
+        E_ee, cover = am_envelope_ee(robot, envelope_spacing_m)
+        E = transform_points(T_obj_ee, E_ee)
         parts.append(E)
-        marg.append(np.full(len(E), envelope_clearance_m + 0.71 * envelope_spacing_m + 0.015))
+        marg.append(envelope_clearance_m + cover)
         kind.append(np.full(len(E), 2, np.int8))
     return CarriedBody(np.concatenate(parts), np.concatenate(marg), np.concatenate(kind))
 

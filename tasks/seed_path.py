@@ -79,11 +79,11 @@ class SeedPathConfig(Section):
     """Carried collision model besides the object: gripper + AM body/rotors/arm at the nominal joints, the
     gripper only, or nothing."""
     envelope_clearance_m: float = Field(0.03, ge=0)
-    """Smallest distance of the gripper and AM envelope to the scene, metres (sample gaps added on top)."""
+    """Smallest distance of the gripper and AM envelope to the scene, metres (each sample's cover added on top)."""
     envelope_spacing_m: float = Field(ENVELOPE_SPACING_M, gt=0, le=0.1)
-    """Spacing of the envelope's sample points, metres. Each sample's margin grows with it (0.71 x spacing
-    covers the gaps), so coarser samples are faster but keep the rotors further from walls: at 0.05 the
-    rotors needed 8 cm to a wall, more than some top-shelf goals leave."""
+    """Spacing of the envelope's sample points, metres. Each sample's margin adds the solid it stands for
+    (tasks.envelope), so coarser samples are faster but keep the AM further away: a wall beside a rotor
+    needs clearance + 1.4 cm at 0.035, + 1.7 cm at 0.05."""
     object_model: Literal["box", "cloud"] = "box"
     """The object's collision points: its cloud plus the surface of its bounding box (``box``: the object
     view saw one side, and a hidden side against a tray wall is still the object), or the cloud alone."""

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tasks.bench.perf_flow import box_surface
-from tasks.collision import SceneIndex, am_envelope_ee, carried_body, support_patch_mask, voxel_downsample
+from tasks.collision import SceneIndex, carried_body, support_patch_mask, voxel_downsample
 from tasks.robot import load_robot
 
 
@@ -24,15 +24,11 @@ def test_distances_exact_near_and_far_flagged_correctly():
     assert np.allclose(np.linalg.norm(G, axis=1), 1.0)
 
 
-def test_voxel_downsample_and_envelope():
+def test_voxel_downsample_subsets():
     rng = np.random.default_rng(0)
     P = rng.random((5000, 3)) * 0.1
     Q = voxel_downsample(P, 0.02, max_points=50)
     assert len(Q) == 50 and np.isin(Q, P).all()
-    robot = load_robot("tarot650")
-    E = am_envelope_ee(robot, 0.05)
-    # EE x points down at the nominal arm: the rotors sit "behind" the EE along -x, about 0.37 m up.
-    assert E[:, 0].min() < -0.4 and np.abs(E[:, 1]).max() > 0.4
 
 
 def test_carried_body_margins_and_support_patch():
@@ -102,31 +98,6 @@ def test_box_object_model_covers_the_side_the_object_view_did_not_see():
     assert side(cloud)[:, 1].max() < -0.025  # of the sides only the seen -y face
     assert side(box)[:, 1].max() > 0.025
     assert np.abs(box.P_obj).max(axis=0) == pytest.approx([0.04, 0.03, 0.05], abs=0.006)
-
-
-def test_finer_envelope_samples_let_the_rotors_closer_to_a_wall_and_still_keep_the_clearance():
-    """A wall 7.5 cm beyond a rotor disc's outer rim: blocked with 5 cm samples (their gap margin needs
-    8 cm), free with the default 3.5 cm ones; at 2.5 cm from the rim it is blocked either way."""
-    rng = np.random.default_rng(0)
-    robot = load_robot("tarot650")
-    P_o, _ = box_surface((-0.04, -0.04, -0.05), (0.04, 0.04, 0.05), 0.005, rng)
-    T_ee = np.eye(4)
-    T_ee[:3, :3] = [[0, 0, 1], [0, 1, 0], [-1, 0, 0]]
-    kw = dict(voxel_m=0.015, max_points=128, clearance_m=0.02, envelope="full", envelope_clearance_m=0.03)
-    # The true rim of the AM (rotor discs) furthest along world +y, from a dense sampling (EE frame -> world).
-    from artifacts.geometry import transform_points
-
-    rim_y = transform_points(T_ee, am_envelope_ee(robot, 0.002))[:, 1].max()
-    assert rim_y > 0.4  # a rotor disc's outer edge, beside the EE
-    for gap, blocked_coarse, blocked_fine in ((0.075, True, False), (0.025, True, True)):
-        x, z = np.meshgrid(np.linspace(-1, 1, 201), np.linspace(-0.5, 1.0, 151))
-        wall = np.stack([x.ravel(), np.full(x.size, rim_y + gap), z.ravel()], axis=1)
-        idx = SceneIndex(wall, np.tile([0, -1.0, 0], (len(wall), 1)), flag_radius_m=0.2, res_m=0.02)
-        for spacing, expect in ((0.05, blocked_coarse), (0.035, blocked_fine)):
-            body = carried_body(P_o, np.eye(4), T_ee, robot, envelope_spacing_m=spacing, **kw)
-            E = body.P_obj[body.kind == 2]  # object frame == world here
-            hit = (idx.distances(E) < body.margins[body.kind == 2]).any()
-            assert hit == expect, (gap, spacing)
 
 
 def test_unobserved_fraction_counts_the_envelope_outside_the_scene_view():

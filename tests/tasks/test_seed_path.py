@@ -135,12 +135,13 @@ def test_batched_motion_validator_answers_as_ompl_discrete_one():
 
 
 def test_goal_turned_about_the_normal_when_the_am_would_hit_a_wall():
-    """A wall 0.5 m behind the goal: at the placement's yaw the AM's rotors (behind the gripper) hit it;
+    """A wall 0.41 m behind the goal: at the placement's yaw the AM's rotors (behind the gripper) hit it;
     turning the object (and with it the AM) about the support normal clears them. The path ends at the
     turned goal, and refine_flow ends its flow there too."""
     from tasks.refine_flow import RefineFlowConfig, refine_flow
 
-    boxes = [((-0.6, -0.6, 0.68), (0.6, 0.6, 0.70)), ((-0.52, -0.6, 0.70), (-0.48, 0.6, 1.6))]
+    # (At 0.5 m, 90 deg clears it since the rotor rims keep only clearance + their 1.4 cm cover.)
+    boxes = [((-0.6, -0.6, 0.68), (0.6, 0.6, 0.70)), ((-0.45, -0.6, 0.70), (-0.41, 0.6, 1.6))]
     pl, cl, task = make_case(boxes, (0.0, -0.3, 1.3), (0.0, 0.1, 0.70), 512)
     with pytest.raises(PlanningFailed, match="AM body/rotor envelope .* did not clear it"):
         seed_path(pl, cl, task, SeedPathConfig(goal_yaw_search_deg=(15.0, -15.0)))
@@ -159,7 +160,7 @@ def test_goal_turned_about_the_normal_when_the_am_would_hit_a_wall():
 def test_turned_long_object_is_not_blocked_by_its_own_support():
     """The same wall, a long bar: turned about the normal, the bar's ends lie on table points outside the
     unturned footprint. Those are its own support, not obstacles, so the turn is still found."""
-    boxes = [((-0.6, -0.6, 0.68), (0.6, 0.6, 0.70)), ((-0.52, -0.6, 0.70), (-0.48, 0.6, 1.6))]
+    boxes = [((-0.6, -0.6, 0.68), (0.6, 0.6, 0.70)), ((-0.45, -0.6, 0.70), (-0.41, 0.6, 1.6))]
     pl, cl, task = make_case(boxes, (0.0, -0.3, 1.3), (0.0, 0.1, 0.70), 512, size=(0.04, 0.26, 0.08))
     sp = seed_path(pl, cl, task, SeedPathConfig())
     # 135 deg is the first turn (in search order) whose AM clears the wall; with the support patch of the
