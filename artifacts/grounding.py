@@ -215,7 +215,7 @@ class ContactFootprint:
 class Placement:
     """``place_object``: the real object geometry in the gripper and set on the footprint."""
 
-    SCHEMA = "7"
+    SCHEMA = "8"
 
     T_world_ee: np.ndarray
     """(4, 4) float64 current end-effector pose from the AM pose, joints and forward kinematics."""
@@ -256,6 +256,9 @@ class Placement:
     (used for the visible refit, never applied to the object: it keeps its size); NaN: no fit."""
     drawn_yaw_rad: float = float("nan")
     """... and of how far the drawn object is turned about the support normal from the placement."""
+    level_correction_rad: float = 0.0
+    """Tilt taken out of the held object at the placement (its up axis as held turned onto the support
+    normal; place_object ``level``), radians."""
     along_disagreement_m: float = float("nan")
     """Where the silhouette fit puts the object along the scene camera's line of sight (projected on the
     support plane) minus where the visible alignment puts it, metres (+: the fit, farther from the camera).

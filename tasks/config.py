@@ -277,6 +277,12 @@ class PlaceObjectConfig(Section):
     visible_refit: bool = True
     """``visible+silhouette``: redo the visible alignment along the line of sight with the box at the size
     and turn the silhouette fit found (False: the version 6 placement)."""
+    level: bool = True
+    """Set the object down standing as the object view saw it: its up axis as held (the world's up at the
+    object view, carried by the grasp) turned onto the support normal, about its centroid; the wrist
+    pitches it back while it descends. The arm's start posture tilts the held object by up to 14 deg on
+    the benchmark (median 3.8); set down with that tilt, a box's corner meets the support first and a tray
+    wall or a shelf board above it comes closer. false: keep the gripped tilt (the version 8 placement)."""
     silhouette_along_huber_m: float = Field(0.015, ge=0, le=0.2)
     """> 0: the position along the line of sight is the Huber-robust mean of two estimates, the visible
     alignment's (after ``visible_refit``) and the silhouette fit's own: their average when they differ by

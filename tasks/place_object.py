@@ -6,9 +6,11 @@ object frame is ``T_world_obj_grip``: origin at the centroid of ``P_obj_grip``, 
 ``T_world_ee @ inv(T_world_ee_grasp)``, i.e. the object frame was world-aligned in the object view.
 
 The goal keeps the gripper's orientation (the prompt asks the editor for the same orientation; the
-flow then needs no re-grasp), optionally turned about the support normal to match the generated
-object's principal xy axis. It is then translated so that its lowest point along the normal lies
-exactly on the support plane, and its anchor lies over the target in the plane:
+flow then needs no re-grasp), levelled (``level``: the object's up axis as held, tilted by the arm's
+start posture, turned back onto the support normal, so it stands as the object view saw it) and
+optionally turned about the support normal to match the generated object's principal xy axis. It is
+then translated so that its lowest point along the normal lies exactly on the support plane, and its
+anchor lies over the target in the plane:
 
 - anchor: the centre of the minimum-area rectangle around the object's points projected on the
   plane (default). The cloud is one-sided, seen from one camera, so its point centroid is biased
@@ -53,13 +55,23 @@ from tasks.robot import T_world_ee_from_joints, load_robot
 from tasks.silhouette import SilhouetteFit, box_outline, fit_silhouette, hull_outline, silhouette_iou
 from tasks.visible_fit import visible_shift
 
-__all__ = ["place_object", "grip_transform", "anchor_in_plane", "principal_yaw"]
+__all__ = ["place_object", "grip_transform", "level_rotation", "anchor_in_plane", "principal_yaw"]
 
 
 def grip_transform(task: TaskInputs) -> tuple[np.ndarray, np.ndarray]:
     """``T_world_ee`` (4, 4) now, and the rigid motion ``T_world_ee @ inv(T_world_ee_grasp)`` (4, 4) of the object."""
     T_world_ee = T_world_ee_from_joints(task.gripper.T_world_base, task.gripper.joint_angles, load_robot(task.robot))
     return T_world_ee, T_world_ee @ inv_T(task.gripper.T_world_ee_grasp)
+
+
+def level_rotation(up: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """(3, 3) the smallest rotation taking the unit vector ``up`` (3,) onto the unit normal ``n`` (3,), about
+    their common perpendicular (identity when they agree)."""
+    axis = np.cross(up, n)
+    s = float(np.linalg.norm(axis))
+    if s < 1e-12:
+        return np.eye(3)
+    return rotation_about_axis(axis / s, float(np.arctan2(s, np.dot(up, n))))
 
 
 def anchor_in_plane(P: np.ndarray, n: np.ndarray, anchor: str) -> np.ndarray:
@@ -145,12 +157,14 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     c_grip = P_grip.mean(axis=0)
     T_world_obj_grip = make_T(T_move[:3, :3], c_grip)
     n = np.asarray(fp.normal, np.float64) / np.linalg.norm(fp.normal)
+    # The object frame was world-aligned in the object view, so its z axis is the object's up as it stood.
+    R_level = level_rotation(T_world_obj_grip[:3, 2], n) if cfg.level else np.eye(3)
     yaw = 0.0
     if cfg.yaw == "align_to_generated" and len(clouds.P_obj_gen) >= 3:
-        d = principal_yaw(clouds.P_obj_gen, n) - principal_yaw(P_grip, n)
+        d = principal_yaw(clouds.P_obj_gen, n) - principal_yaw((P_grip - c_grip) @ R_level.T, n)
         yaw = float((d + np.pi / 2) % np.pi - np.pi / 2)  # an axis has no sign: the smallest turn mod pi
-    R_yaw = rotation_about_axis(n, yaw)
-    P_rot = (P_grip - c_grip) @ R_yaw.T  # turned about the centroid, still to be translated
+    R_yaw = rotation_about_axis(n, yaw) @ R_level
+    P_rot = (P_grip - c_grip) @ R_yaw.T  # levelled and turned about the centroid, still to be translated
     target = fp.centre if grounding == "contact" else clouds.P_obj_gen.mean(axis=0)
     # In-plane: anchor over the target. Along the normal: lowest point on the plane (no gap, no penetration).
     t_plane = anchor_in_plane(target[None], n, "centroid") - anchor_in_plane(P_rot, n, cfg.anchor)
@@ -199,6 +213,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         iou0 = iou = silhouette_iou(outline(P_goal), masks.goal_mask, task.K, view.T_world_cam, view.depth)
     return Placement(T_world_ee=T_world_ee, P_obj_grip=P_grip, T_world_obj_grip=T_world_obj_grip,
                      T_world_obj_goal=T_world_obj_goal, P_obj_goal=P_goal, yaw_correction_rad=yaw,
+                     level_correction_rad=float(np.arccos(np.clip(np.trace(R_level) / 2 - 0.5, -1, 1))),
                      P_contact=fp.P_contact, grounding=grounding, silhouette_shift=shift,
                      silhouette_iou=float(iou), silhouette_iou_start=float(iou0), silhouette_applied=applied,
                      visible_shift=v_shift, support_normal=n, support_height_m=float(fp.height_m),

@@ -241,3 +241,49 @@ def test_place_object_reports_the_two_along_estimates_and_fuses_them(tmp_path):
     r = np.r_[ray[:2], 0.0] / np.linalg.norm(ray[:2])
     expected = float(np.clip(0.5 * plain.along_disagreement_m, -delta, delta))
     np.testing.assert_allclose(d, expected * r, atol=1e-5)  # the ray there: before the fit's shift
+
+
+def _tilted_hold(rng, tilt: float):
+    """The box seen standing upright, grasped with the EE pointing straight down, then held with the wrist
+    pitched by ``tilt`` (the arm's start posture is not the nominal one): the held box leans by ``tilt``."""
+    import dataclasses
+
+    from artifacts.inputs import GripperState
+    from tasks.robot import load_robot
+
+    task, clouds, fp = _setup(rng)
+    q = np.array(load_robot("tarot650").arm.nominal_joint_angles) + [0.0, 0.0, tilt]
+    T_ee_nominal, _ = grip_transform(task)
+    grasp = make_T(T_ee_nominal[:3, :3], [1.95, 0.0, 0.06])
+    g = GripperState(T_world_base=task.gripper.T_world_base, joint_angles=q, T_world_ee_grasp=grasp)
+    return dataclasses.replace(task, gripper=g), clouds, fp
+
+
+def test_a_tilted_held_object_is_set_down_standing_as_the_object_view_saw_it():
+    """Held leaning 0.15 rad, the box is set down upright (level): the true box's four bottom corners rest
+    at one height, within 4 mm of the plane (the cloud has no bottom face); without ``level`` it keeps the
+    lean and its corners are 1 cm apart in height. On a support tilted 0.1 rad the object's up axis goes
+    onto that support's normal."""
+    rng = np.random.default_rng(0)
+    task, clouds, fp = _tilted_hold(rng, 0.15)
+    _, T_move = grip_transform(task)
+    assert np.degrees(np.arccos(T_move[2, 2])) == pytest.approx(np.degrees(0.15), abs=0.01)
+    corners = np.array([[2.0 + sx * 0.04, sy * 0.03, 0.0] for sx in (-1, 1) for sy in (-1, 1)])  # true box bottom
+
+    def bottom(cfg, fp=fp):
+        out = place_object(fp, clouds, task, None, cfg)
+        return out, transform_points(out.T_world_obj_goal @ inv_T(out.T_world_obj_grip) @ T_move, corners)
+
+    out, c = bottom(PlaceObjectConfig(refine="none"))
+    assert out.level_correction_rad == pytest.approx(0.15, abs=1e-9)
+    np.testing.assert_allclose(out.T_world_obj_goal[:3, 2], [0, 0, 1], atol=1e-12)
+    assert np.ptp(c[:, 2]) < 1e-9 and c[:, 2].min() == pytest.approx(0.75, abs=0.004)  # as in the test above
+    out0, c0 = bottom(PlaceObjectConfig(refine="none", level=False))
+    assert out0.level_correction_rad == 0.0 and np.ptp(c0[:, 2]) > 0.01
+    np.testing.assert_allclose(out0.T_world_obj_goal[:3, :3], out0.T_world_obj_grip[:3, :3], atol=1e-12)
+    n = np.array([np.sin(0.1), 0.0, np.cos(0.1)])
+    tilted = ContactFootprint(P_contact=fp.P_contact, normal=n, height_m=float(n @ [0.3, 0.2, 0.75]),
+                              centre=fp.centre, n_candidates=1, n_supported=1, P_candidates=fp.P_candidates)
+    out_t, c_t = bottom(PlaceObjectConfig(refine="none"), tilted)
+    np.testing.assert_allclose(out_t.T_world_obj_goal[:3, 2], n, atol=1e-12)
+    assert np.ptp(c_t @ n) < 1e-9  # flat on the tilted support
