@@ -285,6 +285,12 @@ class CarriedBody:
         self.margins = np.asarray(margins, np.float64)
         self.kind = np.asarray(kind, np.int8)
 
+    @property
+    def reach_m(self) -> float:
+        """Largest distance of a carried point from the object origin, metres: a rotation by an angle a about
+        the origin moves no point further than ``a * reach_m`` (the rotor tips, not the object, set it)."""
+        return float(np.linalg.norm(self.P_obj, axis=1).max()) if len(self.P_obj) else 0.0
+
     def world(self, T_world_obj: np.ndarray) -> np.ndarray:
         """(M, 3) world points at object pose ``T_world_obj`` (4, 4)."""
         return transform_points(T_world_obj, self.P_obj)

@@ -37,7 +37,7 @@ from tasks.collision import ENVELOPE_SPACING_M, unobserved_fraction
 from tasks.config_io import Section
 from tasks.errors import PlanningFailed, UnsafeTrajectory
 from tasks.robot import load_robot
-from tasks.seed_path import FlowWorld, flow_world, interp_poses, yaw_between
+from tasks.seed_path import FlowWorld, flow_world, interp_poses, motion_steps, yaw_between
 from tasks.time_param import time_stamps
 
 __all__ = ["RefineFlowConfig", "refine_flow", "resample_seed", "dense_check"]
@@ -367,7 +367,8 @@ def _scp(prob: _Problem) -> tuple[np.ndarray, int, bool]:
 def dense_check(world: FlowWorld, Ts: np.ndarray, checked: np.ndarray, marg_desc_from: int, cfg: RefineFlowConfig
                 ) -> tuple[float, float]:
     """Worst margin violation (metres) and smallest object clearance over poses densely interpolated between
-    waypoints ``Ts`` (T, 4, 4) (every ``dense_step_m``, yaw weighted); segment k is checked when
+    waypoints ``Ts`` (T, 4, 4) (no carried point moving more than ``dense_step_m`` between two interpolated
+    poses: a turn swings the rotor tips far more than the object); segment k is checked when
     ``checked[k + 1]``; object margin ``goal_clearance_m`` from waypoint ``marg_desc_from`` on.
 
     The clearance is exact; the violation is exact when positive (else an upper bound <= 0). Between two
@@ -397,7 +398,7 @@ def dense_check(world: FlowWorld, Ts: np.ndarray, checked: np.ndarray, marg_desc
         a, b = Ts[k], Ts[k + 1]
         ang = np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2, -1, 1))
         dt = float(np.linalg.norm(b[:3, 3] - a[:3, 3]))
-        n = max(int(np.ceil((dt + cfg.yaw_weight_m * ang) / cfg.dense_step_m)) + 1, 2)
+        n = motion_steps(a, b, body.reach_m, cfg.dense_step_m)
         if n <= 2:
             continue  # no interpolated pose between the two waypoints
         s = np.arange(1, n - 1) / (n - 1)
@@ -423,12 +424,10 @@ def dense_check(world: FlowWorld, Ts: np.ndarray, checked: np.ndarray, marg_desc
             best = min(best, float(d[is_obj].min()))
     if best > flag:  # no object point read within the flag radius: the exact answer is a plain KNN
         Pd = [Pw[segs + 1][:, obj].reshape(-1, 3)]
+        r_obj = float(rn[obj].max()) if obj.any() else 0.0
         for k in segs:
             a, b = Ts[k], Ts[k + 1]
-            ang = np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2, -1, 1))
-            dt = float(np.linalg.norm(b[:3, 3] - a[:3, 3]))
-            n = max(int(np.ceil((dt + cfg.yaw_weight_m * ang) / cfg.dense_step_m)) + 1, 2)
-            Tp = interp_poses(a, b, n)[1:-1]
+            Tp = interp_poses(a, b, motion_steps(a, b, r_obj, cfg.dense_step_m))[1:-1]
             Pd.append((P[obj] @ np.swapaxes(Tp[:, :3, :3], 1, 2) + Tp[:, None, :3, 3]).reshape(-1, 3))
         best = scene.min_distance(np.concatenate(Pd))
     return worst, best

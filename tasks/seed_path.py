@@ -51,7 +51,7 @@ from tasks.errors import PlanningFailed
 from tasks.robot import load_robot
 
 __all__ = ["SeedPathConfig", "seed_path", "FlowWorld", "flow_world", "Rz", "yaw_between", "support_plane",
-           "pose_clearance", "object_clearance", "interp_poses"]
+           "pose_clearance", "object_clearance", "interp_poses", "motion_steps"]
 
 
 _SEEDED: int | None = None  # the OMPL seed of this process, once set
@@ -213,6 +213,14 @@ def interp_poses(Ta: np.ndarray, Tb: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
+def motion_steps(Ta: np.ndarray, Tb: np.ndarray, reach_m: float, step_m: float) -> int:
+    """Poses (ends included) that sample the interpolated motion ``Ta`` -> ``Tb`` so that no carried point
+    within ``reach_m`` of the object origin moves more than ``step_m`` between two of them: it moves at most
+    the translation plus the rotation angle times its distance from the origin."""
+    ang = np.arccos(np.clip((np.trace(Ta[:3, :3].T @ Tb[:3, :3]) - 1) / 2, -1, 1))
+    return max(int(np.ceil((np.linalg.norm(Tb[:3, 3] - Ta[:3, 3]) + ang * reach_m) / step_m)) + 1, 2)
+
+
 def _poses_free(world: FlowWorld, Ts: np.ndarray, object_margin: float | None = None, chunk: int = 16) -> bool:
     """Whether every pose of ``Ts`` (K, 4, 4) is free (``pose_clearance >= 0``), checked ``chunk`` poses per
     scene query (one batched query is far cheaper than one per pose) and stopping at the first chunk in contact."""
@@ -231,10 +239,10 @@ def _poses_free(world: FlowWorld, Ts: np.ndarray, object_margin: float | None = 
 
 def _segment_free(world: FlowWorld, Ta: np.ndarray, Tb: np.ndarray, step_m: float, yaw_w: float,
                   object_margin: float | None = None) -> bool:
-    """Whether the interpolated motion ``Ta`` -> ``Tb`` is free, sampled at ``step_m`` (rotation by ``yaw_w``)."""
-    ang = np.arccos(np.clip((np.trace(Ta[:3, :3].T @ Tb[:3, :3]) - 1) / 2, -1, 1))
-    n = int(np.ceil((np.linalg.norm(Tb[:3, 3] - Ta[:3, 3]) + yaw_w * ang) / step_m)) + 1
-    return _poses_free(world, interp_poses(Ta, Tb, max(n, 2)), object_margin)
+    """Whether the interpolated motion ``Ta`` -> ``Tb`` is free, sampled so that no carried point moves more
+    than ``step_m`` between checked poses (a turn swings the rotor tips, 0.6 m out, six times as far as the
+    ``yaw_w`` = 0.1 m/rad metric says)."""
+    return _poses_free(world, interp_poses(Ta, Tb, motion_steps(Ta, Tb, world.body.reach_m, step_m)), object_margin)
 
 
 def _motion_validator_class():
@@ -245,11 +253,14 @@ def _motion_validator_class():
         each valid when ``pose_clearance >= 0``) on the xyz + scaled-yaw space, the states checked in batches of
         16 poses per scene query instead of one Python callback and query per state: the same answers.
 
-        Only the two-state ``checkMotion`` (all that RRTConnect and the path simplifier call) is provided."""
+        Only the two-state ``checkMotion`` (all that RRTConnect and the path simplifier call) is provided.
+        With ``step_m``, a turning motion gets more states when a carried point (a rotor tip) would move
+        further than that between OMPL's (whose metric weighs yaw by ``w``, not by the tips' reach)."""
 
-        def __init__(self, si, space, world: FlowWorld, R0: np.ndarray, w: float):
+        def __init__(self, si, space, world: FlowWorld, R0: np.ndarray, w: float, step_m: float | None = None):
             super().__init__(si)
             self._space, self._world, self._R0, self._w = space, world, R0, w
+            self._step, self._reach = step_m, world.body.reach_m
 
         def checkMotion(self, s1, s2, *last_valid):
             if last_valid:
@@ -257,6 +268,9 @@ def _motion_validator_class():
             a = np.array([s1[0], s1[1], s1[2], s1[3]])
             b = np.array([s2[0], s2[1], s2[2], s2[3]])
             nd = int(self._space.validSegmentCount(s1, s2))
+            if self._step is not None:
+                move = np.linalg.norm(b[:3] - a[:3]) + abs(b[3] - a[3]) / self._w * self._reach
+                nd = max(nd, int(np.ceil(move / self._step)))
             t = np.arange(1, nd)[:, None] / nd
             X = np.vstack([b[None], a + t * (b - a)])  # the end state first, as OMPL checks it first
             Ts = np.zeros((len(X), 4, 4))
@@ -270,8 +284,8 @@ def _motion_validator_class():
     return BatchMotionValidator
 
 
-def _BatchMotionValidator(si, space, world: FlowWorld, R0: np.ndarray, w: float):
-    return _motion_validator_class()(si, space, world, R0, w)
+def _BatchMotionValidator(si, space, world: FlowWorld, R0: np.ndarray, w: float, step_m: float | None = None):
+    return _motion_validator_class()(si, space, world, R0, w, step_m)
 
 
 def _ompl_plan(world: FlowWorld, T_a: np.ndarray, T_b: np.ndarray, cfg: SeedPathConfig) -> list[np.ndarray]:
@@ -332,7 +346,7 @@ def _ompl_plan(world: FlowWorld, T_a: np.ndarray, T_b: np.ndarray, cfg: SeedPath
     si = ss.getSpaceInformation()
     si.setStateValidityCheckingResolution(cfg.check_resolution_m / space.getMaximumExtent())
     if cfg.state_space == "xyz_yaw" and cfg.planner == "RRTConnect":
-        si.setMotionValidator(_BatchMotionValidator(si, space, world, R0, w))
+        si.setMotionValidator(_BatchMotionValidator(si, space, world, R0, w, cfg.check_resolution_m))
     start, goal = space.allocState(), space.allocState()
     set_state(start, T_a)
     set_state(goal, T_b)

@@ -109,16 +109,17 @@ def test_batched_motion_validator_answers_as_ompl_discrete_one():
     def to_T(s):
         return make_T(Rz(s[3] / yw) @ R0, [s[0], s[1], s[2]])
 
-    def si_with(batched: bool):
+    def si_with(batched: bool, step_m=None):
         si = ob.SpaceInformation(space)
         si.setStateValidityChecker(lambda s: pose_clearance(w, to_T(s)) >= 0)
         si.setStateValidityCheckingResolution(CFG.check_resolution_m / space.getMaximumExtent())
         if batched:
-            si.setMotionValidator(_BatchMotionValidator(si, space, w, R0, yw))
+            si.setMotionValidator(_BatchMotionValidator(si, space, w, R0, yw, step_m))
         si.setup()
         return si
 
     si_ref, si_new = si_with(False), si_with(True)
+    si_fine = si_with(True, CFG.check_resolution_m)  # more states where a turn swings a point further
     rng = np.random.default_rng(0)
     s1, s2 = space.allocState(), space.allocState()
     answers = []
@@ -129,6 +130,7 @@ def test_batched_motion_validator_answers_as_ompl_discrete_one():
             s1[i], s2[i] = float(a[i]), float(c[i])
         ref = si_ref.checkMotion(s1, s2)
         assert si_new.checkMotion(s1, s2) == ref
+        assert ref or not si_fine.checkMotion(s1, s2)  # it checks OMPL's states and more
         assert _poses_free(w, to_T(s2)[None]) == (pose_clearance(w, to_T(s2)) >= 0)
         answers.append(ref)
     assert any(answers) and not all(answers)  # both outcomes exercised
@@ -200,3 +202,26 @@ def test_support_plane_is_the_footprints_and_a_strip_of_contacts_does_not_tilt_i
     n2, h2 = support_plane(dataclasses.replace(bare, support_normal=tilted, support_height_m=0.5))
     np.testing.assert_allclose(n2, tilted)
     assert h2 == 0.5
+
+
+def test_a_turn_is_checked_finely_enough_for_the_rotor_tips(monkeypatch):
+    """Turning the object turns the AM about it: the rotor tips, 0.6 m out, move six times as far as the
+    yaw-weighted metric (0.1 m/rad) says. The segment check samples the turn so that no carried point moves
+    more than the check resolution between two checked poses."""
+    import tasks.seed_path as sp_mod
+    from tasks.seed_path import Rz, _segment_free
+
+    cfg = SeedPathConfig()
+    pl, cl, task = table_case(512)
+    w = flow_world(pl, cl, task, cfg.clearance_m, cfg.envelope, cfg.envelope_clearance_m, cfg.collision_voxel_m,
+                   cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m, extra_flag_m=0.005)
+    assert w.body.reach_m > 0.5  # the rotor tips
+    Ta = pl.T_world_obj_grip
+    Tb = make_T(Rz(0.8) @ Ta[:3, :3], Ta[:3, 3] + [0.05, 0.0, 0.0])
+    seen = []
+    monkeypatch.setattr(sp_mod, "_poses_free", lambda world, Ts, m=None: seen.append(Ts) or True)
+    assert _segment_free(w, Ta, Tb, cfg.check_resolution_m, cfg.yaw_weight_m)
+    Ts = seen[0]
+    P = np.einsum("kab,nb->kna", Ts[:, :3, :3], w.body.P_obj) + Ts[:, None, :3, 3]
+    assert np.linalg.norm(np.diff(P, axis=0), axis=2).max() <= cfg.check_resolution_m + 1e-9
+    assert len(Ts) > 4 * (0.05 + 0.8 * cfg.yaw_weight_m) / cfg.check_resolution_m  # far more than the metric asks
