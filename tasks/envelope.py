@@ -2,11 +2,12 @@
 
 The planner checks points against the scene cloud. Each solid part of the AM at its nominal arm posture
 (four rotor slabs and the body as cylinders, the rotor arms and arm links as capsules) is replaced by
-sample points, and sample i gets a covering radius ``cover[i]``: every point of the solid whose nearest
-sample is i lies within ``cover[i]`` of it. A scene point at least ``clearance + cover[i]`` from every
+sample points, and sample i gets a covering radius ``cover[i]``: every point of the solid is assigned to
+one sample and lies within that sample's cover. A scene point at least ``clearance + cover[i]`` from every
 sample i is therefore at least ``clearance`` from the solid (triangle inequality). The covers are
-measured, not bounded by hand: the solid is sampled densely and each dense point assigned to its nearest
-sample (the dense grid's own gap is added on top).
+measured, not bounded by hand: the solid is sampled densely and each dense point assigned to the nearest
+of the samples meant for its part (a cylinder's side to its rim rings, the rest to its layers), with the
+dense grid's own gap added on top.
 
 Why per sample: one bound for all samples (the worst gap plus half the slab thickness: 4 cm on top of
 the 3 cm clearance at 3.5 cm spacing) kept the rotors 7 cm from a wall, although the rim rings, which

@@ -163,14 +163,14 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     if cfg.yaw == "align_to_generated" and len(clouds.P_obj_gen) >= 3:
         d = principal_yaw(clouds.P_obj_gen, n) - principal_yaw((P_grip - c_grip) @ R_level.T, n)
         yaw = float((d + np.pi / 2) % np.pi - np.pi / 2)  # an axis has no sign: the smallest turn mod pi
-    R_yaw = rotation_about_axis(n, yaw) @ R_level
-    P_rot = (P_grip - c_grip) @ R_yaw.T  # levelled and turned about the centroid, still to be translated
+    R_turn = rotation_about_axis(n, yaw) @ R_level  # from the grip to the goal: levelled, then turned
+    P_rot = (P_grip - c_grip) @ R_turn.T  # about the centroid, still to be translated
     target = fp.centre if grounding == "contact" else clouds.P_obj_gen.mean(axis=0)
     # In-plane: anchor over the target. Along the normal: lowest point on the plane (no gap, no penetration).
     t_plane = anchor_in_plane(target[None], n, "centroid") - anchor_in_plane(P_rot, n, cfg.anchor)
     t_normal = (fp.height_m - float((P_rot @ n).min())) * n
     c_goal = t_plane + t_normal
-    T_world_obj_goal = make_T(R_yaw @ T_world_obj_grip[:3, :3], c_goal)
+    T_world_obj_goal = make_T(R_turn @ T_world_obj_grip[:3, :3], c_goal)
     P_goal = transform_points(T_world_obj_goal @ inv_T(T_world_obj_grip), P_grip)
     shift, iou, iou0, applied = np.zeros(3), float("nan"), float("nan"), False
     v_shift = np.zeros(3)
