@@ -251,7 +251,7 @@ class _Problem:
         key = y.tobytes()
         if key not in self._memo:
             Ts = self.poses(y)
-            Pw = self.world.body.P_obj @ np.swapaxes(Ts[:, :3, :3], 1, 2) + Ts[:, None, :3, 3]
+            Pw = self.world.body.points_at(Ts)
             # Exact distances matter up to margin + activation only (rows, violations), per point.
             d, G = self.world.scene.distances_gradients(Pw, self._upto)
             if len(self._memo) >= 2:  # the current iterate and the last trial step are what the SCP revisits
@@ -384,7 +384,7 @@ def dense_check(world: FlowWorld, Ts: np.ndarray, checked: np.ndarray, marg_desc
         return -np.inf, np.inf
     ends = np.unique(np.r_[segs, segs + 1])
     Pw = np.zeros((len(Ts), len(P), 3))
-    Pw[ends] = P @ np.swapaxes(Ts[ends, :3, :3], 1, 2) + Ts[ends, None, :3, 3]
+    Pw[ends] = body.points_at(Ts[ends])
     d_wp = np.full((len(Ts), len(P)), np.inf)
     d_wp[ends] = scene.distances(Pw[ends].reshape(-1, 3)).reshape(len(ends), -1)
     lb_wp = np.minimum(d_wp, flag)  # a distance read beyond the flag radius is only known to exceed it
@@ -392,7 +392,7 @@ def dense_check(world: FlowWorld, Ts: np.ndarray, checked: np.ndarray, marg_desc
     marg[marg_desc_from:, body.kind <= 1] = cfg.goal_clearance_m  # set-down, as in seed_path
     worst = float((marg[segs + 1] - d_wp[segs + 1]).max())
     best = float(d_wp[segs + 1][:, obj].min())  # upper bound of the object clearance (reads are never low)
-    rn = np.linalg.norm(P, axis=1)
+    rn = body.reach
     Qs, Ms, Os = [], [], []
     for k in segs:
         a, b = Ts[k], Ts[k + 1]
@@ -411,9 +411,12 @@ def dense_check(world: FlowWorld, Ts: np.ndarray, checked: np.ndarray, marg_desc
             continue
         worst = max(worst, float(np.where(need, -np.inf, mk - lb).max()))
         i, j = np.nonzero(need)
-        R = slerp_batch(a[:3, :3], b[:3, :3], s[np.unique(i)])
-        ri = np.searchsorted(np.unique(i), i)
-        Qs.append(np.einsum("kab,kb->ka", R[ri], P[j]) + (1 - s[i, None]) * a[:3, 3] + s[i, None] * b[:3, 3])
+        ui = np.unique(i)
+        Tp = np.zeros((len(ui), 4, 4))
+        Tp[:, :3, :3] = slerp_batch(a[:3, :3], b[:3, :3], s[ui])
+        Tp[:, :3, 3] = (1 - s[ui, None]) * a[:3, 3] + s[ui, None] * b[:3, 3]
+        Tp[:, 3, 3] = 1.0
+        Qs.append(body.points_at(Tp)[np.searchsorted(ui, i), j])
         Ms.append(mk[j])
         Os.append(obj[j])
     if Qs:

@@ -174,7 +174,7 @@ def flow_world(placement: Placement, clouds: Clouds, task: TaskInputs, clearance
     keep = ~patch
     region = None
     if region_poses is not None:
-        Pr = body.P_obj @ np.swapaxes(region_poses[:, :3, :3], 1, 2) + region_poses[:, None, :3, 3]
+        Pr = body.points_at(region_poses)
         region = (Pr.min(axis=(0, 1)) - region_grow_m, Pr.max(axis=(0, 1)) + region_grow_m)
     scene = SceneIndex(clouds.P_world[keep], clouds.N_world[keep], float(body.margins.max()) + extra_flag_m,
                        grid_res_m, region)
@@ -230,7 +230,7 @@ def _poses_free(world: FlowWorld, Ts: np.ndarray, object_margin: float | None = 
         marg[body.kind <= 1] = np.minimum(marg[body.kind <= 1], object_margin)
     for i in range(0, len(Ts), chunk):
         C = Ts[i: i + chunk]
-        Pw = body.P_obj @ np.swapaxes(C[:, :3, :3], 1, 2) + C[:, None, :3, 3]
+        Pw = body.points_at(C)
         # Exact distances are needed only up to each point's margin.
         if (marg - world.scene.distances(Pw, marg)).max() > 0:
             return False

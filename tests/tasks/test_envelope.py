@@ -120,3 +120,66 @@ def test_envelope_in_the_ee_frame():
     E, cover = am_envelope_ee(load_robot("tarot650"), 0.05)
     assert E.shape == (len(cover), 3) and np.all(cover > 0)
     assert E[:, 0].min() < -0.4 and np.abs(E[:, 1]).max() > 0.4
+
+
+def _tilted_grip_body(tilt: float):
+    """A box held with the wrist pitched by ``tilt`` (EE x axis ``tilt`` off straight down)."""
+    from artifacts.geometry import make_T, rotation_about_axis
+
+    rng = np.random.default_rng(0)
+    robot = load_robot("tarot650")
+    P_o, _ = box_surface((-0.04, -0.04, -0.05), (0.04, 0.04, 0.05), 0.005, rng)
+    T_ee = np.eye(4)
+    T_ee[:3, :3] = rotation_about_axis(np.array([0, 1.0, 0]), tilt) @ np.array([[0, 0, 1], [0, 1, 0], [-1, 0, 0]])
+    T_ee[:3, 3] = [0.3, -0.2, 1.2]
+    T_grip = make_T(T_ee[:3, :3] @ np.array([[0, 0, -1], [0, 1, 0], [1, 0, 0]]), [0.3, -0.2, 1.15])
+    body = carried_body(P_o, T_grip, T_ee, robot, 0.015, 128, 0.02, "full", CLEARANCE)
+    return body, T_grip, T_ee, robot
+
+
+def test_the_am_envelope_stays_level_when_the_wrist_tilts_the_object():
+    """Held with the wrist pitched 0.2 rad, the envelope is where the controller flies the body: level, at the
+    nominal arm offset from the EE (its base reference), not turned with the wrist (which put the rotor tips
+    over 10 cm off); straight down, both agree."""
+    from artifacts.geometry import make_T, rotation_about_axis
+    from tasks.sim.controllers import base_target_from_ee
+
+    for tilt in (0.2, 0.0):
+        body, T_grip, T_ee, robot = _tilted_grip_body(tilt)
+        T_be = T_world_ee_from_joints(np.eye(4), np.array(robot.arm.nominal_joint_angles), robot)
+        p, yaw = base_target_from_ee(T_ee, T_be)
+        E_ee, _ = am_envelope_ee(robot, 0.035)
+        E_base = transform_points(T_be, E_ee)
+        level = transform_points(make_T(rotation_about_axis(np.array([0, 0, 1.0]), yaw), p), E_base)
+        env = body.kind == 2
+        np.testing.assert_allclose(body.world(T_grip)[env], level, atol=1e-9)
+        turned = transform_points(T_ee, E_ee)  # the envelope rigid with the EE
+        if tilt > 0:
+            assert np.abs(turned - level).max() > 0.1
+        else:
+            np.testing.assert_allclose(turned, level, atol=1e-5)
+        # Object and gripper stay rigid with the object.
+        np.testing.assert_allclose(body.world(T_grip)[~env], transform_points(T_grip, body.P_obj[~env]), atol=1e-12)
+
+
+def test_envelope_motion_is_bounded_by_the_reach_and_turns_with_the_object_yaw():
+    """For pose changes by translation t and rotation angle a (yaw and tilt), every carried point moves at most
+    t + a * reach (what the motion sampling and the dense re-check rely on); and under a yaw of the object
+    the envelope point q moves as z x (q - p), the gradient the SCP's rows use."""
+    from artifacts.geometry import make_T, rotation_about_axis
+
+    body, T_grip, _, _ = _tilted_grip_body(0.2)
+    rng = np.random.default_rng(3)
+    z = np.array([0, 0, 1.0])
+    for _ in range(200):
+        ax = rng.normal(size=3)
+        ax /= np.linalg.norm(ax)
+        a, t = rng.uniform(0, 0.4), rng.uniform(-0.1, 0.1, 3)
+        T2 = make_T(rotation_about_axis(ax, a) @ T_grip[:3, :3], T_grip[:3, 3] + t)
+        move = np.linalg.norm(body.world(T2) - body.world(T_grip), axis=1)
+        assert np.all(move <= np.linalg.norm(t) + a * body.reach + 1e-9)
+    eps = 1e-6
+    T2 = make_T(rotation_about_axis(z, eps) @ T_grip[:3, :3], T_grip[:3, 3])
+    q = body.world(T_grip)
+    dq = (body.world(T2) - q) / eps
+    np.testing.assert_allclose(dq, np.cross(z, q - T_grip[:3, 3]), atol=1e-5)
