@@ -372,8 +372,9 @@ def dense_check(world: FlowWorld, Ts: np.ndarray, checked: np.ndarray, marg_desc
     ``checked[k + 1]``; object margin ``goal_clearance_m`` from waypoint ``marg_desc_from`` on.
 
     The clearance is exact; the violation is exact when positive (else an upper bound <= 0). Between two
-    waypoints a carried point at r from the object origin moves at most ``D = |dt| + angle * |r|`` (linear
-    position, slerp rotation), and the distance to the scene is 1-Lipschitz, so at fraction s it is at least
+    waypoints a carried point moves at most ``D = |dt| + angle * reach`` (linear position, slerp rotation;
+    ``CarriedBody.reach``: its distance from the object origin for a rigid point, the level base's bound for
+    the AM envelope), and the distance to the scene is 1-Lipschitz, so at fraction s it is at least
     ``max(d_a - s D, d_b - (1 - s) D)``: only points this bound cannot clear of their margin (or of the
     smallest object clearance found so far) are queried at the interpolated poses.
     """

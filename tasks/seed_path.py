@@ -215,8 +215,8 @@ def interp_poses(Ta: np.ndarray, Tb: np.ndarray, n: int) -> np.ndarray:
 
 def motion_steps(Ta: np.ndarray, Tb: np.ndarray, reach_m: float, step_m: float) -> int:
     """Poses (ends included) that sample the interpolated motion ``Ta`` -> ``Tb`` so that no carried point
-    within ``reach_m`` of the object origin moves more than ``step_m`` between two of them: it moves at most
-    the translation plus the rotation angle times its distance from the origin."""
+    moves more than ``step_m`` between two of them, for points that move at most the translation plus the
+    rotation angle times ``reach_m`` (``CarriedBody.reach_m``)."""
     ang = np.arccos(np.clip((np.trace(Ta[:3, :3].T @ Tb[:3, :3]) - 1) / 2, -1, 1))
     return max(int(np.ceil((np.linalg.norm(Tb[:3, 3] - Ta[:3, 3]) + ang * reach_m) / step_m)) + 1, 2)
 
