@@ -432,18 +432,25 @@ def carried_body(P_obj_grip: np.ndarray, T_world_obj_grip: np.ndarray, T_world_e
 
 
 def support_patch_mask(P_world: np.ndarray, P_obj_goal: np.ndarray, normal: np.ndarray, height_m: float,
-                       grow_m: float, above_tol_m: float = 0.015, below_m: float = 0.10) -> np.ndarray:
+                       grow_m: float, above_tol_m: float = 0.015, below_m: float = 0.10, noise_k: float = 3.5,
+                       above_cap_m: float = 0.03) -> np.ndarray:
     """(S,) bool: scene points of the goal's own support under the placed object, excluded from collision.
 
     The object must touch its support at the goal, so the support points under its footprint (in-plane
-    within ``grow_m`` of the goal object's projection, and from ``below_m`` under to ``above_tol_m`` over the
+    within ``grow_m`` of the goal object's projection, and from ``below_m`` under to a tolerance over the
     support plane ``normal . p = height_m``) are not obstacles; the rest of the support still is.
+
+    The tolerance is ``above_tol_m``, or the support's own scatter there when that is larger: the median
+    height plus ``noise_k`` robust sigmas (MAD) of the points within ``above_cap_m`` of the plane, at most
+    ``above_cap_m``. A noisy depth camera scatters a shelf board's points by a centimetre (sigma 0.7-0.9 cm
+    on the benchmark's hard profile at 2 m), and points of the board 1.6-2.1 cm up refused goals that were
+    clear; the median and MAD ignore an obstacle covering less than half the patch, so it stays one.
     """
     import open3d as o3d
 
     n = np.asarray(normal, np.float64) / np.linalg.norm(normal)
     h = P_world @ n - height_m
-    cand = np.flatnonzero((h <= above_tol_m) & (h >= -below_m))
+    cand = np.flatnonzero((h <= max(above_tol_m, above_cap_m)) & (h >= -below_m))
     out = np.zeros(len(P_world), bool)
     if not len(cand) or not len(P_obj_goal):
         return out
@@ -458,7 +465,15 @@ def support_patch_mask(P_world: np.ndarray, P_obj_goal: np.ndarray, normal: np.n
     nns = o3d.core.nns.NearestNeighborSearch(o3d.core.Tensor(F_goal))
     nns.knn_index()
     _, d2 = nns.knn_search(o3d.core.Tensor(flat(P_world[cand])), 1)
-    out[cand[np.sqrt(d2.numpy()[:, 0]) <= grow_m]] = True
+    cand = cand[np.sqrt(d2.numpy()[:, 0]) <= grow_m]
+    hc = h[cand]
+    near = hc[np.abs(hc) <= above_cap_m]
+    tol = above_tol_m
+    if len(near) >= 20:
+        med = float(np.median(near))
+        sigma = 1.4826 * float(np.median(np.abs(near - med)))
+        tol = min(max(above_tol_m, med + noise_k * sigma), max(above_tol_m, above_cap_m))
+    out[cand[hc <= tol]] = True
     return out
 
 

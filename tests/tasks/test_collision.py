@@ -120,3 +120,26 @@ def test_unobserved_fraction_counts_the_envelope_outside_the_scene_view():
     assert unobserved_fraction(body, Ts, K, floor, np.zeros((480, 640))) == 1.0
     no_env = carried_body(P_o, np.eye(4), T_ee, robot, 0.015, 128, 0.02, "gripper", 0.03)
     assert unobserved_fraction(no_env, Ts, K, floor, np.zeros((480, 640))) == 0.0
+
+
+def test_support_patch_follows_the_supports_own_depth_noise_but_keeps_an_obstacle():
+    """A board seen with 8 mm depth noise: its points scatter up to 3 cm, and with the fixed 1.5 cm tolerance
+    some of those under the goal stay obstacles; the tolerance set by the board's own scatter (median + 3.5
+    robust sigmas) takes them all in. A 2.5 cm block on a clean board under a fifth of the patch is still an
+    obstacle: the robust scatter ignores it."""
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(-0.2, 0.2, (20000, 2))
+    goal, _ = box_surface((-0.04, -0.04, 0.0), (0.04, 0.04, 0.1), 0.005, rng)
+    up = np.array([0, 0, 1.0])
+    under = np.all(np.abs(xy) <= 0.04 + 0.03, axis=1)  # in the plane within grow_m of the footprint (box corners)
+    noisy = np.c_[xy, np.clip(rng.normal(0, 0.008, len(xy)), -0.025, 0.025)]
+    fixed = support_patch_mask(noisy, goal, up, 0.0, 0.03, noise_k=0.0)
+    adaptive = support_patch_mask(noisy, goal, up, 0.0, 0.03)
+    core = np.all(np.abs(xy) <= 0.06, axis=1)  # well inside the grown footprint
+    assert (~fixed[core]).sum() > 30 and adaptive[core].all()
+    assert not adaptive[~under].any()  # the rest of the board is still an obstacle
+    clean = np.c_[xy, rng.normal(0, 0.001, len(xy))]
+    block = core & (xy[:, 0] > 0.03)  # a fifth of the patch or less
+    clean[block, 2] = 0.025
+    m = support_patch_mask(clean, goal, up, 0.0, 0.03)
+    assert not m[block].any() and m[core & ~block].all()
