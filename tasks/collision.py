@@ -433,7 +433,8 @@ def carried_body(P_obj_grip: np.ndarray, T_world_obj_grip: np.ndarray, T_world_e
 
 def support_patch_mask(P_world: np.ndarray, P_obj_goal: np.ndarray, normal: np.ndarray, height_m: float,
                        grow_m: float, above_tol_m: float = 0.015, below_m: float = 0.10, noise_k: float = 3.5,
-                       above_cap_m: float = 0.03) -> np.ndarray:
+                       above_cap_m: float = 0.03, N_world: np.ndarray | None = None,
+                       max_tilt_deg: float = 45.0) -> np.ndarray:
     """(S,) bool: scene points of the goal's own support under the placed object, excluded from collision.
 
     The object must touch its support at the goal, so the support points under its footprint (in-plane
@@ -444,7 +445,10 @@ def support_patch_mask(P_world: np.ndarray, P_obj_goal: np.ndarray, normal: np.n
     height plus ``noise_k`` robust sigmas (MAD) of the points within ``above_cap_m`` of the plane, at most
     ``above_cap_m``. A noisy depth camera scatters a shelf board's points by a centimetre (sigma 0.7-0.9 cm
     on the benchmark's hard profile at 2 m), and points of the board 1.6-2.1 cm up refused goals that were
-    clear; the median and MAD ignore an obstacle covering less than half the patch, so it stays one.
+    clear; the median and MAD ignore an obstacle covering less than half the patch, so it stays one. Points
+    above ``above_tol_m`` are taken only with their normals ``N_world`` (S, 3) within ``max_tilt_deg`` of the
+    support's (a board's scatter faces up, a tray's low wall beside the goal does not: on the hard profile
+    83-97 % of the first, 0-21 % of the second), and not at all without normals.
     """
     import open3d as o3d
 
@@ -473,7 +477,11 @@ def support_patch_mask(P_world: np.ndarray, P_obj_goal: np.ndarray, normal: np.n
         med = float(np.median(near))
         sigma = 1.4826 * float(np.median(np.abs(near - med)))
         tol = min(max(above_tol_m, med + noise_k * sigma), max(above_tol_m, above_cap_m))
-    out[cand[hc <= tol]] = True
+    take = hc <= above_tol_m
+    if tol > above_tol_m and N_world is not None:
+        up = np.asarray(N_world, np.float64)[cand] @ n >= np.cos(np.radians(max_tilt_deg))
+        take |= (hc <= tol) & up
+    out[cand[take]] = True
     return out
 
 

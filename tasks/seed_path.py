@@ -170,7 +170,7 @@ def flow_world(placement: Placement, clouds: Clouds, task: TaskInputs, clearance
     P_goal = np.asarray(placement.P_obj_goal, np.float64)
     c = P_goal.mean(axis=0)
     swept = np.concatenate([(P_goal - c) @ rotation_about_axis(n, a).T + c for a in np.radians(np.arange(0, 360, 30))])
-    patch = support_patch_mask(clouds.P_world, swept, n, h, support_grow_m)
+    patch = support_patch_mask(clouds.P_world, swept, n, h, support_grow_m, N_world=clouds.N_world)
     keep = ~patch
     region = None
     if region_poses is not None:

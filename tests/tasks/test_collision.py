@@ -125,21 +125,30 @@ def test_unobserved_fraction_counts_the_envelope_outside_the_scene_view():
 def test_support_patch_follows_the_supports_own_depth_noise_but_keeps_an_obstacle():
     """A board seen with 8 mm depth noise: its points scatter up to 3 cm, and with the fixed 1.5 cm tolerance
     some of those under the goal stay obstacles; the tolerance set by the board's own scatter (median + 3.5
-    robust sigmas) takes them all in. A 2.5 cm block on a clean board under a fifth of the patch is still an
-    obstacle: the robust scatter ignores it."""
+    robust sigmas) takes in all that face up. A 2.5 cm block on a clean board under a fifth of the patch is
+    still an obstacle (the robust scatter ignores it), and so is a low wall whose points face sideways."""
     rng = np.random.default_rng(0)
     xy = rng.uniform(-0.2, 0.2, (20000, 2))
     goal, _ = box_surface((-0.04, -0.04, 0.0), (0.04, 0.04, 0.1), 0.005, rng)
     up = np.array([0, 0, 1.0])
     under = np.all(np.abs(xy) <= 0.04 + 0.03, axis=1)  # in the plane within grow_m of the footprint (box corners)
     noisy = np.c_[xy, np.clip(rng.normal(0, 0.008, len(xy)), -0.025, 0.025)]
-    fixed = support_patch_mask(noisy, goal, up, 0.0, 0.03, noise_k=0.0)
-    adaptive = support_patch_mask(noisy, goal, up, 0.0, 0.03)
+    N_up = np.tile(up, (len(xy), 1))
+    fixed = support_patch_mask(noisy, goal, up, 0.0, 0.03, noise_k=0.0, N_world=N_up)
+    adaptive = support_patch_mask(noisy, goal, up, 0.0, 0.03, N_world=N_up)
     core = np.all(np.abs(xy) <= 0.06, axis=1)  # well inside the grown footprint
     assert (~fixed[core]).sum() > 30 and adaptive[core].all()
     assert not adaptive[~under].any()  # the rest of the board is still an obstacle
     clean = np.c_[xy, rng.normal(0, 0.001, len(xy))]
     block = core & (xy[:, 0] > 0.03)  # a fifth of the patch or less
     clean[block, 2] = 0.025
-    m = support_patch_mask(clean, goal, up, 0.0, 0.03)
+    m = support_patch_mask(clean, goal, up, 0.0, 0.03, N_world=N_up)
     assert not m[block].any() and m[core & ~block].all()
+    # A low wall beside the goal on the noisy board (its points face sideways) stays an obstacle.
+    wall = core & (np.abs(xy[:, 0] - 0.05) < 0.004)
+    N_wall = N_up.copy()
+    N_wall[wall] = [-1.0, 0.0, 0.0]
+    noisy[wall, 2] = rng.uniform(0.016, 0.025, wall.sum())
+    m = support_patch_mask(noisy, goal, up, 0.0, 0.03, N_world=N_wall)
+    assert not m[wall].any()
+    assert not support_patch_mask(noisy, goal, up, 0.0, 0.03)[wall].any()  # without normals: the fixed tolerance
