@@ -25,6 +25,8 @@ __all__ = [
     "ned_from_enu",
     "enu_from_ned",
     "rotation_about_axis",
+    "rotations_about_z",
+    "rotation_angle",
     "plane_basis",
     "slerp_batch",
     "depth_at_points",
@@ -191,6 +193,20 @@ def rotation_about_axis(axis: np.ndarray, angle: float) -> np.ndarray:
     a = a / np.linalg.norm(a)
     Kx = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
     return np.eye(3) + np.sin(angle) * Kx + (1 - np.cos(angle)) * Kx @ Kx
+
+
+def rotations_about_z(yaw: np.ndarray) -> np.ndarray:
+    """(K, 3, 3) rotations about world z by ``yaw`` (K,) radians."""
+    yaw = np.asarray(yaw, np.float64).reshape(-1)
+    c, s = np.cos(yaw), np.sin(yaw)
+    R = np.zeros((len(yaw), 3, 3))
+    R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
+    return R
+
+
+def rotation_angle(Ra: np.ndarray, Rb: np.ndarray) -> float:
+    """Angle (rad) of the rotation from ``Ra`` to ``Rb`` (3, 3)."""
+    return float(np.arccos(np.clip((np.trace(Ra.T @ Rb) - 1) / 2, -1, 1)))
 
 
 def plane_basis(n: np.ndarray) -> np.ndarray:

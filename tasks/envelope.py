@@ -25,9 +25,11 @@ import numpy as np
 from artifacts.geometry import inv_T, make_T, rotation_about_axis, transform_points
 from tasks.robot import RobotConfig, T_world_ee_from_joints
 
-__all__ = ["ROTOR_HALF_THICKNESS_M", "LINK_RADIUS_M", "DENSE_STEP_M", "cylinder_samples", "capsule_samples",
-           "am_envelope_ee"]
+__all__ = ["ENVELOPE_SPACING_M", "ROTOR_HALF_THICKNESS_M", "LINK_RADIUS_M", "DENSE_STEP_M", "cylinder_samples",
+           "capsule_samples", "am_envelope_ee"]
 
+ENVELOPE_SPACING_M = 0.035
+"""Default spacing of the AM envelope's sample points, metres (seed_path and refine_flow configs)."""
 ROTOR_HALF_THICKNESS_M = 0.015
 """Half thickness of the rotor slab, metres: the spinning blades flap and pitch; the MuJoCo rotor is 4 mm."""
 LINK_RADIUS_M = 0.015

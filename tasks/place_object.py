@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from artifacts.geometry import inv_T, make_T, plane_basis, rotation_about_axis, transform_points
+from artifacts.geometry import inv_T, make_T, plane_basis, rotation_about_axis, rotation_angle, transform_points
 from artifacts.grounding import Clouds, ContactFootprint, Masks, Placement
 from artifacts.inputs import TaskInputs
 from tasks.config import PlaceObjectConfig
@@ -213,7 +213,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         iou0 = iou = silhouette_iou(outline(P_goal), masks.goal_mask, task.K, view.T_world_cam, view.depth)
     return Placement(T_world_ee=T_world_ee, P_obj_grip=P_grip, T_world_obj_grip=T_world_obj_grip,
                      T_world_obj_goal=T_world_obj_goal, P_obj_goal=P_goal, yaw_correction_rad=yaw,
-                     level_correction_rad=float(np.arccos(np.clip(np.trace(R_level) / 2 - 0.5, -1, 1))),
+                     level_correction_rad=rotation_angle(np.eye(3), R_level),
                      P_contact=fp.P_contact, grounding=grounding, silhouette_shift=shift,
                      silhouette_iou=float(iou), silhouette_iou_start=float(iou0), silhouette_applied=applied,
                      visible_shift=v_shift, support_normal=n, support_height_m=float(fp.height_m),

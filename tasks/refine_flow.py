@@ -30,11 +30,12 @@ import numpy as np
 from pydantic import Field
 
 from artifacts.flow import ObjectFlow, SeedPath
-from artifacts.geometry import inv_T, slerp_batch, transform_points
+from artifacts.geometry import inv_T, rotation_angle, rotations_about_z, slerp_batch, transform_points
 from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import TaskInputs
-from tasks.collision import ENVELOPE_SPACING_M, unobserved_fraction
+from tasks.carried import unobserved_fraction
 from tasks.config_io import Section
+from tasks.envelope import ENVELOPE_SPACING_M
 from tasks.errors import PlanningFailed, UnsafeTrajectory
 from tasks.robot import load_robot
 from tasks.seed_path import FlowWorld, flow_world, interp_poses, motion_steps, yaw_between
@@ -105,8 +106,8 @@ def _arclen_resample(Ts: np.ndarray, n: int, w: float) -> np.ndarray:
     """(n, 4, 4) poses evenly spaced along the polyline of poses ``Ts`` (K, 4, 4) by position + w * angle."""
     if len(Ts) == 1 or n == 1:
         return np.repeat(Ts[:1], n, 0) if len(Ts) == 1 else Ts[:1]
-    seg = [np.linalg.norm(b[:3, 3] - a[:3, 3]) + w * np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2,
-                                                                        -1, 1)) for a, b in zip(Ts[:-1], Ts[1:])]
+    seg = [np.linalg.norm(b[:3, 3] - a[:3, 3]) + w * rotation_angle(a[:3, :3], b[:3, :3])
+           for a, b in zip(Ts[:-1], Ts[1:])]
     s = np.r_[0.0, np.cumsum(seg)]
     si = np.linspace(0, s[-1], n)
     k = np.minimum(np.searchsorted(s, si, side="right") - 1, len(Ts) - 2)
@@ -208,7 +209,7 @@ class _Problem:
         self.world, self.cfg = world, cfg
         self.T, self.w, self.m = len(Ts0), cfg.yaw_weight_m, cfg.constraints_per_waypoint
         yaw = np.unwrap([yaw_between(T[:3, :3], Ts0[0][:3, :3]) for T in Ts0])
-        self.Q = _Rz_batch(-yaw) @ Ts0[:, :3, :3]
+        self.Q = rotations_about_z(-yaw) @ Ts0[:, :3, :3]
         self.y0 = np.c_[Ts0[:, :3, 3], self.w * yaw]
         T = self.T
         self.qp = _qp_shape(T, n_desc, cfg.w_accel, cfg.w_jerk)
@@ -240,7 +241,7 @@ class _Problem:
         """(T, 4, 4) poses of the waypoint variables ``y`` (T, 4)."""
         out = np.zeros((self.T, 4, 4))
         out[:, 3, 3] = 1.0
-        out[:, :3, :3] = _Rz_batch(y[:, 3] / self.w) @ self.Q
+        out[:, :3, :3] = rotations_about_z(y[:, 3] / self.w) @ self.Q
         out[:, :3, 3] = y[:, :3]
         return out
 
@@ -322,14 +323,6 @@ class _Problem:
         return y_new, self.smooth(y) + self.cfg.penalty * hinge_at_y, model_new
 
 
-def _Rz_batch(yaw: np.ndarray) -> np.ndarray:
-    """(K, 3, 3) rotations about world z by ``yaw`` (K,) radians."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    R = np.zeros((len(yaw), 3, 3))
-    R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
-    return R
-
-
 def _scp(prob: _Problem) -> tuple[np.ndarray, int, bool]:
     """Run the SCP; returns the best iterate that meets every constraint (else the last one), iterations, converged."""
     cfg = prob.cfg
@@ -397,7 +390,7 @@ def dense_check(world: FlowWorld, Ts: np.ndarray, checked: np.ndarray, marg_desc
     Qs, Ms, Os = [], [], []
     for k in segs:
         a, b = Ts[k], Ts[k + 1]
-        ang = np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2, -1, 1))
+        ang = rotation_angle(a[:3, :3], b[:3, :3])
         dt = float(np.linalg.norm(b[:3, 3] - a[:3, 3]))
         n = motion_steps(a, b, body.reach_m, cfg.dense_step_m)
         if n <= 2:

@@ -8,11 +8,12 @@ from pathlib import Path
 import numpy as np
 from pydantic import Field, ValidationError
 
-from artifacts.geometry import make_T, rotation_about_axis
+from artifacts.geometry import inv_T, make_T, rotation_about_axis, rotations_about_z
 from tasks.config_io import CONFIG_DIR, Section, read_yaml
 from tasks.errors import ConfigError
 
-__all__ = ["RobotConfig", "list_robots", "load_robot", "robot_config_path", "T_world_ee_from_joints", "arm_chain"]
+__all__ = ["RobotConfig", "list_robots", "load_robot", "robot_config_path", "T_world_ee_from_joints", "arm_chain",
+           "level_base_poses"]
 
 
 
@@ -136,3 +137,13 @@ def arm_chain(T_world_base: np.ndarray, q: np.ndarray,
         origins.append(T[:3, 3].copy())
         T = T @ make_T(R=rotation_about_axis(np.asarray(joint.axis, dtype=np.float64), qi))
     return T @ make_T(t=robot.arm.T_last_ee_xyz), axes, origins
+
+
+def level_base_poses(Ts_world_ee: np.ndarray, T_base_ee: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where the base flies for EE poses ``Ts_world_ee`` (K, 4, 4) with the arm at ``T_base_ee`` (4, 4) (the
+    nominal arm): level, headed as ``T_world_ee @ inv(T_base_ee)`` (the heading of its x axis), at the arm's
+    offset turned by that heading only. Returns headings (K,) rad and positions (K, 3), world."""
+    Ts = np.asarray(Ts_world_ee, np.float64)
+    R_b = Ts[:, :3, :3] @ inv_T(T_base_ee)[:3, :3]
+    yaw = np.arctan2(R_b[:, 1, 0], R_b[:, 0, 0])
+    return yaw, Ts[:, :3, 3] - rotations_about_z(yaw) @ np.asarray(T_base_ee, np.float64)[:3, 3]

@@ -33,20 +33,17 @@ from artifacts.geometry import (
     matrix_from_quat_wxyz,
     quat_wxyz_from_matrix,
     rotation_about_axis,
+    rotation_angle,
+    rotations_about_z,
     slerp_batch,
     transform_points,
 )
 from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import TaskInputs
-from tasks.collision import (
-    ENVELOPE_SPACING_M,
-    CarriedBody,
-    SceneIndex,
-    carried_body,
-    support_patch_mask,
-    voxel_downsample,
-)
+from tasks.carried import CarriedBody, carried_body
+from tasks.collision import SceneIndex, support_patch_mask, voxel_downsample
 from tasks.config_io import Section
+from tasks.envelope import ENVELOPE_SPACING_M
 from tasks.errors import PlanningFailed
 from tasks.robot import load_robot
 
@@ -217,7 +214,7 @@ def motion_steps(Ta: np.ndarray, Tb: np.ndarray, reach_m: float, step_m: float) 
     """Poses (ends included) that sample the interpolated motion ``Ta`` -> ``Tb`` so that no carried point
     moves more than ``step_m`` between two of them, for points that move at most the translation plus the
     rotation angle times ``reach_m`` (``CarriedBody.reach_m``)."""
-    ang = np.arccos(np.clip((np.trace(Ta[:3, :3].T @ Tb[:3, :3]) - 1) / 2, -1, 1))
+    ang = rotation_angle(Ta[:3, :3], Tb[:3, :3])
     return max(int(np.ceil((np.linalg.norm(Tb[:3, 3] - Ta[:3, 3]) + ang * reach_m) / step_m)) + 1, 2)
 
 
@@ -274,10 +271,7 @@ def _motion_validator_class():
             t = np.arange(1, nd)[:, None] / nd
             X = np.vstack([b[None], a + t * (b - a)])  # the end state first, as OMPL checks it first
             Ts = np.zeros((len(X), 4, 4))
-            c, sn = np.cos(X[:, 3] / self._w), np.sin(X[:, 3] / self._w)
-            Rz_ = np.zeros((len(X), 3, 3))
-            Rz_[:, 0, 0], Rz_[:, 0, 1], Rz_[:, 1, 0], Rz_[:, 1, 1], Rz_[:, 2, 2] = c, -sn, sn, c, 1.0
-            Ts[:, :3, :3] = Rz_ @ self._R0
+            Ts[:, :3, :3] = rotations_about_z(X[:, 3] / self._w) @ self._R0
             Ts[:, :3, 3], Ts[:, 3, 3] = X[:, :3], 1.0
             return _poses_free(self._world, Ts)
 

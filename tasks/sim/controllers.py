@@ -25,9 +25,9 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from artifacts.geometry import inv_T, make_T, rotation_about_axis
+from artifacts.geometry import make_T
 from tasks.config_io import Section
-from tasks.robot import arm_chain
+from tasks.robot import arm_chain, level_base_poses
 
 __all__ = ["ControllerConfig", "SE3Controller", "arm_ik", "base_target_from_ee", "yaw_of",
            "rot_log", "ReferenceTrajectory"]
@@ -174,9 +174,8 @@ def base_target_from_ee(T_world_ee_d: np.ndarray, T_base_ee_nom: np.ndarray) -> 
     The yaw is that of ``T_world_ee_d @ inv(T_base_ee_nom)``; the position keeps the nominal offset
     rotated by that yaw only (a level base).
     """
-    T_wb = T_world_ee_d @ inv_T(T_base_ee_nom)
-    yaw = yaw_of(T_wb[:3, :3])
-    return T_world_ee_d[:3, 3] - rotation_about_axis(np.array([0, 0, 1.0]), yaw) @ T_base_ee_nom[:3, 3], yaw
+    yaw, p = level_base_poses(np.asarray(T_world_ee_d, float)[None], T_base_ee_nom)
+    return p[0], float(yaw[0])
 
 
 class ReferenceTrajectory:

@@ -1,4 +1,4 @@
-"""Scene distance index and carried collision body (tasks.collision)."""
+"""Scene distance index and support patch (tasks.collision); carried collision body (tasks.carried)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from tasks.bench.perf_flow import box_surface
-from tasks.collision import SceneIndex, carried_body, support_patch_mask, voxel_downsample
+from tasks.carried import carried_body
+from tasks.collision import SceneIndex, support_patch_mask, voxel_downsample
 from tasks.robot import load_robot
 
 
@@ -103,7 +104,7 @@ def test_box_object_model_covers_the_side_the_object_view_did_not_see():
 def test_unobserved_fraction_counts_the_envelope_outside_the_scene_view():
     """A camera 3 m back sees the AM whole; pointed down at the floor in front of it, it sees none of it."""
     from artifacts.geometry import make_T
-    from tasks.collision import unobserved_fraction
+    from tasks.carried import unobserved_fraction
     from tasks.sim.render import look_at
 
     rng = np.random.default_rng(0)

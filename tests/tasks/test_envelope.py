@@ -7,7 +7,8 @@ import pytest
 
 from artifacts.geometry import inv_T, transform_points
 from tasks.bench.perf_flow import box_surface
-from tasks.collision import SceneIndex, carried_body
+from tasks.carried import carried_body
+from tasks.collision import SceneIndex
 from tasks.envelope import ROTOR_HALF_THICKNESS_M, am_envelope_ee, capsule_samples, cylinder_samples
 from tasks.robot import T_world_ee_from_joints, load_robot
 
