@@ -129,6 +129,14 @@ class SegmentConfig(Section):
     """The grown goal mask is dropped (the candidate kept) when it exceeds both this x the object's expected
     pixel area there and this x the candidate: it spread into a same-coloured neighbour. A candidate already
     over twice this x the expected area first has its recoloured surface trimmed (segment.recolour_mask)."""
+    kept_texture_ncc: float = Field(0.85, gt=0, le=1)
+    """A goal pixel whose 7x7 neighbourhood correlates with the scene's by more than this (normalised
+    cross-correlation of a Lab channel, where the scene is textured) shows the scene's own texture: a surface
+    the editor recoloured or shaded, not the placed object (segment_goal.kept_texture). 1 disables."""
+    kept_texture_min_radius_px: float = Field(4.5, gt=0)
+    """Such a part of the goal mask is dropped when it reaches the mask's outline and holds a disc of this
+    radius: where one of the object's straight edges lines up with one of the scene's, the correlation is
+    high too, but only in a strip along them."""
 
 
 class EstimateDepthConfig(Section):

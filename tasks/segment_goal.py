@@ -5,7 +5,8 @@ object". Candidates are the pixels that changed *and* look like the object (its 
 object view); each connected candidate is scored by its palette similarity and by how well its size
 fits the object's expected size at that depth, look-alikes below a threshold are rejected, and the best
 is grown into the whole outline with grabCut. Shadows change but are better explained by the darkened
-scene, so they drop out.
+scene, so they drop out; a recoloured or shaded neighbour keeps the scene's texture, which the placed object
+hides, so it drops out too.
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ from artifacts.inputs import TaskInputs
 from tasks.config import SegmentConfig
 from tasks.errors import SegmentationFailed
 
-__all__ = ["segment_goal", "colour_palette", "change_mask", "normalise_colour", "recolour_mask", "expected_area_m2"]
+__all__ = ["segment_goal", "colour_palette", "change_mask", "normalise_colour", "recolour_mask", "kept_texture",
+           "expected_area_m2"]
 
 
 def normalise_colour(goal: np.ndarray, scene: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -134,6 +136,34 @@ def recolour_mask(goal: np.ndarray, scene: np.ndarray, region: np.ndarray, step:
     return region & (np.abs(lr - mode).max(axis=-1) < tol)
 
 
+def kept_texture(goal: np.ndarray, scene: np.ndarray, min_ncc: float, window: int = 7,
+                 min_var: float = 25.0) -> np.ndarray:
+    """(H, W) bool: pixels where the goal keeps the scene's own texture (none when ``min_ncc`` >= 1).
+
+    In a ``window`` square around the pixel, a Lab channel of the goal correlates with the scene's by more
+    than ``min_ncc`` (normalised cross-correlation, the best of the channels whose scene variance there
+    exceeds ``min_var``: an untextured scene gives no evidence). An editor that recolours or shades a
+    surface keeps its speckle, markings and checker pattern in place; an object placed over it hides them.
+    On ten seed-0 realistic tasks (with a variance floor of 4) the goal-mask pixels beyond the true object
+    had a median correlation of 0.3-0.95 (0.8-0.95 where a recoloured neighbour was taken in), the object's
+    own pixels 0.0-0.5."""
+    import cv2
+
+    if min_ncc >= 1.0:
+        return np.zeros(goal.shape[:2], bool)
+    a_lab = cv2.cvtColor(goal, cv2.COLOR_RGB2LAB).astype(np.float32)
+    b_lab = cv2.cvtColor(scene, cv2.COLOR_RGB2LAB).astype(np.float32)
+    k = (window, window)
+    best = np.full(goal.shape[:2], -1.0, np.float32)
+    for c in range(3):
+        a, b = a_lab[..., c], b_lab[..., c]
+        mu_a, mu_b = cv2.blur(a, k), cv2.blur(b, k)
+        var_a, var_b = cv2.blur(a * a, k) - mu_a ** 2, cv2.blur(b * b, k) - mu_b ** 2
+        ncc = (cv2.blur(a * b, k) - mu_a * mu_b) / np.sqrt(np.maximum(var_a * var_b, 1e-9))
+        best = np.where(var_b > min_var, np.maximum(best, ncc), best)
+    return best > min_ncc
+
+
 def expected_area_m2(task: TaskInputs, obj_mask: np.ndarray) -> float | None:
     """The object's apparent area in the object view, metres^2 (mask pixels x (median depth / f)^2), or
     None without valid depth under the mask. Seen from the scene camera at depth z it covers about
@@ -178,6 +208,36 @@ def _grow_goal_candidate(goal: np.ndarray, seed: np.ndarray, changed: np.ndarray
     _, labels = cv2.connectedComponents(grown.astype(np.uint8), connectivity=8)
     ids, counts = np.unique(labels[seed & grown], return_counts=True)
     return labels == ids[np.argmax(counts)] if len(ids) else seed
+
+
+def _drop_kept_texture(mask: np.ndarray, kept: np.ndarray, seed: np.ndarray, min_radius_px: float) -> np.ndarray:
+    """``mask`` (H, W) bool less the scene surfaces it spread over: each connected part of ``mask & kept``
+    (opened by 3x3) that reaches the mask's outline, holds a disc of ``min_radius_px`` and at least 30 px and
+    5 % of the mask is dropped, and the connected part left holding most of ``seed`` is returned; ``mask``
+    itself when nothing is dropped or less than a quarter of it would be left (a recoloured support can be
+    larger than the object on it, but the object is more than a sliver of the mask).
+
+    The thickness test keeps the strip where one of the object's straight edges lines up with one of the
+    scene's (a tray's back rim against the shelf's back edge): correlated, but only along the edges."""
+    import cv2
+
+    parts = cv2.morphologyEx((mask & kept).astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(parts, connectivity=8)
+    rim = mask & ~(cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0)
+    drop = np.zeros_like(mask)
+    for i in range(1, n):
+        part = labels == i
+        if (stats[i, cv2.CC_STAT_AREA] >= max(30, 0.05 * mask.sum()) and (part & rim).any()
+                and cv2.distanceTransform(part.astype(np.uint8), cv2.DIST_L2, 3).max() >= min_radius_px):
+            drop |= part
+    if not drop.any():
+        return mask
+    _, comp = cv2.connectedComponents((mask & ~drop).astype(np.uint8), connectivity=8)
+    ids, counts = np.unique(comp[seed & mask & ~drop], return_counts=True)
+    if not len(ids):
+        return mask
+    left = comp == ids[np.argmax(counts)]
+    return left if left.sum() >= 0.25 * mask.sum() else mask
 
 
 def _trim_recoloured(region: np.ndarray, goal: np.ndarray, scene: np.ndarray, min_area_px: float) -> np.ndarray:
@@ -226,9 +286,10 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
        surface (``recolour_mask``), before it is judged: the surface's colours would swamp the object's.
     4. The best is grown with grabCut into the whole outline (shaded and achromatic parts the palette
        misses; its foreground model starts from the object-coloured changed pixels only), unless that
-       spreads into a same-coloured neighbour (``max_growth``). A mask still far smaller than expected
-       (under 1 / (2 ``max_growth``)) is replaced by the changed region around it, less cast shadows, when
-       that fits the size. Holes are filled.
+       spreads into a same-coloured neighbour (``max_growth``). Thick parts of the mask at its outline that
+       kept the scene's own texture (``kept_texture``: a neighbour recoloured or shaded) are dropped. A
+       mask still far smaller than expected (under 1 / (2 ``max_growth``)) is replaced by the changed
+       region around it, less cast shadows, when that fits the size. Holes are filled.
 
     Args:
         reg: the goal image registered onto the scene grid.
@@ -291,6 +352,10 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
         grown = _grow_goal_candidate(goal, best, changed, d_obj < cfg.colour_tau, cfg.grabcut_goal_iterations)
         spread = best_expected is not None and grown.sum() > cfg.max_growth * max(best_expected, best.sum())
         mask = best if spread else grown
+    # A neighbour the editor recoloured in the object's colours, or shaded, changed and looks like the object,
+    # and too little to be trimmed as a recoloured surface by the size prior: it kept the scene's texture.
+    mask = _drop_kept_texture(mask, kept_texture(goal, scene_rgb, cfg.kept_texture_ncc), best,
+                              cfg.kept_texture_min_radius_px)
     if best_expected is not None and mask.sum() < best_expected / (2 * cfg.max_growth):
         # Far too small: only a part of the object looks like its palette (a grey body lit like the grey wall
         # behind it, only the red cap matching). The change itself still outlines the object: take the

@@ -313,3 +313,70 @@ def test_object_matching_its_palette_only_in_a_small_part_is_taken_whole_from_th
     m = segment(reg, task, SegmentConfig())
     iou = _iou(m.goal_mask, placed)
     assert iou > 0.75, iou
+
+
+def _speckle(rng, colour, shape):
+    """(h, w, 3) uint8: ``colour`` with the per-pixel speckle of a printed or worn surface."""
+    return np.clip(np.asarray(colour, np.float32) * rng.uniform(0.75, 1.15, shape + (1,)), 0, 255).astype(np.uint8)
+
+
+def _stacked_on_a_recoloured_support(rng, kept_texture_ncc):
+    """Stacking: a red box placed on a speckled green box the editor turned red too (its speckle kept), the
+    recoloured top about as large as the object: too small for the size prior's trim."""
+    scene = _background(rng)
+    top = np.s_[70:100, 40:120]
+    scene[top] = _speckle(rng, GREEN, (30, 80))
+    goal = scene.copy()
+    gain = np.array(RED, np.float32) / np.array(GREEN, np.float32)
+    goal[top] = np.clip(scene[top] * gain, 0, 255).astype(np.uint8)
+    placed = np.zeros((H, W), bool)
+    placed[45:80, 65:95] = True  # standing on the top's far half, seen against the wall behind
+    goal[placed] = np.clip(np.array(RED) + rng.normal(0, 3, (int(placed.sum()), 3)), 0, 255).astype(np.uint8)
+    reg, task = _goal_task(scene, goal, RED, np.s_[40:75, 65:95], rng)
+    return segment(reg, task, SegmentConfig(kept_texture_ncc=kept_texture_ncc)).goal_mask, placed
+
+
+def test_a_support_recoloured_in_the_object_colour_keeps_its_speckle_and_is_not_the_object():
+    m, placed = _stacked_on_a_recoloured_support(np.random.default_rng(0), 0.85)
+    assert _iou(m, placed) > 0.85, _iou(m, placed)
+    assert m[82:100, 40:120].mean() < 0.02
+    # Without the texture test the mask holds the recoloured top: the case this guards against.
+    m_off, _ = _stacked_on_a_recoloured_support(np.random.default_rng(0), 1.0)
+    assert m_off[82:100, 40:120].mean() > 0.5
+
+
+def test_kept_texture_tells_a_recoloured_surface_from_an_object_over_it():
+    from tasks.segment_goal import kept_texture
+
+    rng = np.random.default_rng(1)
+    scene = _speckle(rng, (150, 140, 120), (H, W))
+    goal = np.clip(scene * np.array([0.6, 0.9, 1.3]), 0, 255).astype(np.uint8)  # recoloured, speckle kept
+    goal[40:80, 40:80] = _speckle(rng, RED, (40, 40))  # an object with its own speckle over it
+    kept = kept_texture(goal, scene, 0.85)
+    assert kept[10:30, 100:150].mean() > 0.95 and kept[45:75, 45:75].mean() < 0.05
+    assert not kept_texture(goal, scene, 1.0).any()
+    flat = np.full((H, W, 3), 128, np.uint8)  # no texture in the scene: no evidence either way
+    assert not kept_texture(flat, flat, 0.85).any()
+
+
+def test_only_thick_kept_texture_at_the_outline_is_dropped():
+    """A strip where an object edge lined up with a scene edge (5 px tall, at the mask's top) stays; a thick
+    recoloured part at the outline goes; a thick kept part inside the outline stays (not a neighbour)."""
+    from tasks.segment_goal import _drop_kept_texture
+
+    mask = np.zeros((H, W), bool)
+    mask[30:90, 40:100] = True
+    seed = np.zeros((H, W), bool)
+    seed[40:70, 50:90] = True
+    strip = np.zeros((H, W), bool)
+    strip[30:35, 40:100] = True
+    out = _drop_kept_texture(mask, strip, seed, 4.5)
+    assert np.array_equal(out, mask)
+    assert not _drop_kept_texture(mask, strip, seed, 2.0)[30:35].any()  # thinner rule: the strip would go
+    blob = np.zeros((H, W), bool)
+    blob[70:90, 40:100] = True  # 20 px thick, on the mask's lower outline
+    out = _drop_kept_texture(mask, blob | strip, seed, 4.5)
+    assert not out[72:90].any() and out[30:35, 40:100].all() and out[40:70, 40:100].all()
+    inner = np.zeros((H, W), bool)
+    inner[45:65, 55:85] = True
+    assert np.array_equal(_drop_kept_texture(mask, inner, seed, 4.5), mask)
