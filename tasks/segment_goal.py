@@ -145,8 +145,8 @@ def kept_texture(goal: np.ndarray, scene: np.ndarray, min_ncc: float, window: in
     exceeds ``min_var``: an untextured scene gives no evidence). An editor that recolours or shades a
     surface keeps its speckle, markings and checker pattern in place; an object placed over it hides them.
     On ten seed-0 realistic tasks (with a variance floor of 4) the goal-mask pixels beyond the true object
-    had a median correlation of 0.3-0.95 (0.8-0.95 where a recoloured neighbour was taken in), the object's
-    own pixels 0.0-0.5."""
+    had a median correlation of 0.3-0.95 (0.84-0.95 where a recoloured neighbour was taken in), the object's
+    own pixels -0.14 to 0.48."""
     import cv2
 
     if min_ncc >= 1.0:
