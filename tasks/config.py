@@ -137,6 +137,13 @@ class SegmentConfig(Section):
     """Such a part of the goal mask is dropped when it reaches the mask's outline and holds a disc of this
     radius: where one of the object's straight edges lines up with one of the scene's, the correlation is
     high too, but only in a strip along them."""
+    merge_near_px: int = Field(3, ge=0)
+    """Other object-like candidates (palette similarity at least ``min_similarity``) within this many pixels of
+    the mask are added to it while the whole stays under ``merge_max_area`` x the expected area: an object of
+    several colours can be cut into parts by a band the change test misses (a can's red cap above a rim of
+    the wall's colour). 0 disables."""
+    merge_max_area: float = Field(1.5, gt=0)
+    """Upper bound of a merged mask, times the object's expected pixel area there (``merge_near_px``)."""
 
 
 class EstimateDepthConfig(Section):

@@ -240,6 +240,18 @@ def _drop_kept_texture(mask: np.ndarray, kept: np.ndarray, seed: np.ndarray, min
     return left if left.sum() >= 0.25 * mask.sum() else mask
 
 
+def _merge_near(mask: np.ndarray, others: list[np.ndarray], near_px: int, max_area_px: float) -> np.ndarray:
+    """``mask`` (H, W) bool with each of ``others`` (candidate regions, in order) that comes within ``near_px``
+    of it added, as long as the union stays within ``max_area_px``."""
+    import cv2
+
+    near = cv2.dilate(mask.astype(np.uint8), np.ones((2 * near_px + 1,) * 2, np.uint8)) > 0
+    for region in others:
+        if (region & near).any() and (mask | region).sum() <= max_area_px:
+            mask = mask | region
+    return mask
+
+
 def _trim_recoloured(region: np.ndarray, goal: np.ndarray, scene: np.ndarray, min_area_px: float) -> np.ndarray:
     """``region`` (H, W) bool less its recoloured surface (``recolour_mask``): the largest part left if it
     holds at least ``min_area_px`` pixels, else ``region`` unchanged."""
@@ -287,9 +299,11 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
     4. The best is grown with grabCut into the whole outline (shaded and achromatic parts the palette
        misses; its foreground model starts from the object-coloured changed pixels only), unless that
        spreads into a same-coloured neighbour (``max_growth``). Thick parts of the mask at its outline that
-       kept the scene's own texture (``kept_texture``: a neighbour recoloured or shaded) are dropped. A
-       mask still far smaller than expected (under 1 / (2 ``max_growth``)) is replaced by the changed
-       region around it, less cast shadows, when that fits the size. Holes are filled.
+       kept the scene's own texture (``kept_texture``: a neighbour recoloured or shaded) are dropped, and
+       other accepted candidates right beside the mask are added while the size fits (``merge_near_px``:
+       an object cut into parts by a band the change test misses). A mask still far smaller than expected
+       (under 1 / (2 ``max_growth``)) is replaced by the changed region around it, less cast shadows, when
+       that fits the size. Holes are filled.
 
     Args:
         reg: the goal image registered onto the scene grid.
@@ -316,7 +330,7 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
     cand = cv2.morphologyEx(cand.astype(np.uint8), cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
     cand = (cv2.morphologyEx(cand, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0) & changed
     n, labels, stats, _ = cv2.connectedComponentsWithStats(cand.astype(np.uint8), connectivity=8)
-    best, best_score, best_sim, best_expected, rejected = None, -1.0, 0.0, None, []
+    best, best_score, best_sim, best_expected, rejected, accepted = None, -1.0, 0.0, None, [], []
     for i in range(1, n):
         area = int(stats[i, cv2.CC_STAT_AREA])
         if area < cfg.min_area_px:
@@ -341,6 +355,7 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
             continue
         fit = 1.0 if expected is None else 0.3 + float(np.exp(-abs(np.log(area / expected))))
         score = sim * np.sqrt(area) * fit
+        accepted.append(region)
         if score > best_score:
             best, best_score, best_sim, best_expected = region, score, sim, expected
     if best is None:
@@ -356,6 +371,9 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
     # and too little to be trimmed as a recoloured surface by the size prior: it kept the scene's texture.
     mask = _drop_kept_texture(mask, kept_texture(goal, scene_rgb, cfg.kept_texture_ncc), best,
                               cfg.kept_texture_min_radius_px)
+    if cfg.merge_near_px > 0 and best_expected is not None:
+        mask = _merge_near(mask, [r for r in accepted if r is not best], cfg.merge_near_px,
+                           cfg.merge_max_area * best_expected)
     if best_expected is not None and mask.sum() < best_expected / (2 * cfg.max_growth):
         # Far too small: only a part of the object looks like its palette (a grey body lit like the grey wall
         # behind it, only the red cap matching). The change itself still outlines the object: take the

@@ -380,3 +380,26 @@ def test_only_thick_kept_texture_at_the_outline_is_dropped():
     inner = np.zeros((H, W), bool)
     inner[45:65, 55:85] = True
     assert np.array_equal(_drop_kept_texture(mask, inner, seed, 4.5), mask)
+
+
+def _capped_can(rng, merge_near_px):
+    """A green can with a red cap, placed against a grey wall; the 5 px rim between them has the wall's grey,
+    so the change test cuts the object into two candidates (the cap and the body)."""
+    scene = np.clip(128 + rng.normal(0, 2, (H, W, 1)), 0, 255).repeat(3, axis=2).astype(np.uint8)
+    goal = scene.copy()
+    cap, body = np.s_[40:50, 60:90], np.s_[55:90, 60:90]
+    for part, colour in ((cap, RED), (body, GREEN)):
+        goal[part] = np.clip(np.array(colour) + rng.normal(0, 3, goal[part].shape), 0, 255).astype(np.uint8)
+    obj = scene.copy()
+    obj_mask = np.zeros((H, W), bool)
+    obj_mask[40:90, 60:90] = True
+    obj[obj_mask] = goal[40:90, 60:90].reshape(-1, 3)  # the object view saw it whole, rim and all
+    reg, task = _registered_task(scene, goal, obj, obj_mask)
+    return segment(reg, task, SegmentConfig(merge_near_px=merge_near_px)).goal_mask
+
+
+def test_an_object_cut_in_two_by_a_band_of_the_scene_colour_is_taken_whole():
+    m = _capped_can(np.random.default_rng(0), 6)  # the rim is 5 px tall
+    assert m[40:50, 60:90].mean() > 0.8 and m[55:90, 60:90].mean() > 0.9
+    m_off = _capped_can(np.random.default_rng(0), 0)
+    assert m_off[55:90, 60:90].mean() > 0.9 and not m_off[40:50, 60:90].any()
