@@ -298,10 +298,10 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
        surface (``recolour_mask``), before it is judged: the surface's colours would swamp the object's.
     4. The best is grown with grabCut into the whole outline (shaded and achromatic parts the palette
        misses; its foreground model starts from the object-coloured changed pixels only), unless that
-       spreads into a same-coloured neighbour (``max_growth``). Thick parts of the mask at its outline that
-       kept the scene's own texture (``kept_texture``: a neighbour recoloured or shaded) are dropped, and
-       other accepted candidates right beside the mask are added while the size fits (``merge_near_px``:
-       an object cut into parts by a band the change test misses). A mask still far smaller than expected
+       spreads into a same-coloured neighbour (``max_growth``). Other accepted candidates right beside the
+       mask are added while the size fits (``merge_near_px``: an object cut into parts by a band the change
+       test misses), then thick parts of the mask at its outline that kept the scene's own texture
+       (``kept_texture``: a neighbour recoloured or shaded) are dropped. A mask still far smaller than expected
        (under 1 / (2 ``max_growth``)) is replaced by the changed region around it, less cast shadows, when
        that fits the size. Holes are filled.
 
@@ -367,13 +367,14 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
         grown = _grow_goal_candidate(goal, best, changed, d_obj < cfg.colour_tau, cfg.grabcut_goal_iterations)
         spread = best_expected is not None and grown.sum() > cfg.max_growth * max(best_expected, best.sum())
         mask = best if spread else grown
-    # A neighbour the editor recoloured in the object's colours, or shaded, changed and looks like the object,
-    # and too little to be trimmed as a recoloured surface by the size prior: it kept the scene's texture.
-    mask = _drop_kept_texture(mask, kept_texture(goal, scene_rgb, cfg.kept_texture_ncc), best,
-                              cfg.kept_texture_min_radius_px)
     if cfg.merge_near_px > 0 and best_expected is not None:
         mask = _merge_near(mask, [r for r in accepted if r is not best], cfg.merge_near_px,
                            cfg.merge_max_area * best_expected)
+    # A neighbour the editor recoloured in the object's colours, or shaded, changed and looks like the object,
+    # and too little to be trimmed as a recoloured surface by the size prior: it kept the scene's texture.
+    # After the merge, so that a recoloured neighbour that was a candidate of its own is not added back.
+    mask = _drop_kept_texture(mask, kept_texture(goal, scene_rgb, cfg.kept_texture_ncc), best,
+                              cfg.kept_texture_min_radius_px)
     if best_expected is not None and mask.sum() < best_expected / (2 * cfg.max_growth):
         # Far too small: only a part of the object looks like its palette (a grey body lit like the grey wall
         # behind it, only the red cap matching). The change itself still outlines the object: take the
