@@ -234,11 +234,11 @@ def _poses_free(world: FlowWorld, Ts: np.ndarray, object_margin: float | None = 
     return True
 
 
-def _segment_free(world: FlowWorld, Ta: np.ndarray, Tb: np.ndarray, step_m: float, yaw_w: float,
+def _segment_free(world: FlowWorld, Ta: np.ndarray, Tb: np.ndarray, step_m: float,
                   object_margin: float | None = None) -> bool:
     """Whether the interpolated motion ``Ta`` -> ``Tb`` is free, sampled so that no carried point moves more
     than ``step_m`` between checked poses (a turn swings the rotor tips, 0.6 m out, six times as far as the
-    ``yaw_w`` = 0.1 m/rad metric says)."""
+    0.1 m/rad yaw weight of the planner's metric says)."""
     return _poses_free(world, interp_poses(Ta, Tb, motion_steps(Ta, Tb, world.body.reach_m, step_m)), object_margin)
 
 
@@ -401,7 +401,7 @@ def nudge_goal(world: FlowWorld, T_goal: np.ndarray, preferred_m: float, max_m: 
 def _goal_blocked(world: FlowWorld, T_pre: np.ndarray, T_goal: np.ndarray, cfg: SeedPathConfig) -> str | None:
     """Why the final descent ``T_pre`` -> ``T_goal`` is not free, or None when it is."""
     body, step = world.body, cfg.check_resolution_m
-    if not _segment_free(world, T_pre, T_goal, step / 2, cfg.yaw_weight_m, cfg.goal_clearance_m):
+    if not _segment_free(world, T_pre, T_goal, step / 2, cfg.goal_clearance_m):
         bad = next(T for T in interp_poses(T_pre, T_goal, 50) if pose_clearance(world, T, cfg.goal_clearance_m) < 0)
         parts = body.what_collides(world.scene, bad, cfg.goal_clearance_m)
         return f"{parts} too close to the scene on the final descent"
@@ -429,7 +429,7 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
                        extra_flag_m=0.005,  # validity needs exact distances only up to the largest margin
                        region_poses=region, object_model=cfg.object_model, envelope_spacing_m=cfg.envelope_spacing_m)
     n = world.normal
-    body, step, yw = world.body, cfg.check_resolution_m, cfg.yaw_weight_m
+    body, step = world.body, cfg.check_resolution_m
     reasons = []
     for turn_deg in (0.0, *cfg.goal_yaw_search_deg):
         # The AM's heading at the goal follows the object's yaw (the grasp is rigid): turning the object about
@@ -472,7 +472,7 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
             raise PlanningFailed(f"seed_path: start in collision ({why} too close to the scene) and moving up "
                                  f"{cfg.start_escape_m:.2f} m does not free it")
     T_a = escape[-1]
-    straight_ok = cfg.try_straight_line and _segment_free(world, T_a, T_pre, step, yw)
+    straight_ok = cfg.try_straight_line and _segment_free(world, T_a, T_pre, step)
     if straight_ok:
         middle, planner = [T_a, T_pre], "straight_line"
     else:

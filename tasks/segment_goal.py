@@ -205,9 +205,18 @@ def _grow_goal_candidate(goal: np.ndarray, seed: np.ndarray, changed: np.ndarray
         return seed
     grown = np.zeros_like(seed)
     grown[win] = (gc == cv2.GC_FGD) | (gc == cv2.GC_PR_FGD)
-    _, labels = cv2.connectedComponents(grown.astype(np.uint8), connectivity=8)
-    ids, counts = np.unique(labels[seed & grown], return_counts=True)
-    return labels == ids[np.argmax(counts)] if len(ids) else seed
+    part = _part_holding(grown, seed)
+    return seed if part is None else part
+
+
+def _part_holding(mask: np.ndarray, seed: np.ndarray) -> np.ndarray | None:
+    """The 8-connected part of ``mask`` (H, W) bool holding most of ``seed`` (H, W) bool; None when they do
+    not meet."""
+    import cv2
+
+    _, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
+    ids, counts = np.unique(labels[seed & mask], return_counts=True)
+    return labels == ids[np.argmax(counts)] if len(ids) else None
 
 
 def _drop_kept_texture(mask: np.ndarray, kept: np.ndarray, seed: np.ndarray, min_radius_px: float) -> np.ndarray:
@@ -230,14 +239,8 @@ def _drop_kept_texture(mask: np.ndarray, kept: np.ndarray, seed: np.ndarray, min
         if (stats[i, cv2.CC_STAT_AREA] >= max(30, 0.05 * mask.sum()) and (part & rim).any()
                 and cv2.distanceTransform(part.astype(np.uint8), cv2.DIST_L2, 3).max() >= min_radius_px):
             drop |= part
-    if not drop.any():
-        return mask
-    _, comp = cv2.connectedComponents((mask & ~drop).astype(np.uint8), connectivity=8)
-    ids, counts = np.unique(comp[seed & mask & ~drop], return_counts=True)
-    if not len(ids):
-        return mask
-    left = comp == ids[np.argmax(counts)]
-    return left if left.sum() >= 0.25 * mask.sum() else mask
+    left = _part_holding(mask & ~drop, seed) if drop.any() else None
+    return left if left is not None and left.sum() >= 0.25 * mask.sum() else mask
 
 
 def _merge_near(mask: np.ndarray, others: list[np.ndarray], near_px: int, max_area_px: float) -> np.ndarray:
@@ -272,13 +275,9 @@ def _changed_around(mask: np.ndarray, changed: np.ndarray, max_area_px: float) -
     that part is no larger or exceeds ``max_area_px``."""
     import cv2
 
-    opened = cv2.morphologyEx(changed.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    _, labels = cv2.connectedComponents(opened | mask.astype(np.uint8), connectivity=8)
-    ids, counts = np.unique(labels[mask], return_counts=True)
-    if not len(ids):
-        return mask
-    part = labels == ids[np.argmax(counts)]
-    return part if mask.sum() < part.sum() <= max_area_px else mask
+    opened = cv2.morphologyEx(changed.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
+    part = _part_holding(opened | mask, mask)
+    return part if part is not None and mask.sum() < part.sum() <= max_area_px else mask
 
 
 def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarray, scene_rgb: np.ndarray,

@@ -220,7 +220,7 @@ def test_a_turn_is_checked_finely_enough_for_the_rotor_tips(monkeypatch):
     Tb = make_T(Rz(0.8) @ Ta[:3, :3], Ta[:3, 3] + [0.05, 0.0, 0.0])
     seen = []
     monkeypatch.setattr(sp_mod, "_poses_free", lambda world, Ts, m=None: seen.append(Ts) or True)
-    assert _segment_free(w, Ta, Tb, cfg.check_resolution_m, cfg.yaw_weight_m)
+    assert _segment_free(w, Ta, Tb, cfg.check_resolution_m)
     Ts = seen[0]
     P = np.einsum("kab,nb->kna", Ts[:, :3, :3], w.body.P_obj) + Ts[:, None, :3, 3]
     assert np.linalg.norm(np.diff(P, axis=0), axis=2).max() <= cfg.check_resolution_m + 1e-9
