@@ -13,7 +13,7 @@ import numpy as np
 from artifacts.geometry import inv_T, rotations_about_z, transform_points
 from tasks.collision import SceneIndex, voxel_downsample
 from tasks.envelope import ENVELOPE_SPACING_M, am_envelope_ee
-from tasks.robot import RobotConfig, T_world_ee_from_joints, level_base_poses
+from tasks.robot import RobotConfig, T_base_ee_nominal, level_base_poses
 
 __all__ = ["HEADING_RATE", "LevelBase", "CarriedBody", "carried_body", "gripper_points_ee", "unobserved_fraction"]
 
@@ -160,7 +160,7 @@ def carried_body(P_obj_grip: np.ndarray, T_world_obj_grip: np.ndarray, T_world_e
     level = P_base = None
     if envelope == "full":
         E_ee, cover = am_envelope_ee(robot, envelope_spacing_m)
-        level = LevelBase(T_obj_ee, T_world_ee_from_joints(np.eye(4), np.array(robot.arm.nominal_joint_angles), robot))
+        level = LevelBase(T_obj_ee, T_base_ee_nominal(robot))
         P_base = transform_points(level.T_base_ee, E_ee)
         parts.append(transform_points(T_obj_world, level.points_at_grip(T_world_obj_grip, P_base)))
         marg.append(envelope_clearance_m + cover)

@@ -23,7 +23,7 @@ from functools import lru_cache
 import numpy as np
 
 from artifacts.geometry import inv_T, make_T, rotation_about_axis, transform_points
-from tasks.robot import RobotConfig, T_world_ee_from_joints
+from tasks.robot import RobotConfig, T_base_ee_nominal
 
 __all__ = ["ENVELOPE_SPACING_M", "ROTOR_HALF_THICKNESS_M", "LINK_RADIUS_M", "DENSE_STEP_M", "cylinder_samples",
            "capsule_samples", "am_envelope_ee"]
@@ -126,7 +126,7 @@ def am_envelope_ee(robot: RobotConfig, spacing: float) -> tuple[np.ndarray, np.n
     Rotor slabs (X layout, ``ROTOR_HALF_THICKNESS_M``), the body cylinder, the rotor arms and the arm links
     (capsules of ``LINK_RADIUS_M``; the last link stops at the palm, which the gripper model covers)."""
     b = robot.base
-    T_base_ee = T_world_ee_from_joints(np.eye(4), np.array(robot.arm.nominal_joint_angles), robot)
+    T_base_ee = T_base_ee_nominal(robot)
     S_rot, c_rot = cylinder_samples(b.rotor_radius_m, ROTOR_HALF_THICKNESS_M, spacing, spacing / 2)
     S_body, c_body = cylinder_samples(b.body_radius_m, b.body_height_m / 2, spacing, spacing)
     parts, covers = [S_body], [c_body]

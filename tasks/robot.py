@@ -13,7 +13,7 @@ from tasks.config_io import CONFIG_DIR, Section, read_yaml
 from tasks.errors import ConfigError
 
 __all__ = ["RobotConfig", "list_robots", "load_robot", "robot_config_path", "T_world_ee_from_joints", "arm_chain",
-           "level_base_poses"]
+           "T_base_ee_nominal", "level_base_poses"]
 
 
 
@@ -124,6 +124,12 @@ def T_world_ee_from_joints(T_world_base: np.ndarray, joint_angles: np.ndarray, r
         raise ValueError(f"joint_angles has {q.shape[0]} values, robot '{robot.name}' "
                          f"has {len(robot.arm.joints)} joints")
     return arm_chain(T_world_base, q, robot)[0]
+
+
+def T_base_ee_nominal(robot: RobotConfig) -> np.ndarray:
+    """(4, 4) the EE in the base frame with the arm at its nominal joint angles (where the envelope, the planner's
+    level base and the controller's base reference put the arm)."""
+    return T_world_ee_from_joints(np.eye(4), np.array(robot.arm.nominal_joint_angles, np.float64), robot)
 
 
 def arm_chain(T_world_base: np.ndarray, q: np.ndarray,

@@ -59,7 +59,7 @@ class AMClearance:
         import mujoco
 
         from artifacts.geometry import make_T
-        from tasks.robot import T_world_ee_from_joints
+        from tasks.robot import T_base_ee_nominal
         from tasks.sim.am_model import AM_BASE, ARM_JOINTS, FINGER_JOINTS, AMModelConfig, compose_world
         from tasks.sim.world import world_xml
 
@@ -75,7 +75,7 @@ class AMClearance:
         self._am_geoms = np.flatnonzero(is_am & ~fingers)
         self._scene_geoms = np.flatnonzero(~is_am & ~is_obj)
         q_nom = np.array(robot.arm.nominal_joint_angles, float)
-        self._T_base_ee = T_world_ee_from_joints(np.eye(4), q_nom, robot)
+        self._T_base_ee = T_base_ee_nominal(robot)
         self._qa = m.jnt_qposadr[m.body_jntadr[base]]
         for name, q in zip(ARM_JOINTS, q_nom):
             d.qpos[m.jnt_qposadr[m.joint(name).id]] = q

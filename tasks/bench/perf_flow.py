@@ -17,7 +17,7 @@ import numpy as np
 from artifacts.geometry import inv_T, make_T, transform_points
 from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import CameraView, GripperState, TaskInputs
-from tasks.robot import T_world_ee_from_joints, load_robot
+from tasks.robot import T_base_ee_nominal, load_robot
 
 __all__ = ["box_surface", "make_case", "shelf_case", "gap_case", "enclosed_case", "table_case", "main"]
 
@@ -69,7 +69,7 @@ def make_case(boxes: list[tuple], p_start, p_goal_bottom, n_obj: int = 2048, siz
     T_grip = make_T(np.eye(3), p_start)
     # The EE holds the object 3 cm below its top; the base follows from the nominal arm.
     T_world_ee = make_T(R_EE_DOWN, np.asarray(p_start) + [0, 0, half[2] - 0.03])
-    T_base_ee = T_world_ee_from_joints(np.eye(4), np.array(robot.arm.nominal_joint_angles), robot)
+    T_base_ee = T_base_ee_nominal(robot)
     T_world_base = T_world_ee @ inv_T(T_base_ee)
     T_goal = make_T(np.eye(3), np.asarray(p_goal_bottom) + [0, 0, half[2]])
     g = np.asarray(p_goal_bottom)

@@ -298,9 +298,9 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
     n_arm = max(n_ctrl, int(round(1.0 / (fc.arm_hz * dt)) // n_ctrl * n_ctrl))
     n_tel = max(1, int(round(1.0 / (fc.telemetry_hz * dt))))
     n_vid = max(1, int(round(1.0 / (fc.video_fps * dt))))
-    from tasks.robot import T_world_ee_from_joints
+    from tasks.robot import T_base_ee_nominal
 
-    T_base_ee_nom = T_world_ee_from_joints(np.eye(4), np.array(robot.arm.nominal_joint_angles), robot)
+    T_base_ee_nom = T_base_ee_nominal(robot)
     ref = ReferenceTrajectory(t_ref, Ts_world_ee_ref, T_base_ee_nom)
     T_ee_start = sim.T_world_ee()
     p_b_nom, yaw_nom = base_target_from_ee(T_ee_start, T_base_ee_nom)
