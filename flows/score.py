@@ -44,7 +44,7 @@ def _benchmark_scores(task_dir: Path, store: RunStore, refs: dict[str, dict]) ->
         return out  # not a full benchmark task (e.g. a toy or a user's task with a partial ground truth)
     attempt = _field(store, "foresight", "attempt") if "foresight" in refs else None
     if attempt is not None and _field(store, "foresight", "backend") == "sim":
-        out["foresight_outcome"] = record["candidates"][attempt]["outcome"]
+        out["foresight_outcome"] = scoring.foresight_outcome(gt, record, attempt)
     if "place_object" in refs:
         placement = load_artifact(store.stage_dir("place_object"))
         T_world_motion = placement.T_world_obj_goal @ inv_T(placement.T_world_obj_grip)

@@ -20,7 +20,7 @@ from tasks.bench.regions import pose_in_region
 from tasks.sim.objects import get_object, sample_surface_points
 
 __all__ = ["GroundTruth", "load_ground_truth", "load_record", "in_goal_region", "cpe_cm", "grounding_error_cm",
-           "T_world_obj_grip_true", "centroid_after", "depicted_centroid"]
+           "T_world_obj_grip_true", "centroid_after", "depicted_centroid", "foresight_outcome"]
 
 
 @dataclass(frozen=True)
@@ -96,6 +96,20 @@ def depicted_centroid(gt: GroundTruth, record: dict, candidate: int) -> np.ndarr
     """(3,) world: the true centroid at the rest pose goal image ``candidate`` depicts."""
     T_dep = np.asarray(record["candidates"][candidate]["T_world_obj_depicted"], float)
     return T_dep[:3, :3] @ gt.true_centroid_obj + T_dep[:3, 3]
+
+
+def foresight_outcome(gt: GroundTruth, record: dict, candidate: int) -> str:
+    """What goal image ``candidate`` shows (DESIGN.md section 7): ``success``, ``incorrect_placement`` or
+    ``hallucination``.
+
+    The record says what the simulated editor meant to draw; a ``success`` also carries the editor's
+    placement jitter, which near the region's edge moves the depicted rest pose out of the goal region.
+    That image shows the object where the instruction does not put it, so it is an incorrect placement
+    (on the realistic seed-0 benchmark: 2 of the 87 images the editor meant as successes)."""
+    c = record["candidates"][candidate]
+    if c["outcome"] == "success" and not in_goal_region(np.asarray(c["T_world_obj_depicted"], float), gt):
+        return "incorrect_placement"
+    return str(c["outcome"])
 
 
 def cpe_cm(T_world_motion: np.ndarray, gt: GroundTruth) -> float:

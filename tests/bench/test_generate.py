@@ -14,7 +14,14 @@ from artifacts.geometry import inv_T, is_rigid
 from artifacts.store import artifact_hash
 from tasks.bench.generate import write_task
 from tasks.bench.profiles import load_profile
-from tasks.bench.scoring import cpe_cm, grounding_error_cm, in_goal_region, load_ground_truth, load_record
+from tasks.bench.scoring import (
+    cpe_cm,
+    foresight_outcome,
+    grounding_error_cm,
+    in_goal_region,
+    load_ground_truth,
+    load_record,
+)
 from tasks.bench.tasks_gen import CLASSES, plan_tasks
 from tasks.load_task import load_task
 from tasks.robot import T_world_ee_from_joints, load_robot
@@ -80,6 +87,27 @@ def test_goal_in_region_and_scores(small_bench):
             if c["outcome"] != "incorrect_placement":
                 jit = np.asarray(c["jitter_xy_m"])
                 assert grounding_error_cm(motion, gt, rec, k) <= 100 * np.linalg.norm(jit) + 0.2 * 100 * 0.02 + 1e-6
+
+
+def test_an_intended_success_drawn_outside_the_region_is_an_incorrect_placement(small_bench):
+    seen = 0
+    for d in _dirs(small_bench):
+        gt, rec = load_ground_truth(d), load_record(d)
+        for k, c in enumerate(rec["candidates"]):
+            if c["outcome"] != "success":
+                assert foresight_outcome(gt, rec, k) == c["outcome"]
+                continue
+            T = np.asarray(c["T_world_obj_depicted"])
+            assert foresight_outcome(gt, rec, k) == ("success" if in_goal_region(T, gt) else "incorrect_placement")
+            out = np.array(T)
+            out[0, 3] += 2.0  # the jitter pushed it off the region (and off the support)
+            moved = {"candidates": [dict(c, T_world_obj_depicted=out.tolist()) if j == k else cj
+                                    for j, cj in enumerate(rec["candidates"])]}
+            assert foresight_outcome(gt, moved, k) == "incorrect_placement"
+            assert foresight_outcome(gt, {"candidates": [dict(c, T_world_obj_depicted=gt.T_world_obj_goal.tolist())]},
+                                     0) == "success"
+            seen += 1
+    assert seen > 0
 
 
 def test_gripper_state_consistent(small_bench):
