@@ -154,7 +154,7 @@ class AlignedDepth:
 class Clouds:
     """``lift_clouds``: the three point clouds of the paper, in the world frame."""
 
-    SCHEMA = "3"
+    SCHEMA = "4"
 
     P_obj: np.ndarray
     """(N, 3) float64 world metres: the real object as seen in the object view (before grasp)."""
@@ -172,10 +172,17 @@ class Clouds:
     """(M', 3) float64 world metres: ``P_obj_gen`` from the goal mask eroded by ``gen_core_erode_px``: without
     the outline, where the monocular depth mixes object and background (for the visible-surface alignment;
     the footprint needs the outline: the lowest points, the tops of thin parts). None: not made."""
+    goal_mask: np.ndarray | None = None
+    """(H, W) bool, scene camera grid: the goal mask ``P_obj_gen`` was lifted from: segment's, less the parts
+    where the aligned goal depth shows the scene's surface unchanged (``lift_clouds.drop_unchanged``); the
+    silhouette fit uses it too. None: segment's mask as it was."""
 
     def previews(self) -> dict[str, np.ndarray]:
-        return {"clouds": scatter_render([(self.P_world, (150, 150, 150)), (self.P_obj_gen, (40, 90, 255))]),
-                "P_obj": scatter_render([(self.P_obj, (220, 40, 40))])}
+        out = {"clouds": scatter_render([(self.P_world, (150, 150, 150)), (self.P_obj_gen, (40, 90, 255))]),
+               "P_obj": scatter_render([(self.P_obj, (220, 40, 40))])}
+        if self.goal_mask is not None:
+            out["goal_mask"] = np.repeat(255 * self.goal_mask[..., None].astype(np.uint8), 3, axis=2)
+        return out
 
 
 @register_artifact

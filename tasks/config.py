@@ -198,6 +198,23 @@ class LiftCloudsConfig(Section):
     so the outer pixels take depth from the background behind and pull the cloud away from the camera (on
     the seed-0 realistic goal images the outer 2 px were 2.1 % deeper than the truth at the median, the
     interior 0.1 %)."""
+    unchanged_depth_m: float = Field(0.015, ge=0)
+    """A goal-mask pixel whose aligned goal depth is within this of the scene depth shows the scene's own
+    surface, unchanged (a support or neighbour the editor recoloured or shaded, a cast shadow), not an
+    object placed in front of it; thick parts of such pixels at the mask's outline are dropped before
+    lifting (``segment_goal.drop_outline_parts``). On the seed-0 realistic goal images 7 % of the object's
+    pixels and 64 % of the mask's pixels beyond the object were within 1.5 cm. 0 disables, metres."""
+    unchanged_min_radius_px: float = Field(4.5, gt=0)
+    """Only parts holding a disc of this radius are dropped: the object's own pixels along its base, where
+    it meets the support, are within ``unchanged_depth_m`` too, but as a thin band."""
+    unchanged_min_kept: float = Field(0.6, gt=0, le=1)
+    """The depth test is not applied when it would leave less than this fraction of the mask: a flat or far
+    object stands out little from its background, and the test then says more about the depth than the mask
+    (on seed 0 the drops that helped took 7-35 % of the mask, those that hurt 62-75 %)."""
+    unchanged_max_residual_m: float = Field(0.035, gt=0)
+    """The depth test is applied only when the aligned depth agrees with the scene depth this well where
+    nothing changed (``AlignedDepth.residual_median_m``): seed-0 realistic 1.6-2.9 cm (10th-90th percentile),
+    hard 4.0-6.9 cm, where the test dropped parts of two objects."""
     sor_neighbors: int = Field(20, ge=2)
     """Statistical outlier removal: neighbours considered."""
     sor_std_ratio: float = Field(2.0, gt=0)

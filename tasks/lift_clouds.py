@@ -2,7 +2,9 @@
 
 - ``P_obj``: object-view depth inside the (eroded) object mask, lifted with ``object_view.T_world_cam``;
 - ``P_obj_gen``: aligned goal depth inside the (eroded) goal mask, lifted with ``scene_view.T_world_cam``
-  (the goal image is registered onto the scene camera's grid);
+  (the goal image is registered onto the scene camera's grid); the mask first loses the thick parts at
+  its outline where the goal depth equals the scene depth (``drop_unchanged``: a recoloured support, a
+  cast shadow: the scene's own surface, which colour alone could not tell from the object);
 - ``P_world``: every valid scene-depth pixel, with normals oriented towards the scene camera.
 
 Each cloud is voxel-downsampled first (bounded cost, even density), then cleaned with Open3D's
@@ -21,7 +23,7 @@ from artifacts.inputs import TaskInputs
 from tasks.config import LiftCloudsConfig
 from tasks.errors import SegmentationFailed
 
-__all__ = ["lift_clouds", "goal_clouds", "lift_masked", "clean_object_cloud", "clean_world_cloud"]
+__all__ = ["lift_clouds", "goal_clouds", "drop_unchanged", "lift_masked", "clean_object_cloud", "clean_world_cloud"]
 
 
 def _erode(mask: np.ndarray, px: int) -> np.ndarray:
@@ -91,23 +93,42 @@ def clean_world_cloud(P: np.ndarray, camera_world: np.ndarray, cfg: LiftCloudsCo
     return np.asarray(pcd.points).copy(), np.asarray(pcd.normals).copy()
 
 
+def drop_unchanged(goal_mask: np.ndarray, aligned: AlignedDepth, scene_depth: np.ndarray, cfg: LiftCloudsConfig
+                   ) -> np.ndarray:
+    """(H, W) bool: ``goal_mask`` less the thick parts at its outline where the aligned goal depth equals the
+    scene depth (``unchanged_depth_m``): the scene's own surface, recoloured or shaded by the editor, which
+    the colour-based segmentation could not tell from the object. ``goal_mask`` itself when the test is
+    off, the aligned depth is too far off the scene's (``unchanged_max_residual_m``) or the test would take
+    too much of the mask (``unchanged_min_kept``)."""
+    from tasks.segment_goal import drop_outline_parts
+
+    mask = goal_mask.astype(bool)
+    if cfg.unchanged_depth_m <= 0 or aligned.residual_median_m > cfg.unchanged_max_residual_m:
+        return mask
+    d = aligned.depth_gen
+    same = (scene_depth > 0) & (d > 0) & (np.abs(scene_depth - d) < cfg.unchanged_depth_m)
+    return drop_outline_parts(mask, same, mask & ~same, cfg.unchanged_min_radius_px, cfg.unchanged_min_kept)
+
+
 def goal_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: LiftCloudsConfig
-                ) -> tuple[np.ndarray, np.ndarray]:
-    """``P_obj_gen`` and ``P_obj_gen_core`` (world, metres): the aligned goal depth inside the goal mask,
-    and inside the mask eroded by ``gen_core_erode_px``; ``SegmentationFailed`` when too few points."""
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``P_obj_gen`` and ``P_obj_gen_core`` (world, metres): the aligned goal depth inside the goal mask less
+    its unchanged scene surface (``drop_unchanged``), and inside that mask eroded by ``gen_core_erode_px``;
+    and that mask (H, W) bool. ``SegmentationFailed`` when too few points."""
     sv = task.scene_view
-    gen_mask = _erode(masks.goal_mask, cfg.gen_erode_px)
+    goal_mask = drop_unchanged(masks.goal_mask, aligned, sv.depth, cfg)
+    gen_mask = _erode(goal_mask, cfg.gen_erode_px)
     if not gen_mask.any():  # a thin mask would vanish entirely: keep it uneroded then
-        gen_mask = masks.goal_mask.astype(bool)
+        gen_mask = goal_mask
     P_gen = clean_object_cloud(lift_masked(aligned.depth_gen, task.K, sv.T_world_cam, gen_mask), cfg.obj_voxel_m, cfg)
     if len(P_gen) < cfg.min_points:
         raise SegmentationFailed(f"the goal mask holds {len(P_gen)} clean aligned-depth points "
                                  f"(need {cfg.min_points})")
-    core_mask = _erode(masks.goal_mask, cfg.gen_core_erode_px)
+    core_mask = _erode(goal_mask, cfg.gen_core_erode_px)
     P_core = clean_object_cloud(lift_masked(aligned.depth_gen, task.K, sv.T_world_cam, core_mask), cfg.obj_voxel_m, cfg)
     if len(P_core) < cfg.min_points:  # a small or thin object has no core to speak of: the whole cloud
         P_core = P_gen
-    return P_gen, P_core
+    return P_gen, P_core, goal_mask
 
 
 def lift_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: LiftCloudsConfig) -> Clouds:
@@ -118,7 +139,7 @@ def lift_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: Lift
     if len(P_obj) < cfg.min_points:
         raise SegmentationFailed(f"the object mask holds {len(P_obj)} clean depth points in the object view "
                                  f"(need {cfg.min_points})")
-    P_gen, P_core = goal_clouds(aligned, masks, task, cfg)
+    P_gen, P_core, goal_mask = goal_clouds(aligned, masks, task, cfg)
     P_world, N_world = clean_world_cloud(lift_masked(sv.depth, task.K, sv.T_world_cam), sv.T_world_cam[:3, 3], cfg)
     return Clouds(P_obj=P_obj, P_obj_gen=P_gen, P_world=P_world, N_world=N_world, voxel_m=cfg.obj_voxel_m,
-                  world_voxel_m=cfg.world_voxel_m, P_obj_gen_core=P_core)
+                  world_voxel_m=cfg.world_voxel_m, P_obj_gen_core=P_core, goal_mask=goal_mask)

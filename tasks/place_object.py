@@ -149,7 +149,8 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
                  cfg: PlaceObjectConfig, grounding: str = "contact") -> Placement:
     """Set the real object (P_obj, moved to the gripper) on the footprint; see the module docstring.
 
-    ``masks`` (the goal mask) is needed only by ``refine: silhouette``; None skips the fit."""
+    ``masks`` (the goal mask) is needed only by ``refine: silhouette``, and only when ``clouds`` carries no
+    goal mask of its own; None and no such mask skips the fit."""
     if grounding not in ("contact", "centroid"):
         raise ValueError(f"grounding must be 'contact' or 'centroid', got {grounding!r}")
     T_world_ee, T_move = grip_transform(task)
@@ -186,11 +187,13 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     def outline(P: np.ndarray) -> np.ndarray:
         return hull_outline(P, n, 0.5 * clouds.voxel_m) if cfg.silhouette_model == "hull" else box_outline(P, n)
 
-    has_mask = masks is not None and masks.goal_mask.any()
+    # The mask the goal cloud was lifted from (segment's, less the scene surface the depth showed unchanged).
+    goal_mask = clouds.goal_mask if clouds.goal_mask is not None else None if masks is None else masks.goal_mask
+    has_mask = goal_mask is not None and goal_mask.any()
     drawn_scale = drawn_yaw = disagree = float("nan")
     if cfg.refine in ("silhouette", "visible+silhouette") and has_mask:
         base = anchor_in_plane(P_goal, n, cfg.anchor) + fp.height_m * n
-        fit = fit_silhouette(outline(P_goal), base, n, masks.goal_mask, task.K, view.T_world_cam,
+        fit = fit_silhouette(outline(P_goal), base, n, goal_mask, task.K, view.T_world_cam,
                              view.depth, search_m=cfg.silhouette_search_m, scales=cfg.silhouette_scales,
                              yaws_deg=cfg.silhouette_yaws_deg)
         iou0 = fit.iou_start
@@ -208,9 +211,9 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
             T_world_obj_goal = T_world_obj_goal.copy()
             T_world_obj_goal[:3, 3] += shift
             P_goal = P_goal + shift
-        iou = silhouette_iou(outline(P_goal), masks.goal_mask, task.K, view.T_world_cam, view.depth)
+        iou = silhouette_iou(outline(P_goal), goal_mask, task.K, view.T_world_cam, view.depth)
     elif has_mask:  # no fit: the outline's agreement with the goal mask, as a check
-        iou0 = iou = silhouette_iou(outline(P_goal), masks.goal_mask, task.K, view.T_world_cam, view.depth)
+        iou0 = iou = silhouette_iou(outline(P_goal), goal_mask, task.K, view.T_world_cam, view.depth)
     return Placement(T_world_ee=T_world_ee, P_obj_grip=P_grip, T_world_obj_grip=T_world_obj_grip,
                      T_world_obj_goal=T_world_obj_goal, P_obj_goal=P_goal, yaw_correction_rad=yaw,
                      level_correction_rad=rotation_angle(np.eye(3), R_level),

@@ -19,7 +19,7 @@ from tasks.config import SegmentConfig
 from tasks.errors import SegmentationFailed
 
 __all__ = ["segment_goal", "colour_palette", "change_mask", "normalise_colour", "recolour_mask", "kept_texture",
-           "expected_area_m2"]
+           "drop_outline_parts", "expected_area_m2"]
 
 
 def normalise_colour(goal: np.ndarray, scene: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -219,18 +219,19 @@ def _part_holding(mask: np.ndarray, seed: np.ndarray) -> np.ndarray | None:
     return labels == ids[np.argmax(counts)] if len(ids) else None
 
 
-def _drop_kept_texture(mask: np.ndarray, kept: np.ndarray, seed: np.ndarray, min_radius_px: float) -> np.ndarray:
-    """``mask`` (H, W) bool less the scene surfaces it spread over: each connected part of ``mask & kept``
+def drop_outline_parts(mask: np.ndarray, flagged: np.ndarray, seed: np.ndarray, min_radius_px: float,
+                       min_left: float = 0.25) -> np.ndarray:
+    """``mask`` (H, W) bool less the scene surfaces it spread over: each connected part of ``mask & flagged``
     (opened by 3x3) that reaches the mask's outline, holds a disc of ``min_radius_px`` and at least 30 px and
     5 % of the mask is dropped, and the connected part left holding most of ``seed`` is returned; ``mask``
-    itself when nothing is dropped or less than a quarter of it would be left (a recoloured support can be
-    larger than the object on it, but the object is more than a sliver of the mask).
+    itself when nothing is dropped or less than ``min_left`` of it would be left (with the default, a
+    recoloured support can be larger than the object on it, but the object is more than a sliver of the mask).
 
     The thickness test keeps the strip where one of the object's straight edges lines up with one of the
     scene's (a tray's back rim against the shelf's back edge): correlated, but only along the edges."""
     import cv2
 
-    parts = cv2.morphologyEx((mask & kept).astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    parts = cv2.morphologyEx((mask & flagged).astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     n, labels, stats, _ = cv2.connectedComponentsWithStats(parts, connectivity=8)
     rim = mask & ~(cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0)
     drop = np.zeros_like(mask)
@@ -240,7 +241,7 @@ def _drop_kept_texture(mask: np.ndarray, kept: np.ndarray, seed: np.ndarray, min
                 and cv2.distanceTransform(part.astype(np.uint8), cv2.DIST_L2, 3).max() >= min_radius_px):
             drop |= part
     left = _part_holding(mask & ~drop, seed) if drop.any() else None
-    return left if left is not None and left.sum() >= 0.25 * mask.sum() else mask
+    return left if left is not None and left.sum() >= min_left * mask.sum() else mask
 
 
 def _merge_near(mask: np.ndarray, others: list[np.ndarray], near_px: int, max_area_px: float) -> np.ndarray:
@@ -372,7 +373,7 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
     # A neighbour the editor recoloured in the object's colours, or shaded, changed and looks like the object,
     # and too little to be trimmed as a recoloured surface by the size prior: it kept the scene's texture.
     # After the merge, so that a recoloured neighbour that was a candidate of its own is not added back.
-    mask = _drop_kept_texture(mask, kept_texture(goal, scene_rgb, cfg.kept_texture_ncc), best,
+    mask = drop_outline_parts(mask, kept_texture(goal, scene_rgb, cfg.kept_texture_ncc), best,
                               cfg.kept_texture_min_radius_px)
     if best_expected is not None and mask.sum() < best_expected / (2 * cfg.max_growth):
         # Far too small: only a part of the object looks like its palette (a grey body lit like the grey wall

@@ -45,7 +45,7 @@ def test_clouds_in_world_without_outliers():
     # Voxel grid: no two points closer than about a voxel.
     d = np.linalg.norm(c.P_obj[:, None] - c.P_obj[None], axis=-1) + np.eye(len(c.P_obj))
     assert d.min() > 0.5 * c.voxel_m
-    assert set(c.previews()) == {"clouds", "P_obj"}
+    assert set(c.previews()) == {"clouds", "P_obj", "goal_mask"}
 
 
 def test_empty_object_mask_fails():
@@ -72,3 +72,42 @@ def test_goal_depth_blurred_across_the_outline_is_left_out_of_the_core():
     assert LiftCloudsConfig().gen_core_erode_px == 2 and LiftCloudsConfig().gen_erode_px == 0
     assert depth_error["whole"] > 0.002 and depth_error["core"] < 0.3 * depth_error["whole"], depth_error
     assert np.ptp(c.P_obj_gen[:, 0]) > np.ptp(c.P_obj_gen_core[:, 0]) + 0.02  # the outline: 2 px = 2 cm each side
+
+
+def _shaded_goal(rng, shade_rows=slice(60, 75), residual_median_m=0.0):
+    """The box's goal mask spread over a thick band of floor below it (a cast shadow the colour test took):
+    the goal depth there is the floor's, as in the scene, while the box top stands 2.5 cm above it (near
+    enough for the outlier filters to keep floor and box as one cloud). A 2-px
+    band of floor along the box's left edge is in the mask too (thin: like an object's base, where it meets
+    the support)."""
+    aligned, masks, task = _inputs(rng)
+    shade = np.zeros((H, W), bool)
+    shade[shade_rows, 45:75] = True
+    thin = np.zeros((H, W), bool)
+    thin[30:60, 43:45] = True
+    goal_mask = masks.goal_mask | shade | thin
+    depth = np.where(masks.goal_mask, 0.975, task.scene_view.depth).astype(np.float32)
+    aligned = AlignedDepth(**{**aligned.__dict__, "depth_gen": depth, "residual_median_m": residual_median_m})
+    return aligned, Masks(**{**masks.__dict__, "goal_mask": goal_mask}), task, masks.goal_mask, shade
+
+
+def test_goal_mask_parts_where_the_depth_shows_the_scene_unchanged_are_dropped():
+    rng = np.random.default_rng(0)
+    aligned, masks, task, box, shade = _shaded_goal(rng)
+    c = lift_clouds(aligned, masks, task, LiftCloudsConfig())
+    assert not (c.goal_mask & shade).any() and c.goal_mask[box].all()
+    assert c.goal_mask[30:60, 43:45].all()  # the thin band stays
+    assert np.all(c.P_obj_gen_core[:, 2] > 0.02)  # the core: the box top only
+    assert np.mean(c.P_obj_gen[:, 2] > 0.02) > 0.85
+    off = lift_clouds(aligned, masks, task, LiftCloudsConfig(unchanged_depth_m=0.0))  # the test guards this
+    assert np.array_equal(off.goal_mask, masks.goal_mask) and np.mean(off.P_obj_gen[:, 2] < 0.01) > 0.2
+
+
+def test_unchanged_depth_test_stands_down_when_the_depth_or_the_drop_is_not_credible():
+    rng = np.random.default_rng(0)
+    cfg = LiftCloudsConfig()
+    noisy = _shaded_goal(rng, residual_median_m=cfg.unchanged_max_residual_m + 0.01)  # the depth is too far off
+    assert np.array_equal(lift_clouds(*noisy[:3], cfg).goal_mask, noisy[1].goal_mask)
+    big = _shaded_goal(rng, shade_rows=slice(60, 90))  # dropping 30 of 62 rows would leave under 60 %
+    assert np.array_equal(lift_clouds(*big[:3], cfg).goal_mask, big[1].goal_mask)
+    assert not (lift_clouds(*big[:3], cfg.model_copy(update={"unchanged_min_kept": 0.4})).goal_mask & big[4]).any()

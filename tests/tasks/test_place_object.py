@@ -287,3 +287,23 @@ def test_a_tilted_held_object_is_set_down_standing_as_the_object_view_saw_it():
     out_t, c_t = bottom(PlaceObjectConfig(refine="none"), tilted)
     np.testing.assert_allclose(out_t.T_world_obj_goal[:3, 2], n, atol=1e-12)
     assert np.ptp(c_t @ n) < 1e-9  # flat on the tilted support
+
+
+def test_the_silhouette_fit_uses_the_mask_the_goal_cloud_was_lifted_from(tmp_path):
+    """``Clouds.goal_mask`` (segment's mask less what the depth showed unchanged) overrides segment's."""
+    import dataclasses
+
+    from flows.pipeline import DEFAULT
+    from tasks.bench.toy import write_toy_task
+    from tasks.config import load_config
+
+    cfg = load_config()
+    out = DEFAULT.run_plain(write_toy_task(tmp_path / "toy", seed=0, goal_depth="metric"), cfg, until="footprint")
+    task, clouds, fp, masks = out["load_task"], out["lift_clouds"], out["footprint"], out["segment"]
+    shifted = np.roll(clouds.goal_mask, 6, axis=1)  # a mask 6 px to the right
+    other = dataclasses.replace(masks, goal_mask=shifted)
+    ref = place_object(fp, dataclasses.replace(clouds, goal_mask=None), task, other, cfg.place_object)
+    got = place_object(fp, dataclasses.replace(clouds, goal_mask=shifted), task, masks, cfg.place_object)
+    np.testing.assert_allclose(got.T_world_obj_goal, ref.T_world_obj_goal, atol=1e-12)
+    own = place_object(fp, clouds, task, other, cfg.place_object)
+    assert ref.silhouette_applied and np.linalg.norm(own.T_world_obj_goal[:3, 3] - ref.T_world_obj_goal[:3, 3]) > 1e-3

@@ -362,7 +362,7 @@ def test_kept_texture_tells_a_recoloured_surface_from_an_object_over_it():
 def test_only_thick_kept_texture_at_the_outline_is_dropped():
     """A strip where an object edge lined up with a scene edge (5 px tall, at the mask's top) stays; a thick
     recoloured part at the outline goes; a thick kept part inside the outline stays (not a neighbour)."""
-    from tasks.segment_goal import _drop_kept_texture
+    from tasks.segment_goal import drop_outline_parts
 
     mask = np.zeros((H, W), bool)
     mask[30:90, 40:100] = True
@@ -370,16 +370,16 @@ def test_only_thick_kept_texture_at_the_outline_is_dropped():
     seed[40:70, 50:90] = True
     strip = np.zeros((H, W), bool)
     strip[30:35, 40:100] = True
-    out = _drop_kept_texture(mask, strip, seed, 4.5)
+    out = drop_outline_parts(mask, strip, seed, 4.5)
     assert np.array_equal(out, mask)
-    assert not _drop_kept_texture(mask, strip, seed, 2.0)[30:35].any()  # thinner rule: the strip would go
+    assert not drop_outline_parts(mask, strip, seed, 2.0)[30:35].any()  # thinner rule: the strip would go
     blob = np.zeros((H, W), bool)
     blob[70:90, 40:100] = True  # 20 px thick, on the mask's lower outline
-    out = _drop_kept_texture(mask, blob | strip, seed, 4.5)
+    out = drop_outline_parts(mask, blob | strip, seed, 4.5)
     assert not out[72:90].any() and out[30:35, 40:100].all() and out[40:70, 40:100].all()
     inner = np.zeros((H, W), bool)
     inner[45:65, 55:85] = True
-    assert np.array_equal(_drop_kept_texture(mask, inner, seed, 4.5), mask)
+    assert np.array_equal(drop_outline_parts(mask, inner, seed, 4.5), mask)
 
 
 def _capped_can(rng, merge_near_px):
