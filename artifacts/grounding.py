@@ -181,7 +181,7 @@ class Clouds:
         out = {"clouds": scatter_render([(self.P_world, (150, 150, 150)), (self.P_obj_gen, (40, 90, 255))]),
                "P_obj": scatter_render([(self.P_obj, (220, 40, 40))])}
         if self.goal_mask is not None:
-            out["goal_mask"] = np.repeat(255 * self.goal_mask[..., None].astype(np.uint8), 3, axis=2)
+            out["lifted_goal_mask"] = np.repeat(255 * self.goal_mask[..., None].astype(np.uint8), 3, axis=2)
         return out
 
 

@@ -45,7 +45,7 @@ def test_clouds_in_world_without_outliers():
     # Voxel grid: no two points closer than about a voxel.
     d = np.linalg.norm(c.P_obj[:, None] - c.P_obj[None], axis=-1) + np.eye(len(c.P_obj))
     assert d.min() > 0.5 * c.voxel_m
-    assert set(c.previews()) == {"clouds", "P_obj", "goal_mask"}
+    assert set(c.previews()) == {"clouds", "P_obj", "lifted_goal_mask"}
 
 
 def test_empty_object_mask_fails():
