@@ -62,7 +62,8 @@ footprint: {contact_band_m: 0.015, low_percentile: 1.0, search_xy_m: 0.04, searc
 place_object: {yaw: keep, anchor: rect_centre, refine: visible+silhouette, silhouette_model: hull,
   silhouette_weight_across: 0.75, silhouette_weight_along: 0.0, silhouette_search_m: 0.08, min_silhouette_iou: 0.25,
   silhouette_scales: [0.8, 0.85, 0.9, 0.95, 1.0, 1.05, 1.1, 1.15, 1.2, 1.25],
-  silhouette_yaws_deg: [-10.0, -6.0, -3.0, 0.0, 3.0, 6.0, 10.0], visible_refit: true,
+  silhouette_yaws_deg: [-90.0, -80.0, -70.0, -60.0, -50.0, -40.0, -30.0, -20.0, -10.0, 0.0, 10.0, 20.0, 30.0, 40.0,
+    50.0, 60.0, 70.0, 80.0, 90.0], visible_refit: true,
   silhouette_along_huber_m: 0.015, level: true}
 seed_path: {planner: RRTConnect, state_space: xyz_yaw, try_straight_line: true, time_limit_s: 2.0,
   simplify_time_s: 0.1, seed: 0, clearance_m: 0.02, goal_clearance_m: 0.005, envelope: full,

@@ -304,8 +304,13 @@ class PlaceObjectConfig(Section):
     silhouette_scales: tuple[float, ...] = Field((0.8, 0.85, 0.9, 0.95, 1.0, 1.05, 1.1, 1.15, 1.2, 1.25), min_length=1)
     """Sizes of the drawn object relative to the real one the silhouette fit tries (editors draw it larger
     or smaller)."""
-    silhouette_yaws_deg: tuple[float, ...] = Field((-10.0, -6.0, -3.0, 0.0, 3.0, 6.0, 10.0), min_length=1)
-    """Turns of the drawn object about the support normal it tries, degrees."""
+    silhouette_yaws_deg: tuple[float, ...] = Field(tuple(float(a) for a in range(-90, 91, 10)), min_length=1)
+    """Turns of the drawn object about the support normal it tries, degrees. The editor draws the object
+    turned as it likes (on the benchmark the drawn yaw differs from the held one by 85 degrees at the
+    median), and the visible refit draws the box at the turn found, so the search spans +-90 degrees, all
+    turns of an outline symmetric under a half turn. Grounding error against +-10 degrees: realistic seed
+    0 1.147 -> 1.068 cm, held-out seed 1 1.314 -> 1.236, hard 2.163 -> 2.158; +-180 degrees (for
+    asymmetric outlines) measured worse on seed 0 (1.078)."""
     visible_refit: bool = True
     """``visible+silhouette``: redo the visible alignment along the line of sight with the box at the size
     and turn the silhouette fit found (False: the version 6 placement)."""

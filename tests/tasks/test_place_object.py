@@ -157,6 +157,56 @@ def test_refit_along_the_line_of_sight_undoes_the_drawn_size_error():
     assert abs(along(placed + shift)) < 0.002
 
 
+def _turned_box_case(rng, drawn_yaw):
+    """An elongated box (16 x 5 x 8 cm) held at yaw 0, which the editor drew turned by ``drawn_yaw``: the goal
+    cloud and mask of the drawn box, and the real box after the visible alignment at yaw 0."""
+    import cv2
+
+    from tasks.bench.toy import look_at
+    from tasks.visible_fit import visible_shift
+    from tests.tasks.test_visible_fit import N_UP, K, _box, _seen
+
+    T_world_cam = look_at(np.array([0.1, -1.0, 1.3]), np.array([0.3, 0.2, 0.75]))  # a table seen from above
+    depth = np.zeros((480, 640), np.float32)
+    true_xy, size = np.array([0.3, 0.2]), (0.16, 0.05, 0.08)
+    drawn = _box(true_xy, size=size, yaw=drawn_yaw)
+    P_gen = _seen(drawn, T_world_cam, depth, rng)
+    P_cam = transform_points(inv_T(T_world_cam), drawn)
+    uv = P_cam[:, :2] / P_cam[:, 2:3] * [K[0, 0], K[1, 1]] + K[:2, 2]
+    mask = np.zeros((480, 640), np.uint8)
+    cv2.fillConvexPoly(mask, cv2.convexHull(np.round(uv).astype(np.int32)), 1)
+    start = _box(true_xy, size=size, yaw=0.0)
+    placed = start + visible_shift(start, N_UP, P_gen, K, T_world_cam, depth)
+    return placed, P_gen, mask > 0, T_world_cam, depth, true_xy
+
+
+def test_a_box_the_editor_drew_turned_is_placed_from_the_turn_the_fit_finds():
+    """The silhouette fit searches the drawn turn over +-90 degrees (config default): it finds the editor's 60
+    degrees, and the visible alignment redone with the box drawn so lands on the drawn box's centre. The
+    former +-10 degree search could not, and left the placement centimetres off."""
+    from tasks.place_object import _refit_along, _weighted_along_and_across
+    from tasks.silhouette import fit_silhouette
+    from tests.tasks.test_visible_fit import N_UP, K
+
+    rng = np.random.default_rng(0)
+    placed, P_gen, mask, T_world_cam, depth, true_xy = _turned_box_case(rng, np.radians(60.0))
+    cfg = PlaceObjectConfig()
+    assert max(cfg.silhouette_yaws_deg) == 90.0 and min(cfg.silhouette_yaws_deg) == -90.0
+    base = placed[0::2].mean(axis=0)
+    ray = np.r_[true_xy, 0.75] - T_world_cam[:3, 3]
+
+    def error(yaws) -> tuple[float, float]:
+        fit = fit_silhouette(placed, base, N_UP, mask, K, T_world_cam, depth, scales=(1.0,), yaws_deg=yaws)
+        shift = _weighted_along_and_across(fit.shift, ray, N_UP, 0.0, 1.0)
+        shift = _refit_along(shift, fit, base, placed, N_UP, ray, P_gen, K, T_world_cam, depth)
+        return float(np.linalg.norm((placed + shift)[0::2].mean(axis=0)[:2] - true_xy)), np.degrees(fit.yaw_rad)
+
+    err, yaw = error(cfg.silhouette_yaws_deg)
+    assert yaw == pytest.approx(60.0) and err < 0.004, (err, yaw)
+    err_narrow, _ = error((-10.0, -6.0, -3.0, 0.0, 3.0, 6.0, 10.0))
+    assert err_narrow > 2 * err + 0.005, (err_narrow, err)
+
+
 def test_huber_mean_along_the_line_of_sight_leaves_the_across_part():
     from tasks.place_object import _huber_along
     from tests.tasks.test_visible_fit import N_UP
