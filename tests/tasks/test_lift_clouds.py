@@ -77,9 +77,8 @@ def test_goal_depth_blurred_across_the_outline_is_left_out_of_the_core():
 def _shaded_goal(rng, shade_rows=slice(60, 75), residual_median_m=0.0):
     """The box's goal mask spread over a thick band of floor below it (a cast shadow the colour test took):
     the goal depth there is the floor's, as in the scene, while the box top stands 2.5 cm above it (near
-    enough for the outlier filters to keep floor and box as one cloud). A 2-px
-    band of floor along the box's left edge is in the mask too (thin: like an object's base, where it meets
-    the support)."""
+    enough for the outlier filters to keep floor and box as one cloud). A 2-px band of floor along the box's
+    left edge is in the mask too (thin: like an object's base, where it meets the support)."""
     aligned, masks, task = _inputs(rng)
     shade = np.zeros((H, W), bool)
     shade[shade_rows, 45:75] = True

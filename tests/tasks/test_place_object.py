@@ -183,7 +183,7 @@ def _turned_box_case(rng, drawn_yaw):
 def test_a_box_the_editor_drew_turned_is_placed_from_the_turn_the_fit_finds():
     """The silhouette fit searches the drawn turn over +-90 degrees (config default): it finds the editor's 60
     degrees, and the visible alignment redone with the box drawn so lands on the drawn box's centre. The
-    former +-10 degree search could not, and left the placement centimetres off."""
+    former +-10 degree search stopped at 10 degrees and left the placement over a centimetre off."""
     from tasks.place_object import _refit_along, _weighted_along_and_across
     from tasks.silhouette import fit_silhouette
     from tests.tasks.test_visible_fit import N_UP, K
