@@ -22,6 +22,7 @@ from artifacts.grounding import AlignedDepth, Clouds, Masks
 from artifacts.inputs import TaskInputs
 from tasks.config import LiftCloudsConfig
 from tasks.errors import SegmentationFailed
+from tasks.segment_goal import drop_outline_parts
 
 __all__ = ["lift_clouds", "goal_clouds", "drop_unchanged", "lift_masked", "clean_object_cloud", "clean_world_cloud"]
 
@@ -100,8 +101,6 @@ def drop_unchanged(goal_mask: np.ndarray, aligned: AlignedDepth, scene_depth: np
     the colour-based segmentation could not tell from the object. ``goal_mask`` itself when the test is
     off, the aligned depth is too far off the scene's (``unchanged_max_residual_m``) or the test would take
     too much of the mask (``unchanged_min_kept``)."""
-    from tasks.segment_goal import drop_outline_parts
-
     mask = goal_mask.astype(bool)
     if cfg.unchanged_depth_m <= 0 or aligned.residual_median_m > cfg.unchanged_max_residual_m:
         return mask

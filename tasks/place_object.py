@@ -188,7 +188,9 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         return hull_outline(P, n, 0.5 * clouds.voxel_m) if cfg.silhouette_model == "hull" else box_outline(P, n)
 
     # The mask the goal cloud was lifted from (segment's, less the scene surface the depth showed unchanged).
-    goal_mask = clouds.goal_mask if clouds.goal_mask is not None else None if masks is None else masks.goal_mask
+    goal_mask = clouds.goal_mask
+    if goal_mask is None and masks is not None:
+        goal_mask = masks.goal_mask
     has_mask = goal_mask is not None and goal_mask.any()
     drawn_scale = drawn_yaw = disagree = float("nan")
     if cfg.refine in ("silhouette", "visible+silhouette") and has_mask:
