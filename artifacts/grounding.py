@@ -222,12 +222,13 @@ class ContactFootprint:
 class Placement:
     """``place_object``: the real object geometry in the gripper and set on the footprint."""
 
-    SCHEMA = "8"
+    SCHEMA = "9"
 
     T_world_ee: np.ndarray
     """(4, 4) float64 current end-effector pose from the AM pose, joints and forward kinematics."""
     P_obj_grip: np.ndarray
-    """(N, 3) float64 world metres: object points as held in the gripper now."""
+    """(N, 3) float64 world metres: object points as held in the gripper now: the observed cloud, then the
+    ``n_completed`` points the shape completion added (a round object's unseen side)."""
     T_world_obj_grip: np.ndarray
     """(4, 4) float64 pipeline object frame in the gripper: origin at the centroid of P_obj_grip, rotation
     that of ``T_world_ee @ inv(T_world_ee_grasp)`` (so the object frame is world-aligned in the object view)."""
@@ -271,10 +272,17 @@ class Placement:
     support plane) minus where the visible alignment puts it, metres (+: the fit, farther from the camera).
     Centimetres mean one of the two is wrong (the depth's scale, or a hidden base): check the previews.
     NaN: no fit."""
+    n_completed: int = 0
+    """How many of the last points of ``P_obj_grip`` (and ``P_obj_goal``) the shape completion added, not
+    observed (place_object ``complete``); 0: none."""
 
     def previews(self) -> dict[str, np.ndarray]:
-        return {"placement": scatter_render([(self.P_contact, (40, 200, 40)), (self.P_obj_grip, (220, 40, 40)),
-                                             (self.P_obj_goal, (255, 150, 0))])}
+        """The footprint (green), the held object (red) and the placed one (orange); added points in purple."""
+        k = len(self.P_obj_grip) - self.n_completed
+        return {"placement": scatter_render([(self.P_contact, (40, 200, 40)), (self.P_obj_grip[:k], (220, 40, 40)),
+                                             (self.P_obj_goal[:k], (255, 150, 0)),
+                                             (self.P_obj_grip[k:], (150, 60, 200)),
+                                             (self.P_obj_goal[k:], (150, 60, 200))])}
 
 
 def _small(img: np.ndarray, max_side: int = 480) -> np.ndarray:

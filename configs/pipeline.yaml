@@ -59,7 +59,9 @@ lift_clouds: {obj_voxel_m: 0.005, world_voxel_m: 0.01, obj_erode_px: 0, gen_erod
 footprint: {contact_band_m: 0.015, low_percentile: 1.0, search_xy_m: 0.04, search_dz_m: 0.04, normal_tol_deg: 25.0, plane_dist_m: 0.006, hull_margin_m: 0.0, min_support_points: 5,
   max_depth_rescale: 1.25, rescale_keep_fraction: 0.5, grazing_view_deg: 10.0, occlusion_probe_m: 0.03,
   occlusion_margin_m: 0.03, occluded_search_xy_m: 0.15, occluded_drop_m: 0.2, height_ratio_range: [0.3, 1.6]}
-place_object: {yaw: keep, anchor: rect_centre, refine: visible+silhouette, silhouette_model: hull,
+place_object: {yaw: keep, anchor: rect_centre, refine: visible+silhouette, silhouette_model: hull, complete: revolve,
+  revolve_slice_m: 0.01, revolve_max_residual: 0.1, revolve_min_span_deg: 120.0, revolve_free_space_m: 0.01,
+  revolve_max_contradicted: 0.1,
   silhouette_weight_across: 0.75, silhouette_weight_along: 0.0, silhouette_search_m: 0.08, min_silhouette_iou: 0.25,
   silhouette_scales: [0.8, 0.85, 0.9, 0.95, 1.0, 1.05, 1.1, 1.15, 1.2, 1.25],
   silhouette_yaws_deg: [-90.0, -80.0, -70.0, -60.0, -50.0, -40.0, -30.0, -20.0, -10.0, 0.0, 10.0, 20.0, 30.0, 40.0,

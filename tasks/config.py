@@ -314,6 +314,22 @@ class PlaceObjectConfig(Section):
     visible_refit: bool = True
     """``visible+silhouette``: redo the visible alignment along the line of sight with the box at the size
     and turn the silhouette fit found (False: the version 6 placement)."""
+    complete: Literal["revolve", "none"] = "revolve"
+    """``revolve``: when the object cloud is that of a round object, add the unseen half of its side wall,
+    as rings about the axis a shared-centre circle fit finds (tasks/complete_shape.py); every model of the
+    object downstream (outlines, visible surface, anchor, the planner's object) then sees its whole width.
+    ``none``: the observed cloud only (the version 11 placement)."""
+    revolve_slice_m: float = Field(0.01, gt=0, le=0.1)
+    """Height of the horizontal slices the circles are fitted to, metres."""
+    revolve_max_residual: float = Field(0.1, gt=0, le=1)
+    """Round means: median |point distance to its slice's circle| at most this fraction of the median
+    radius (seed 0: round objects 0.007-0.074, boxes 0.13-0.23)."""
+    revolve_min_span_deg: float = Field(120.0, ge=0, le=360)
+    """... and the points cover at least this much of the turn about the axis."""
+    revolve_free_space_m: float = Field(0.01, gt=0)
+    """A ring point is contradicted where the object view's depth sees more than this beyond it."""
+    revolve_max_contradicted: float = Field(0.1, ge=0, le=1)
+    """A slice's ring is left out when more than this fraction of its checked points is contradicted."""
     level: bool = True
     """Set the object down standing as the object view saw it: its up axis as held (the world's up at the
     object view, carried by the grasp) turned onto the support normal, about its centroid; the wrist

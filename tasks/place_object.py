@@ -5,6 +5,9 @@
 object frame is ``T_world_obj_grip``: origin at the centroid of ``P_obj_grip``, rotation that of
 ``T_world_ee @ inv(T_world_ee_grasp)``, i.e. the object frame was world-aligned in the object view.
 
+With ``complete: revolve`` (default) a round object's cloud first gets the unseen half of its side wall
+(tasks/complete_shape.py): ``P_obj_grip`` is then the moved observation followed by those points.
+
 The goal keeps the gripper's orientation (the prompt asks the editor for the same orientation; the
 flow then needs no re-grasp), levelled (``level``: the object's up axis as held, tilted by the arm's
 start posture, turned back onto the support normal, so it stands as the object view saw it) and
@@ -50,6 +53,7 @@ import numpy as np
 from artifacts.geometry import inv_T, make_T, plane_basis, rotation_about_axis, rotation_angle, transform_points
 from artifacts.grounding import Clouds, ContactFootprint, Masks, Placement
 from artifacts.inputs import TaskInputs
+from tasks.complete_shape import revolution_rings
 from tasks.config import PlaceObjectConfig
 from tasks.robot import T_world_ee_from_joints, load_robot
 from tasks.silhouette import SilhouetteFit, box_outline, fit_silhouette, hull_outline, silhouette_iou
@@ -154,7 +158,16 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     if grounding not in ("contact", "centroid"):
         raise ValueError(f"grounding must be 'contact' or 'centroid', got {grounding!r}")
     T_world_ee, T_move = grip_transform(task)
-    P_grip = transform_points(T_move, clouds.P_obj)
+    P_added = np.zeros((0, 3))
+    if cfg.complete == "revolve":
+        ov = task.object_view
+        P_added, _ = revolution_rings(clouds.P_obj, task.K, ov.T_world_cam, ov.depth,
+                                      None if masks is None else masks.obj_mask, slice_m=cfg.revolve_slice_m,
+                                      max_residual=cfg.revolve_max_residual, min_span_deg=cfg.revolve_min_span_deg,
+                                      free_space_m=cfg.revolve_free_space_m,
+                                      max_contradicted=cfg.revolve_max_contradicted,
+                                      spacing_m=0.5 * clouds.voxel_m)
+    P_grip = transform_points(T_move, np.concatenate([clouds.P_obj, P_added]))
     c_grip = P_grip.mean(axis=0)
     T_world_obj_grip = make_T(T_move[:3, :3], c_grip)
     n = np.asarray(fp.normal, np.float64) / np.linalg.norm(fp.normal)
@@ -223,4 +236,4 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
                      silhouette_iou=float(iou), silhouette_iou_start=float(iou0), silhouette_applied=applied,
                      visible_shift=v_shift, support_normal=n, support_height_m=float(fp.height_m),
                      drawn_scale=float(drawn_scale), drawn_yaw_rad=float(drawn_yaw),
-                     along_disagreement_m=float(disagree))
+                     along_disagreement_m=float(disagree), n_completed=len(P_added))

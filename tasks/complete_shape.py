@@ -1,0 +1,160 @@
+"""Completing the one-sided object cloud of a round object by revolution (used by ``place_object``).
+
+The object view sees one side of the object, so ``P_obj`` holds its front and top only. For a box that
+is harmless: the top face gives the whole footprint. A round object's top is often small or absent (a
+bottle's neck, an open mug), and the cloud of its side wall is an arc: on the realistic seed-0
+benchmark the cyan bottle's cloud is 4.4-5.2 cm deep for a 7 cm bottle, and the centre of its bounding
+rectangle lies 1.0-1.5 cm towards the object camera. Every model built on the cloud inherits that: the
+box and hull outlines, the visible surface, the anchor, and the planner's object.
+
+Many objects are round (cans, bottles, jars, mugs, bowls, tape), and for those the seen half fixes the
+unseen one: each horizontal slice of the side wall is an arc of a circle about one vertical axis. So:
+
+1. **Fit**: cut the cloud into horizontal slices (``slice_m``; world z, which is the object's up in the
+   object view) and fit circles with one shared centre and a radius per slice (algebraic fit, then
+   Gauss-Newton on the geometric distances).
+2. **Is it round?** The fit must explain the points (median |distance to its slice's circle| at most
+   ``max_residual`` of the median radius) and the points must surround the axis (``min_span_deg`` of
+   the 360 degrees around it, in 10 degree bins; a side wall seen level spans a little under half a turn,
+   one seen from above the whole turn, through the top). A box's corners miss a circle by about a tenth
+   to a fifth of its radius.
+3. **Carve**: the ring a slice implies must not lie where the object view saw something else. A ring
+   point is contradicted where the camera sees past it (valid depth more than ``free_space_m`` beyond
+   it), or where it falls off the object's mask and nothing nearer hides it (a ring on the support, at
+   the support's own depth). A slice whose ring has more than ``max_contradicted`` of its checked points
+   contradicted is left out (a square plate under a can); when that leaves fewer than half of the
+   slices, the object is not round after all and nothing is added (a box whose corners a circle nearly
+   fits: its rings bulge past its faces).
+
+The rings of the kept slices, sampled about ``spacing_m`` apart, are the completion: points added to
+``P_obj``, never replacing it (a mug keeps its handle).
+
+Measured by re-running ``place_object`` on stored inputs (grounding error mean, cm): realistic seed 0
+(83 placements) 1.068 -> 0.973, the cyan bottle 1.49 -> 0.56, the spray can 1.01 -> 0.58, the red mug
+1.65 -> 1.38; nothing is added to any box, tray, L-bracket or the traffic cone (its square base). Held-out
+seed 1: 1.236 -> 1.150. Hard seed 0: 2.158 -> 2.137.
+
+Frames: world metres, in the object view (before the grasp), z up.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from artifacts.geometry import inv_T, pixels_from_points, transform_points
+
+__all__ = ["Revolution", "fit_revolution", "revolution_rings"]
+
+
+@dataclass(frozen=True)
+class Revolution:
+    """A shared-axis circle fit to the horizontal slices of an object cloud (world, z up)."""
+
+    axis_xy: np.ndarray
+    """(2,) the vertical axis' x and y, metres."""
+    heights: np.ndarray
+    """(K,) each slice's mean point height z, metres."""
+    radii: np.ndarray
+    """(K,) each slice's circle radius, metres."""
+    residual_ratio: float
+    """Median |point distance to its slice's circle| over the median radius."""
+    span_deg: float
+    """How much of the turn about the axis the points cover (10 degree bins), degrees."""
+
+
+def fit_revolution(P: np.ndarray, slice_m: float = 0.01, min_slice_points: int = 12) -> Revolution | None:
+    """Fit circles with one shared centre and a radius per horizontal slice to points ``P`` (N, 3);
+    None when fewer than two slices hold ``min_slice_points`` points."""
+    z = P[:, 2]
+    k = np.floor((z - z.min()) / slice_m).astype(int)
+    counts = np.bincount(k)
+    ids = np.flatnonzero(counts >= min_slice_points)
+    if len(ids) < 2:
+        return None
+    sel = np.isin(k, ids)
+    Q, kk, m = P[sel, :2], np.searchsorted(ids, k[sel]), len(ids)
+    rows = np.arange(len(Q))
+    # Algebraic (Kasa) fit: |q|^2 = 2 c.q + e_k with e_k = r_k^2 - |c|^2, linear in c and e.
+    A = np.zeros((len(Q), 2 + m))
+    A[:, :2], A[rows, 2 + kk] = 2 * Q, 1.0
+    x, *_ = np.linalg.lstsq(A, (Q**2).sum(axis=1), rcond=None)
+    c = x[:2]
+    r = np.sqrt(np.maximum(x[2:] + c @ c, 1e-8))
+    # Gauss-Newton on the geometric distances: the algebraic fit favours small circles on short arcs.
+    for _ in range(15):
+        d = Q - c
+        dist = np.linalg.norm(d, axis=1) + 1e-12
+        J = np.zeros((len(Q), 2 + m))
+        J[:, :2], J[rows, 2 + kk] = -d / dist[:, None], -1.0
+        step, *_ = np.linalg.lstsq(J, -(dist - r[kk]), rcond=None)
+        c, r = c + step[:2], r + step[2:]
+        if np.abs(step).max() < 1e-6:
+            break
+    resid = np.abs(np.linalg.norm(Q - c, axis=1) - r[kk])
+    ang = np.arctan2(Q[:, 1] - c[1], Q[:, 0] - c[0])
+    span = 10.0 * np.count_nonzero(np.histogram(ang, bins=36, range=(-np.pi, np.pi))[0])
+    heights = np.bincount(kk, weights=P[sel, 2], minlength=m) / np.bincount(kk, minlength=m)
+    return Revolution(axis_xy=c, heights=heights, radii=np.abs(r),
+                      residual_ratio=float(np.median(resid) / max(np.median(np.abs(r)), 1e-9)), span_deg=span)
+
+
+def _nearest_depth(depth: np.ndarray) -> np.ndarray:
+    """(H, W) the nearest valid depth within one pixel of each pixel (inf where none): a ring point on the
+    object's silhouette rounds onto the background's pixel as often as onto the object's."""
+    import cv2
+
+    D = np.where(depth > 0, depth, np.inf).astype(np.float32)
+    return cv2.erode(D, np.ones((3, 3), np.uint8))
+
+
+def _contradicted(R: np.ndarray, K: np.ndarray, T_cam_world: np.ndarray, near: np.ndarray, mask: np.ndarray | None,
+                  free_space_m: float) -> tuple[int, int]:
+    """How many of the points ``R`` (M, 3, world) the object view checks, and how many of those it
+    contradicts: the nearest depth around the point's pixel (``near``, from ``_nearest_depth``) lies more
+    than ``free_space_m`` beyond the point, or the point falls off the object's ``mask`` (H, W; None: not
+    used) where nothing nearer hides it (the support under the object is at the point's own depth, so
+    only the mask tells a ring on it from the real base)."""
+    uv, z = pixels_from_points(transform_points(T_cam_world, R), K)
+    H, W = near.shape
+    inside = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < W - 0.5) & (uv[:, 1] >= 0) & (uv[:, 1] < H - 0.5)
+    ij = np.round(uv[inside][:, ::-1]).astype(int)
+    d, z = near[ij[:, 0], ij[:, 1]], z[inside]
+    ok = np.isfinite(d)
+    bad = d > z + free_space_m
+    if mask is not None:
+        bad |= ~mask[ij[:, 0], ij[:, 1]] & (d > z - free_space_m)
+    return int(ok.sum()), int((ok & bad).sum())
+
+
+def revolution_rings(P: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, depth: np.ndarray,
+                     mask: np.ndarray | None = None, *, slice_m: float = 0.01, max_residual: float = 0.1,
+                     min_span_deg: float = 120.0, free_space_m: float = 0.01, max_contradicted: float = 0.1,
+                     mask_grow_px: int = 2, spacing_m: float = 0.005) -> tuple[np.ndarray, Revolution | None]:
+    """The completion of the object cloud ``P`` (N, 3, world, object view) as a round object: ring points
+    (R, 3) for the slices whose ring the object view (camera ``K``, ``T_world_cam``; ``depth`` (H, W) and
+    the object's ``mask`` (H, W), grown by ``mask_grow_px`` for its blurred edge) does not contradict, and
+    the fit. (0, 3) when the cloud is not round (see the module docstring); the fit is None when there
+    are too few slices to try."""
+    rev = fit_revolution(P, slice_m)
+    none = np.zeros((0, 3))
+    if rev is None or rev.residual_ratio > max_residual or rev.span_deg < min_span_deg:
+        return none, rev
+    if mask is not None and mask_grow_px > 0:
+        import cv2
+
+        k = np.ones((2 * mask_grow_px + 1, 2 * mask_grow_px + 1), np.uint8)
+        mask = cv2.dilate(mask.astype(np.uint8), k) > 0
+    near, T_cam_world = _nearest_depth(depth), inv_T(np.asarray(T_world_cam, np.float64))
+    rings = []
+    for h, r in zip(rev.heights, rev.radii):
+        a = np.linspace(0.0, 2 * np.pi, max(12, int(np.ceil(2 * np.pi * r / spacing_m))), endpoint=False)
+        R = np.c_[rev.axis_xy[0] + r * np.cos(a), rev.axis_xy[1] + r * np.sin(a), np.full(len(a), h)]
+        checked, bad = _contradicted(R, K, T_cam_world, near, mask, free_space_m)
+        if bad <= max_contradicted * checked:
+            rings.append(R)
+    # Round or not is the object's property: most slices must agree (a box's base ring may pass alone).
+    if 2 * len(rings) < len(rev.radii):
+        return none, rev
+    return np.concatenate(rings), rev
