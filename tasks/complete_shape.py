@@ -27,12 +27,17 @@ unseen one: each horizontal slice of the side wall is an arc of a circle about o
    fits: its rings bulge past its faces).
 
 The rings of the kept slices, sampled about ``spacing_m`` apart, are the completion: points added to
-``P_obj``, never replacing it (a mug keeps its handle).
+``P_obj``, never replacing it (a mug keeps its handle). A slice's ring lies at its points' mean height, so
+the lowest and the highest kept slice (where they are the cloud's end slices) are laid once more at the
+cloud's lowest and highest point: the completed side spans the object's height, and its base ring is the
+foot the silhouette model stands on (``place_object`` does not drop a completed cloud onto its base).
 
 Measured by re-running ``place_object`` on stored inputs (grounding error mean, cm): realistic seed 0
 (83 placements) 1.068 -> 0.973, the cyan bottle 1.49 -> 0.56, the spray can 1.01 -> 0.58, the red mug
 1.65 -> 1.38; nothing is added to any box, tray, L-bracket or the traffic cone (its square base). Held-out
-seed 1: 1.236 -> 1.150. Hard seed 0: 2.158 -> 2.137.
+seed 1: 1.236 -> 1.150. Hard seed 0: 2.158 -> 2.137. With the end rings and the undropped hull (and
+``fit_pivot: mass``, which changes no round object): seed 0 0.946 -> 0.890 (the bowl 1.61 -> 0.74),
+seed 1 1.128 -> 1.062, hard 2.097 -> 2.078.
 
 Frames: world metres, in the object view (before the grasp), z up.
 """
@@ -147,14 +152,22 @@ def revolution_rings(P: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, dept
         k = np.ones((2 * mask_grow_px + 1, 2 * mask_grow_px + 1), np.uint8)
         mask = cv2.dilate(mask.astype(np.uint8), k) > 0
     near, T_cam_world = _nearest_depth(depth), inv_T(np.asarray(T_world_cam, np.float64))
-    rings = []
-    for h, r in zip(rev.heights, rev.radii):
+    rings, kept = [], []
+    for i, (h, r) in enumerate(zip(rev.heights, rev.radii)):
         a = np.linspace(0.0, 2 * np.pi, max(12, int(np.ceil(2 * np.pi * r / spacing_m))), endpoint=False)
         R = np.c_[rev.axis_xy[0] + r * np.cos(a), rev.axis_xy[1] + r * np.sin(a), np.full(len(a), h)]
         checked, bad = _contradicted(R, K, T_cam_world, near, mask, free_space_m)
         if bad <= max_contradicted * checked:
             rings.append(R)
+            kept.append(i)
     # Round or not is the object's property: most slices must agree (a box's base ring may pass alone).
     if 2 * len(rings) < len(rev.radii):
         return none, rev
+    # A slice's ring lies at its points' mean height: the end slices' rings are laid again at the cloud's
+    # lowest and highest points, so that the completed side spans the object's whole height.
+    first, last = rings[0], rings[-1]
+    if kept[0] == 0:
+        rings.append(np.c_[first[:, :2], np.full(len(first), P[:, 2].min())])
+    if kept[-1] == len(rev.radii) - 1:
+        rings.append(np.c_[last[:, :2], np.full(len(last), P[:, 2].max())])
     return np.concatenate(rings), rev

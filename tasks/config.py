@@ -343,6 +343,19 @@ class PlaceObjectConfig(Section):
     depth's scale error grows with the distance; the fit, where the base of the object is hidden or the
     mask is off), so a gross error of one moves the answer by this much at most. 0: the first alone (the
     version 7 placement)."""
+    fit_pivot: Literal["rect_centre", "mass"] = "mass"
+    """The point the silhouette fit turns the drawn object about, which is then the point of the real object
+    set where the drawn one's is. The editor draws the object turned (85 degrees from the held turn at the
+    seed-0 median); for an object whose mass lies off its rectangle's centre (an L-bracket: 2.3 cm) a turn
+    about the rectangle's centre moves its centroid by up to 1.4 times that. ``mass``: the volume centroid of
+    the hull ``silhouette_model: hull`` draws, where it lies more than ``fit_pivot_min_offset_m`` from the
+    rectangle's centre (else that centre). Grounding error mean: realistic seed 0 0.973 -> 0.946 cm (the
+    L-bracket 3.21 -> 2.65), seed 1 1.150 -> 1.128, hard 2.137 -> 2.097. ``rect_centre``: the version 12
+    placement."""
+    fit_pivot_min_offset_m: float = Field(0.012, ge=0)
+    """The hull's volume centroid is biased like the cloud, towards the object camera (seed 0: up to 0.84
+    cm from the rectangle's centre for boxes and round objects, 0.77-1.05 for the traffic cone, whose back
+    the cloud lacks), so it is used only beyond this offset (the L-bracket: 1.55-1.73 cm)."""
     silhouette_search_m: float = Field(0.08, gt=0, le=0.3)
     """Half-width of the in-plane square searched by the silhouette fit, metres."""
     min_silhouette_iou: float = Field(0.25, ge=0, le=1)

@@ -6,7 +6,8 @@ object frame is ``T_world_obj_grip``: origin at the centroid of ``P_obj_grip``, 
 ``T_world_ee @ inv(T_world_ee_grasp)``, i.e. the object frame was world-aligned in the object view.
 
 With ``complete: revolve`` (default) a round object's cloud first gets the unseen half of its side wall
-(tasks/complete_shape.py): ``P_obj_grip`` is then the moved observation followed by those points.
+(tasks/complete_shape.py): ``P_obj_grip`` is then the moved observation followed by those points, and
+the silhouette model is their plain hull (not dropped onto the base: the completion holds the base).
 
 The goal keeps the gripper's orientation (the prompt asks the editor for the same orientation; the
 flow then needs no re-grasp), levelled (``level``: the object's up axis as held, tilted by the arm's
@@ -31,8 +32,10 @@ With ``refine: silhouette`` the object is slid over the plane until its projecte
 goal mask best (tasks/silhouette.py); the outline is that of the convex hull of the object's cloud and
 its base (``silhouette_model: hull``) or of its box (``box``). The fit also finds the size and turn the
 editor drew the object at (``drawn_scale``, ``drawn_yaw_rad``; never applied to the real object).
-``refine: visible+silhouette`` (default) runs that fit from the visible alignment's answer. The two
-estimates have different errors: across the camera's line of sight the mask is sharp, while along it
+``refine: visible+silhouette`` (default) runs that fit from the visible alignment's answer. The fit turns
+the drawn object about ``fit_pivot``: the rectangle's centre, or for an object whose mass lies well off it
+(an L-bracket) its hull's volume centroid, so that the real object's centroid goes where the drawn one's
+is. The two estimates have different errors: across the camera's line of sight the mask is sharp, while along it
 the silhouette knows the distance only from the object's apparent size and image height (confounded by
 the editor's size error) and the aligned depth is better. So the fit's shift is applied with one weight
 across the line of sight and another along it (``silhouette_weight_across`` 0.75,
@@ -59,7 +62,8 @@ from tasks.robot import T_world_ee_from_joints, load_robot
 from tasks.silhouette import SilhouetteFit, box_outline, fit_silhouette, hull_outline, silhouette_iou
 from tasks.visible_fit import visible_shift
 
-__all__ = ["place_object", "grip_transform", "level_rotation", "anchor_in_plane", "principal_yaw"]
+__all__ = ["place_object", "grip_transform", "level_rotation", "anchor_in_plane", "principal_yaw", "mass_centre",
+           "fit_pivot"]
 
 
 def grip_transform(task: TaskInputs) -> tuple[np.ndarray, np.ndarray]:
@@ -100,6 +104,35 @@ def principal_yaw(P: np.ndarray, n: np.ndarray) -> float:
     ax = V[:, -1]
     a = float(np.arctan2(ax[1], ax[0]))
     return a - np.pi if a > np.pi / 2 else a + np.pi if a <= -np.pi / 2 else a
+
+
+def mass_centre(P: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """(3,) the volume centroid of the convex hull of ``P`` (N, 3) and of ``P`` dropped along the unit
+    normal ``n`` onto its lowest level (the solid ``hull_outline`` stands for)."""
+    import open3d as o3d
+
+    z = P @ n
+    Q = np.concatenate([P, P - (z - z.min())[:, None] * n])
+    pcd = o3d.geometry.PointCloud()
+    pcd.points = o3d.utility.Vector3dVector(Q)
+    mesh, _ = pcd.compute_convex_hull()
+    V, F = np.asarray(mesh.vertices), np.asarray(mesh.triangles)
+    o = V.mean(axis=0)
+    a, b, c = V[F[:, 0]] - o, V[F[:, 1]] - o, V[F[:, 2]] - o
+    vol = np.abs(np.einsum("ij,ij->i", a, np.cross(b, c))) / 6.0  # tetrahedra on the hull's faces
+    return o + (vol[:, None] * (a + b + c) / 4.0).sum(axis=0) / max(vol.sum(), 1e-15)
+
+
+def fit_pivot(P: np.ndarray, n: np.ndarray, cfg: PlaceObjectConfig) -> np.ndarray:
+    """In-plane point (3,) of the placed object ``P`` (N, 3) that the silhouette fit turns the drawn object
+    about (``fit_pivot``): its rectangle's centre, or its hull's volume centroid where that lies farther
+    than ``fit_pivot_min_offset_m`` from it."""
+    centre = anchor_in_plane(P, n, cfg.anchor)
+    if cfg.fit_pivot == "mass":
+        mass = anchor_in_plane(mass_centre(P, n)[None], n, "centroid")
+        if np.linalg.norm(mass - centre) > cfg.fit_pivot_min_offset_m:
+            return mass
+    return centre
 
 
 def _along(v: np.ndarray, ray: np.ndarray, n: np.ndarray) -> tuple[float, np.ndarray | None]:
@@ -198,7 +231,11 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         P_goal = P_goal + v_shift
 
     def outline(P: np.ndarray) -> np.ndarray:
-        return hull_outline(P, n, 0.5 * clouds.voxel_m) if cfg.silhouette_model == "hull" else box_outline(P, n)
+        if cfg.silhouette_model == "box":
+            return box_outline(P, n)
+        # A completed round cloud has its far side and its base already: dropping it would widen a bowl's
+        # base to its rim.
+        return hull_outline(P, n, 0.5 * clouds.voxel_m, drop=not len(P_added))
 
     # The mask the goal cloud was lifted from (segment's, less the scene surface the depth showed unchanged).
     goal_mask = clouds.goal_mask
@@ -207,7 +244,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     has_mask = goal_mask is not None and goal_mask.any()
     drawn_scale = drawn_yaw = disagree = float("nan")
     if cfg.refine in ("silhouette", "visible+silhouette") and has_mask:
-        base = anchor_in_plane(P_goal, n, cfg.anchor) + fp.height_m * n
+        base = fit_pivot(P_goal, n, cfg) + fp.height_m * n
         fit = fit_silhouette(outline(P_goal), base, n, goal_mask, task.K, view.T_world_cam,
                              view.depth, search_m=cfg.silhouette_search_m, scales=cfg.silhouette_scales,
                              yaws_deg=cfg.silhouette_yaws_deg)

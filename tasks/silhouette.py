@@ -90,19 +90,20 @@ def box_outline(P: np.ndarray, n: np.ndarray) -> np.ndarray:
     return np.array([c + h * n for c in corners for h in (z.min(), z.max())])
 
 
-def hull_outline(P: np.ndarray, n: np.ndarray, inflate_m: float = 0.0) -> np.ndarray:
+def hull_outline(P: np.ndarray, n: np.ndarray, inflate_m: float = 0.0, drop: bool = True) -> np.ndarray:
     """(M, 3) vertices of the convex hull of ``P`` (N, 3) and of ``P`` dropped along the unit normal ``n``
     onto its lowest level, each pushed ``inflate_m`` away from the hull's centre: a closer stand-in for the
     object's silhouette than ``box_outline`` (a cylinder's is a cylinder's, not its bounding box's).
 
     The object camera saw the object's top whole and one side: dropping the cloud onto the base the
     object stands on completes the far side for any prism-like object. Voxel-downsampled points lie up to
-    half a voxel inside the surface, hence ``inflate_m``. A degenerate cloud (flat or collinear) falls
-    back to ``box_outline``."""
+    half a voxel inside the surface, hence ``inflate_m``. ``drop=False``: the hull of ``P`` alone, for a
+    cloud that already holds its far side and its base (a completed round object: dropped, a bowl's rim
+    would widen its base). A degenerate cloud (flat or collinear) falls back to ``box_outline``."""
     import open3d as o3d
 
     z = P @ n
-    X = np.concatenate([P, P - (z - z.min())[:, None] * n])
+    X = np.concatenate([P, P - (z - z.min())[:, None] * n]) if drop else np.asarray(P)
     try:
         pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(X, np.float64)))
         mesh, _ = pcd.compute_convex_hull()

@@ -85,7 +85,9 @@ def test_a_round_object_seen_from_one_side_is_completed_about_its_true_axis():
     np.testing.assert_allclose(rev.axis_xy, [0, 0], atol=0.0015)
     assert np.median(rev.radii) == pytest.approx(0.035, abs=0.0015)
     assert rev.residual_ratio < 0.02 and 120 <= rev.span_deg <= 180  # a level view: about half a turn
-    assert len(np.unique(rings[:, 2])) == len(rev.radii)  # every slice completed
+    # Every slice completed, and the end slices' rings laid again at the cloud's lowest and highest points.
+    assert len(np.unique(rings[:, 2])) == len(rev.radii) + 2
+    assert rings[:, 2].min() == P[:, 2].min() and rings[:, 2].max() == P[:, 2].max()
     c, sides = rect(np.concatenate([P, rings]))
     assert np.linalg.norm(c) < 0.002
     np.testing.assert_allclose(sides, [0.07, 0.07], atol=0.003)
@@ -157,3 +159,38 @@ def test_place_object_sets_a_round_object_over_the_footprint_by_its_completed_ax
         np.testing.assert_allclose(out.P_obj_grip[:n_obs], transform_points(T_move, clouds.P_obj), atol=1e-9)
     assert errors["revolve"] < 0.002 < 0.005 < errors["none"]
     assert out.n_completed == 0  # the last run: complete "none"
+
+
+BOWL = [(0.0, 0.0, 0.03 + 0.01 * i, 0.015 * i, 0.015 * (i + 1)) for i in range(4)]  # 6 cm base, 12 cm rim
+
+
+def test_a_completed_bowl_keeps_its_narrow_base_in_the_silhouette_model():
+    """A round object wider at the top: its completed cloud already holds its far side and its base, so
+    the silhouette model is its plain hull. Dropped onto the base like a prism's, the rim would widen the
+    base and the outline would miss the scene camera's view of it."""
+    from tasks.silhouette import hull_outline, silhouette_iou
+
+    depth, mask = render(CAM_LEVEL, cylinders=BOWL)
+    P = lift(depth, mask, CAM_LEVEL)
+    rings, _ = revolution_rings(P, K, CAM_LEVEL, depth, mask, spacing_m=0.0025)
+    assert len(rings) and rings[:, 2].min() == P[:, 2].min()
+    Q, n = np.concatenate([P, rings]), np.array([0, 0, 1.0])
+    scene = look_at([0.1, -0.8, 0.5], [0.0, 0.0, 0.03])
+    _, goal = render(scene, cylinders=BOWL)
+    no_depth = np.zeros(goal.shape, np.float32)
+    iou = {drop: silhouette_iou(hull_outline(Q, n, drop=drop), goal, K, scene, no_depth) for drop in (True, False)}
+    assert iou[False] > 0.82 and iou[True] < iou[False] - 0.08, iou
+
+
+def test_place_object_drops_only_an_uncompleted_cloud_onto_its_base(monkeypatch):
+    import tasks.place_object as po
+
+    task, clouds, fp, masks = _round_object_task()
+    masks = dataclasses.replace(masks, goal_mask=np.pad(np.ones((40, 40), bool), ((200, 240), (300, 300))))
+    drops = []
+    real = po.hull_outline
+    monkeypatch.setattr(po, "hull_outline", lambda *a, drop=True, **k: drops.append(drop) or real(*a, drop=drop, **k))
+    for complete in ("revolve", "none"):
+        drops.clear()
+        out = place_object(fp, clouds, task, masks, PlaceObjectConfig(refine="silhouette", complete=complete))
+        assert drops and set(drops) == {complete == "none"} and (out.n_completed > 0) == (complete == "revolve")
