@@ -21,7 +21,7 @@ __all__ = ["DEFAULT", "STAGE_ORDER"]
 
 DEFAULT = register_pipeline(Pipeline("default", (
     Stage("load_task", load_task, inputs=(SOURCE,), config=("load_task",), version="1"),
-    Stage("foresight", foresight, inputs=("load_task",), config=("foresight",), version="1"),
+    Stage("foresight", foresight, inputs=("load_task",), config=("foresight",), version="2"),
     Stage("register_goal", register_goal, inputs=("foresight", "load_task"), config=("register_goal",), version="2"),
     Stage("segment", segment, inputs=("register_goal", "load_task"), config=("segment",), version="11"),
     Stage("estimate_depth", estimate_depth, inputs=("register_goal", "foresight", "load_task"),

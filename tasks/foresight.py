@@ -39,6 +39,8 @@ def build_prompt(task: TaskInputs, cfg: ForesightConfig) -> str:
     """Fill the prompt template (paper section IV-A) from the instruction."""
     # "place the red mug on the top shelf" -> tail "on the top shelf"
     tail = re.sub(rf"^.*?\b{re.escape(task.object_name)}\b", "", task.instruction, count=1, flags=re.I).strip()
+    # The template goes on after the tail: a question's or a sentence's end mark would end it there.
+    tail = tail.rstrip("?!. ")
     return cfg.prompt_template.format(object=task.object_name, instruction=task.instruction,
                                       instruction_tail=tail or task.instruction)
 

@@ -7,7 +7,7 @@ import pytest
 
 from tasks.config import EstimateDepthConfig, ForesightConfig
 from tasks.estimate_depth import DepthEstimationFailed, choose_depth_backend
-from tasks.foresight import ForesightFailed, choose_backend, foresight
+from tasks.foresight import ForesightFailed, build_prompt, choose_backend, foresight
 from tests.tasks.synth import tiny_task
 
 
@@ -30,3 +30,11 @@ def test_goal_depth_in_the_task_selects_the_file_depth_backend_unless_the_config
     assert choose_depth_backend(task, EstimateDepthConfig(backend="sim")) == "sim"
     with pytest.raises(DepthEstimationFailed, match="no goal_depth"):
         choose_depth_backend(tiny_task(), EstimateDepthConfig())
+
+
+@pytest.mark.parametrize("instruction", ["Could you put the red mug on the top shelf?",
+                                         "place the red mug on the top shelf.", "Put the Red Mug on the top shelf!"])
+def test_the_prompt_carries_the_instructions_place_without_its_end_mark(instruction):
+    task = dataclasses.replace(tiny_task(), instruction=instruction, object_name="red mug")
+    prompt = build_prompt(task, ForesightConfig())
+    assert "from the first image on the top shelf in the second image," in prompt, prompt
