@@ -222,7 +222,7 @@ class ContactFootprint:
 class Placement:
     """``place_object``: the real object geometry in the gripper and set on the footprint."""
 
-    SCHEMA = "9"
+    SCHEMA = "10"
 
     T_world_ee: np.ndarray
     """(4, 4) float64 current end-effector pose from the AM pose, joints and forward kinematics."""
@@ -275,6 +275,9 @@ class Placement:
     n_completed: int = 0
     """How many of the last points of ``P_obj_grip`` (and ``P_obj_goal``) the shape completion added, not
     observed (place_object ``complete``); 0: none."""
+    visible_surface: str = ""
+    """What the visible alignment drew of the object (place_object ``visible_model``): ``box``, or
+    ``hull`` for an object that is not box-like; empty: the alignment did not run."""
 
     def previews(self) -> dict[str, np.ndarray]:
         """The footprint (green), the held object (red) and the placed one (orange); added points in purple."""

@@ -311,6 +311,19 @@ class PlaceObjectConfig(Section):
     turns of an outline symmetric under a half turn. Grounding error against +-10 degrees: realistic seed
     0 1.147 -> 1.068 cm, held-out seed 1 1.314 -> 1.236, hard 2.163 -> 2.158; +-180 degrees (for
     asymmetric outlines) measured worse on seed 0 (1.078)."""
+    visible_model: Literal["box", "hull", "auto"] = "auto"
+    """The surface the visible alignment (and its refit) draws: the object's bounding box
+    (``box_surface``), the convex hull ``silhouette_model: hull`` projects (``hull_surface``), or
+    ``auto``: the hull where the object is not box-like (its hull fills at most ``visible_hull_max_fill``
+    of its box), else the box. An L-bracket's box is a solid block whose visible faces lie centimetres
+    from the bracket's. Grounding error mean against ``box`` (the version 13 placement), re-run on stored
+    inputs: realistic seed 0 0.890 -> 0.825 cm (the L-bracket 2.65 -> 1.76, the cyan bottle 0.63 -> 0.45),
+    seed 1 1.062 -> 1.054, hard 2.078 -> 2.010. ``hull`` for every object: 0.841, 1.079, 2.019 (a box's
+    hull, rounded by the noise at its edges, draws it worse than its box)."""
+    visible_hull_max_fill: float = Field(0.8, gt=0, le=1)
+    """Volume of the (uninflated) hull over that of the box above which ``auto`` takes the object for a
+    box. A cylinder's is pi/4 = 0.785; on the seed-0 and seed-1 benchmarks the round objects, the cone, the
+    L-bracket and the bowl measure 0.30-0.78, the boxes 0.80-0.98 (the toy car 0.65-0.82)."""
     visible_refit: bool = True
     """``visible+silhouette``: redo the visible alignment along the line of sight with the box at the size
     and turn the silhouette fit found (False: the version 6 placement)."""

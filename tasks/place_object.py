@@ -32,7 +32,8 @@ With ``refine: silhouette`` the object is slid over the plane until its projecte
 goal mask best (tasks/silhouette.py); the outline is that of the convex hull of the object's cloud and
 its base (``silhouette_model: hull``) or of its box (``box``). The fit also finds the size and turn the
 editor drew the object at (``drawn_scale``, ``drawn_yaw_rad``; never applied to the real object).
-``refine: visible+silhouette`` (default) runs that fit from the visible alignment's answer. The fit turns
+``refine: visible+silhouette`` (default) runs that fit from the visible alignment's answer. The visible
+alignment draws the object's box, or its hull where the object is not box-like (``visible_model``). The fit turns
 the drawn object about ``fit_pivot``: the rectangle's centre, or for an object whose mass lies well off it
 (an L-bracket) its hull's volume centroid, so that the real object's centroid goes where the drawn one's
 is. The two estimates have different errors: across the camera's line of sight the mask is sharp, while along it
@@ -60,7 +61,7 @@ from tasks.complete_shape import revolution_rings
 from tasks.config import PlaceObjectConfig
 from tasks.robot import T_world_ee_from_joints, load_robot
 from tasks.silhouette import SilhouetteFit, box_outline, fit_silhouette, hull_outline, silhouette_iou
-from tasks.visible_fit import visible_shift
+from tasks.visible_fit import hull_surface, visible_shift
 
 __all__ = ["place_object", "grip_transform", "level_rotation", "anchor_in_plane", "principal_yaw", "mass_centre",
            "fit_pivot"]
@@ -106,21 +107,23 @@ def principal_yaw(P: np.ndarray, n: np.ndarray) -> float:
     return a - np.pi if a > np.pi / 2 else a + np.pi if a <= -np.pi / 2 else a
 
 
-def mass_centre(P: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """(3,) the volume centroid of the convex hull of ``P`` (N, 3) and of ``P`` dropped along the unit
-    normal ``n`` onto its lowest level (the solid ``hull_outline`` stands for)."""
+def _hull_volume(Q: np.ndarray) -> tuple[float, np.ndarray]:
+    """Volume and volume centroid (3,) of the convex hull of ``Q`` (N, 3)."""
     import open3d as o3d
 
-    z = P @ n
-    Q = np.concatenate([P, P - (z - z.min())[:, None] * n])
-    pcd = o3d.geometry.PointCloud()
-    pcd.points = o3d.utility.Vector3dVector(Q)
-    mesh, _ = pcd.compute_convex_hull()
+    mesh, _ = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(Q, np.float64))).compute_convex_hull()
     V, F = np.asarray(mesh.vertices), np.asarray(mesh.triangles)
     o = V.mean(axis=0)
     a, b, c = V[F[:, 0]] - o, V[F[:, 1]] - o, V[F[:, 2]] - o
     vol = np.abs(np.einsum("ij,ij->i", a, np.cross(b, c))) / 6.0  # tetrahedra on the hull's faces
-    return o + (vol[:, None] * (a + b + c) / 4.0).sum(axis=0) / max(vol.sum(), 1e-15)
+    return float(vol.sum()), o + (vol[:, None] * (a + b + c) / 4.0).sum(axis=0) / max(vol.sum(), 1e-15)
+
+
+def mass_centre(P: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """(3,) the volume centroid of the convex hull of ``P`` (N, 3) and of ``P`` dropped along the unit
+    normal ``n`` onto its lowest level (the solid ``hull_outline`` stands for)."""
+    z = P @ n
+    return _hull_volume(np.concatenate([P, P - (z - z.min())[:, None] * n]))[1]
 
 
 def fit_pivot(P: np.ndarray, n: np.ndarray, cfg: PlaceObjectConfig) -> np.ndarray:
@@ -157,7 +160,7 @@ def _weighted_along_and_across(shift: np.ndarray, ray: np.ndarray, n: np.ndarray
 
 def _refit_along(shift: np.ndarray, fit: SilhouetteFit, base: np.ndarray, corners: np.ndarray, n: np.ndarray,
                  ray: np.ndarray, P_gen: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
-                 scene_depth: np.ndarray) -> np.ndarray:
+                 scene_depth: np.ndarray, surface: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """(3,) in-plane ``shift`` with its component along the camera ray's projection replaced by where the
     visible surface of the object's box ``corners`` (8, 3), drawn as the silhouette ``fit`` found it (scaled
     and turned about ``base``, at ``base + fit.shift``), has its centroid on ``P_gen``'s (M, 3) as the scene
@@ -168,9 +171,19 @@ def _refit_along(shift: np.ndarray, fit: SilhouetteFit, base: np.ndarray, corner
     size's faces to them puts the object too far along the line of sight."""
     R = rotation_about_axis(n, fit.yaw_rad)
     drawn = base + fit.shift + fit.scale * (corners - base) @ R.T
-    v = visible_shift(drawn, n, P_gen, K, T_world_cam, scene_depth)
+    if surface is not None:
+        surface = (base + fit.shift + fit.scale * (surface[0] - base) @ R.T, surface[1] @ R.T)
+    v = visible_shift(drawn, n, P_gen, K, T_world_cam, scene_depth, surface=surface)
     a, r = _along(shift, ray, n)
     return shift if r is None else shift - a * r + ((fit.shift + v) @ r) * r
+
+
+def _fill(V: np.ndarray, corners: np.ndarray, n: np.ndarray) -> float:
+    """Volume of the convex hull of ``V`` (M, 3) over that of the box ``corners`` (8, 3): 1 for a box,
+    pi/4 for an upright cylinder, about half for an L-bracket."""
+    lo = corners[0::2]
+    box = np.linalg.norm(lo[1] - lo[0]) * np.linalg.norm(lo[3] - lo[0]) * float((corners[1] - corners[0]) @ n)
+    return _hull_volume(V)[0] / max(box, 1e-12)
 
 
 def _huber_along(shift: np.ndarray, fit_shift: np.ndarray, ray: np.ndarray, n: np.ndarray, delta_m: float
@@ -224,11 +237,6 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     view = task.scene_view
     # The visible alignment compares centroids: the cloud without the blurred outline (lift_clouds).
     P_vis = clouds.P_obj_gen if clouds.P_obj_gen_core is None else clouds.P_obj_gen_core
-    if cfg.refine in ("visible", "visible+silhouette") and len(P_vis) >= 3:
-        v_shift = visible_shift(box_outline(P_goal, n), n, P_vis, task.K, view.T_world_cam, view.depth)
-        T_world_obj_goal = T_world_obj_goal.copy()
-        T_world_obj_goal[:3, 3] += v_shift
-        P_goal = P_goal + v_shift
 
     def outline(P: np.ndarray) -> np.ndarray:
         if cfg.silhouette_model == "box":
@@ -236,6 +244,23 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         # A completed round cloud has its far side and its base already: dropping it would widen a bowl's
         # base to its rim.
         return hull_outline(P, n, 0.5 * clouds.voxel_m, drop=not len(P_added))
+
+    def surface(P: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        if cfg.visible_model == "box":
+            return None
+        if cfg.visible_model == "auto" and _fill(hull_outline(P, n, drop=not len(P_added)), box_outline(P, n),
+                                                 n) > cfg.visible_hull_max_fill:
+            return None
+        return hull_surface(outline(P), n)
+
+    drawn_surface = ""
+    if cfg.refine in ("visible", "visible+silhouette") and len(P_vis) >= 3:
+        S = surface(P_goal)
+        drawn_surface = "box" if S is None else "hull"
+        v_shift = visible_shift(box_outline(P_goal, n), n, P_vis, task.K, view.T_world_cam, view.depth, surface=S)
+        T_world_obj_goal = T_world_obj_goal.copy()
+        T_world_obj_goal[:3, 3] += v_shift
+        P_goal = P_goal + v_shift
 
     # The mask the goal cloud was lifted from (segment's, less the scene surface the depth showed unchanged).
     goal_mask = clouds.goal_mask
@@ -256,7 +281,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
                                                         cfg.silhouette_weight_across), True
             if cfg.refine == "visible+silhouette" and cfg.visible_refit and len(P_vis) >= 3:
                 shift = _refit_along(shift, fit, base, box_outline(P_goal, n), n, ray, P_vis, task.K,
-                                     view.T_world_cam, view.depth)
+                                     view.T_world_cam, view.depth, surface(P_goal))
             disagree = _along(fit.shift - shift, ray, n)[0]
             if cfg.silhouette_along_huber_m > 0:
                 shift = _huber_along(shift, fit.shift, ray, n, cfg.silhouette_along_huber_m)
@@ -273,4 +298,4 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
                      silhouette_iou=float(iou), silhouette_iou_start=float(iou0), silhouette_applied=applied,
                      visible_shift=v_shift, support_normal=n, support_height_m=float(fp.height_m),
                      drawn_scale=float(drawn_scale), drawn_yaw_rad=float(drawn_yaw),
-                     along_disagreement_m=float(disagree), n_completed=len(P_added))
+                     along_disagreement_m=float(disagree), n_completed=len(P_added), visible_surface=drawn_surface)

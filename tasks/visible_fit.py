@@ -9,6 +9,10 @@ see are kept: faces turned towards the camera, not hidden behind nearer scene su
 depth). The in-plane offset between the centroid of those samples and the centroid of ``P_obj_gen`` is
 the shift that makes the two views agree.
 
+An object that is not box-like (an L-bracket, a cone, a bowl, a bottle) is drawn by the convex hull of
+its cloud instead (``hull_surface``; ``place_object``'s ``visible_model``): the visible faces of its box
+can lie centimetres from its own.
+
 Known bias (measured on the seed-0 benchmark, not yet corrected): the box samples are uniform per
 surface area, ``P_obj_gen`` is not (a voxel grid keeps more points per area on faces oblique to it, and
 the outlier filters thin the edges).
@@ -27,7 +31,7 @@ import numpy as np
 
 from artifacts.geometry import depth_at_points, plane_basis
 
-__all__ = ["box_surface", "visible_samples", "visible_shift"]
+__all__ = ["box_surface", "hull_surface", "visible_samples", "visible_shift"]
 
 
 def box_surface(corners: np.ndarray, n: np.ndarray, step_m: float = 0.005) -> tuple[np.ndarray, np.ndarray]:
@@ -60,6 +64,34 @@ def box_surface(corners: np.ndarray, n: np.ndarray, step_m: float = 0.005) -> tu
     return np.concatenate(P), np.concatenate(N)
 
 
+def hull_surface(V: np.ndarray, n: np.ndarray, step_m: float = 0.005) -> tuple[np.ndarray, np.ndarray]:
+    """Samples (S, 3) on the faces of the convex hull of ``V`` (M, 3) (``hull_outline``'s vertices), one per
+    ``step_m``^2 of area, and their outward normals (S, 3). Faces turned down along the unit normal ``n``
+    (the base, resting on the support) are left out. Deterministic: the samples are spread over the
+    faces by cumulative area and within a face by a low-discrepancy (R2) sequence, so that the density
+    is the same on a hull's many small faces as on its large ones."""
+    import open3d as o3d
+
+    mesh, _ = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(V, np.float64))).compute_convex_hull()
+    Vh = np.asarray(mesh.vertices)
+    T = Vh[np.asarray(mesh.triangles)]  # (F, 3, 3)
+    N = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+    N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-15)
+    N = np.where(np.einsum("ij,ij->i", N, T.mean(axis=1) - V.mean(axis=0))[:, None] < 0, -N, N)
+    up = N @ n >= -0.9
+    T, N = T[up], N[up]
+    area = 0.5 * np.linalg.norm(np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]), axis=1)
+    S = max(int(area.sum() / step_m**2), len(T))
+    m = np.arange(S)
+    face = np.minimum(np.searchsorted(np.cumsum(area), (m + 0.5) / S * area.sum()), len(T) - 1)
+    g = 1.32471795724474602596  # the plastic number: R2 sequence
+    r1, r2 = (0.5 + m / g) % 1.0, (0.5 + m / g**2) % 1.0
+    flip = r1 + r2 > 1  # fold the unit square onto the triangle
+    r1, r2 = np.where(flip, 1 - r1, r1), np.where(flip, 1 - r2, r2)
+    A, B, C = T[face, 0], T[face, 1], T[face, 2]
+    return A + r1[:, None] * (B - A) + r2[:, None] * (C - A), N[face]
+
+
 def visible_samples(P: np.ndarray, N: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, scene_depth: np.ndarray,
                     occlusion_margin_m: float = 0.02) -> np.ndarray:
     """(S,) bool: samples ``P`` (S, 3, world) with normals ``N`` that the camera would see: facing it,
@@ -71,14 +103,15 @@ def visible_samples(P: np.ndarray, N: np.ndarray, K: np.ndarray, T_world_cam: np
 
 
 def visible_shift(corners: np.ndarray, n: np.ndarray, P_gen: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
-                  scene_depth: np.ndarray, iterations: int = 2) -> np.ndarray:
+                  scene_depth: np.ndarray, iterations: int = 2,
+                  surface: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """(3,) in-plane shift (world metres, orthogonal to ``n``) that puts the centroid of the camera-visible
     surface of the box ``corners`` (8, 3) on the centroid of ``P_gen`` (M, 3); zeros when no part of the
     box would be visible. Visibility changes a little as the box moves, so it is recomputed
     ``iterations`` times."""
     B = plane_basis(n)
     shift = np.zeros(3)
-    P0, N = box_surface(corners, n)
+    P0, N = box_surface(corners, n) if surface is None else surface
     c_gen = P_gen.mean(axis=0)
     for _ in range(iterations):
         P = P0 + shift

@@ -194,3 +194,28 @@ def test_place_object_drops_only_an_uncompleted_cloud_onto_its_base(monkeypatch)
         drops.clear()
         out = place_object(fp, clouds, task, masks, PlaceObjectConfig(refine="silhouette", complete=complete))
         assert drops and set(drops) == {complete == "none"} and (out.n_completed > 0) == (complete == "revolve")
+
+
+def test_place_object_draws_the_visible_surface_from_the_hull_of_what_is_not_a_box(monkeypatch):
+    """``visible_model: auto``: the completed cylinder fills about pi/4 of its box, so its hull is drawn;
+    a box fills all of its own."""
+    import tasks.place_object as po
+
+    task, clouds, fp, masks = _round_object_task()
+    calls = []
+    real = po.hull_surface
+    monkeypatch.setattr(po, "hull_surface", lambda *a, **k: calls.append(1) or real(*a, **k))
+    for model, used in (("auto", True), ("box", False), ("hull", True)):
+        calls.clear()
+        out = place_object(fp, clouds, task, masks, PlaceObjectConfig(refine="visible", visible_model=model))
+        assert bool(calls) == used and out.visible_surface == ("hull" if used else "box"), model
+    from tasks.silhouette import box_outline, hull_outline
+
+    n = np.array([0, 0, 1.0])
+    depth, mask = render(CAM, boxes=[(-0.04, 0.04, -0.03, 0.03, 0.0, 0.12)])
+    P = lift(depth, mask, CAM)
+    assert po._fill(hull_outline(P, n), box_outline(P, n), n) > 0.95
+    depth, mask = render(CAM_LEVEL, cylinders=[CYLINDER])
+    P = lift(depth, mask, CAM_LEVEL)
+    Q = np.concatenate([P, revolution_rings(P, K, CAM_LEVEL, depth, mask)[0]])
+    assert abs(po._fill(hull_outline(Q, n, drop=False), box_outline(Q, n), n) - np.pi / 4) < 0.02

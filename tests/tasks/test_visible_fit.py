@@ -60,3 +60,49 @@ def test_part_hidden_behind_a_nearer_surface_is_left_out():
     start = true + np.array([0.03, -0.04, 0.0])
     shift = visible_shift(start, N_UP, P_gen, K, T_world_cam, depth)
     np.testing.assert_allclose((start + shift)[:, :2].mean(axis=0), [0.3, 0.2], atol=0.002)  # 4.7 mm off if all counted
+
+
+def test_hull_surface_samples_a_boxs_top_and_sides_evenly_and_not_its_base():
+    from tasks.visible_fit import hull_surface
+
+    corners = _box((0.0, 0.0), size=(0.1, 0.06, 0.04), z0=0.0, yaw=0.0)
+    P, N = hull_surface(corners, N_UP, step_m=0.004)
+    top, sides = 0.1 * 0.06, 2 * (0.1 + 0.06) * 0.04
+    assert abs(len(P) / ((top + sides) / 0.004**2) - 1) < 0.02
+    assert P[:, 2].min() > 1e-6  # nothing on the base
+    on_top = np.abs(P[:, 2] - 0.04) < 1e-9
+    assert abs(on_top.sum() / len(P) - top / (top + sides)) < 0.02  # the same density on every face
+    np.testing.assert_allclose(N[on_top], np.tile(N_UP, (on_top.sum(), 1)), atol=1e-9)
+    # Every sample on the box's surface, its normal pointing out.
+    half = np.array([0.05, 0.03, 0.02])
+    q = np.abs(P - [0, 0, 0.02])
+    assert np.all(q <= half + 1e-9) and np.all(np.isclose(q, half, atol=1e-9).any(axis=1))
+    assert np.all(np.einsum("ij,ij->i", N, P - [0, 0, 0.02]) > 0)
+
+
+def test_an_l_brackets_visible_surface_is_drawn_from_its_hull_not_its_box():
+    """An L-bracket placed at its true pose, seen by a scene camera: the visible part of its bounding box
+    (a solid 12 x 5 x 8.6 cm block) has its centroid far from that of what the camera sees of the real
+    bracket, so aligning the two moves the bracket off; its hull's visible part is far closer. Four turns."""
+    from tasks.place_object import _fill
+    from tasks.silhouette import hull_outline
+    from tasks.visible_fit import hull_surface
+    from tests.tasks.test_complete_shape import CAM, lift, render
+    from tests.tasks.test_complete_shape import K as K_SIM
+    from tests.tasks.test_complete_shape import look_at as look_at_z
+    from tests.tasks.test_place_object import _l_bracket_boxes
+
+    scene = look_at_z([0.2, -0.7, 0.6], [0.0, 0.0, 0.03])
+    off = {"box": [], "hull": []}
+    for turn in (0.0, 90.0, 180.0, 270.0):
+        depth, mask = render(CAM, boxes=_l_bracket_boxes(turn))
+        P = lift(depth, mask, CAM)  # the object view's one-sided cloud
+        scene_depth, scene_mask = render(scene, boxes=_l_bracket_boxes(turn))
+        P_gen = lift(scene_depth, scene_mask, scene)
+        floor = np.zeros(scene_depth.shape, np.float32)  # nothing nearer hides the bracket
+        V, corners = hull_outline(P, N_UP), box_outline(P, N_UP)
+        assert 0.45 < _fill(V, corners, N_UP) < 0.65
+        off["box"].append(np.linalg.norm(visible_shift(corners, N_UP, P_gen, K_SIM, scene, floor)))
+        off["hull"].append(np.linalg.norm(visible_shift(corners, N_UP, P_gen, K_SIM, scene, floor,
+                                                        surface=hull_surface(V, N_UP))))
+    assert np.mean(off["hull"]) < 0.6 * np.mean(off["box"]) and max(off["hull"]) < 0.02, off
