@@ -63,11 +63,11 @@ place_object: {yaw: keep, anchor: rect_centre, refine: visible+silhouette, silho
   revolve_slice_m: 0.01, revolve_max_residual: 0.1, revolve_min_span_deg: 120.0, revolve_free_space_m: 0.01,
   revolve_max_contradicted: 0.1, fit_pivot: mass, fit_pivot_min_offset_m: 0.012, visible_model: auto,
   visible_hull_max_fill: 0.8,
-  silhouette_weight_across: 0.75, silhouette_weight_along: 0.0, silhouette_search_m: 0.08, min_silhouette_iou: 0.25,
+  silhouette_weight_across: 0.9, silhouette_weight_along: 0.0, silhouette_search_m: 0.08, min_silhouette_iou: 0.25,
   silhouette_scales: [0.8, 0.85, 0.9, 0.95, 1.0, 1.05, 1.1, 1.15, 1.2, 1.25],
   silhouette_yaws_deg: [-90.0, -80.0, -70.0, -60.0, -50.0, -40.0, -30.0, -20.0, -10.0, 0.0, 10.0, 20.0, 30.0, 40.0,
     50.0, 60.0, 70.0, 80.0, 90.0], visible_refit: true,
-  silhouette_along_huber_m: 0.015, level: true}
+  silhouette_along_huber_m: 0.025, level: true}
 seed_path: {planner: RRTConnect, state_space: xyz_yaw, try_straight_line: true, time_limit_s: 2.0,
   simplify_time_s: 0.1, seed: 0, clearance_m: 0.02, goal_clearance_m: 0.005, envelope: full,
   envelope_clearance_m: 0.03, envelope_spacing_m: 0.035, object_model: box, collision_voxel_m: 0.015,

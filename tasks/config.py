@@ -294,9 +294,12 @@ class PlaceObjectConfig(Section):
     silhouette_model: Literal["hull", "box"] = "hull"
     """The outline the silhouette fit projects: the convex hull of the object's cloud and its base
     (``tasks.silhouette.hull_outline``) or its bounding box (``box_outline``, the version 6 model)."""
-    silhouette_weight_across: float = Field(0.75, ge=0, le=1)
+    silhouette_weight_across: float = Field(0.9, ge=0, le=1)
     """Fraction of the silhouette fit's shift applied across the scene camera's line of sight (in the
-    support plane): there the goal mask is sharp (1: the silhouette alone)."""
+    support plane): there the goal mask is sharp (1: the silhouette alone). 0.75 up to version 14; with
+    the better outlines since (revolution, the mass pivot, the undropped hull) the fit earns more weight:
+    with ``silhouette_along_huber_m`` 0.025, grounding error mean realistic seed 0 0.825 -> 0.806 cm, seed
+    1 1.054 -> 1.011, hard 2.010 -> 1.833 (re-run on stored inputs; across 1.0: 0.803, 1.013, 1.833)."""
     silhouette_weight_along: float = Field(0.0, ge=0, le=1)
     """... and along it, where the silhouette knows the distance only from the object's apparent size and
     image height, confounded by the editor's size error. 0 trusts the aligned depth there; raise it
@@ -349,13 +352,14 @@ class PlaceObjectConfig(Section):
     pitches it back while it descends. The arm's start posture tilts the held object by up to 14 deg on
     the benchmark (median 3.8); set down with that tilt, a box's corner meets the support first and a tray
     wall or a shelf board above it comes closer. false: keep the gripped tilt (the version 8 placement)."""
-    silhouette_along_huber_m: float = Field(0.015, ge=0, le=0.2)
+    silhouette_along_huber_m: float = Field(0.025, ge=0, le=0.2)
     """> 0: the position along the line of sight is the Huber-robust mean of two estimates, the visible
     alignment's (after ``visible_refit``) and the silhouette fit's own: their average when they differ by
     up to twice this, else the first moved this far towards the second. The two fail apart (the aligned
     depth's scale error grows with the distance; the fit, where the base of the object is hidden or the
     mask is off), so a gross error of one moves the answer by this much at most. 0: the first alone (the
-    version 7 placement)."""
+    version 7 placement). 0.015 up to version 14 (with across 0.9: 0.025 -> seed 0 0.806, seed 1 1.011, hard
+    1.833; 0.035 -> 0.819, 1.009, 1.775)."""
     fit_pivot: Literal["rect_centre", "mass"] = "mass"
     """The point the silhouette fit turns the drawn object about, which is then the point of the real object
     set where the drawn one's is. The editor draws the object turned (85 degrees from the held turn at the

@@ -39,7 +39,7 @@ the drawn object about ``fit_pivot``: the rectangle's centre, or for an object w
 is. The two estimates have different errors: across the camera's line of sight the mask is sharp, while along it
 the silhouette knows the distance only from the object's apparent size and image height (confounded by
 the editor's size error) and the aligned depth is better. So the fit's shift is applied with one weight
-across the line of sight and another along it (``silhouette_weight_across`` 0.75,
+across the line of sight and another along it (``silhouette_weight_across`` 0.9,
 ``silhouette_weight_along`` 0 by default); on the seed-0 benchmark this measured better than either
 estimate alone or an isotropic blend. With ``visible_refit`` the position along the line of sight is
 then taken from the visible alignment redone with the box drawn at the fit's size and turn (the
