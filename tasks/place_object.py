@@ -33,13 +33,13 @@ goal mask best (tasks/silhouette.py); the outline is that of the convex hull of 
 its base (``silhouette_model: hull``) or of its box (``box``). The fit also finds the size and turn the
 editor drew the object at (``drawn_scale``, ``drawn_yaw_rad``; never applied to the real object).
 ``refine: visible+silhouette`` (default) runs that fit from the visible alignment's answer. The visible
-alignment draws the object's box, or its hull where the object is not box-like (``visible_model``). The fit turns
-the drawn object about ``fit_pivot``: the rectangle's centre, or for an object whose mass lies well off it
-(an L-bracket) its hull's volume centroid, so that the real object's centroid goes where the drawn one's
-is. The two estimates have different errors: across the camera's line of sight the mask is sharp, while along it
-the silhouette knows the distance only from the object's apparent size and image height (confounded by
-the editor's size error) and the aligned depth is better. So the fit's shift is applied with one weight
-across the line of sight and another along it (``silhouette_weight_across`` 0.9,
+alignment draws the object's box, or its hull where the object is not box-like (``visible_model``). The
+fit turns the drawn object about ``fit_pivot``: the rectangle's centre, or for an object whose mass lies
+well off it (an L-bracket) its hull's volume centroid, so that the real object's centroid goes where the
+drawn one's is. The two estimates have different errors: across the camera's line of sight the mask is
+sharp, while along it the silhouette knows the distance only from the object's apparent size and image
+height (confounded by the editor's size error) and the aligned depth is better. So the fit's shift is
+applied with one weight across the line of sight and another along it (``silhouette_weight_across`` 0.9,
 ``silhouette_weight_along`` 0 by default); on the seed-0 benchmark this measured better than either
 estimate alone or an isotropic blend. With ``visible_refit`` the position along the line of sight is
 then taken from the visible alignment redone with the box drawn at the fit's size and turn (the
@@ -253,7 +253,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
             return None
         return hull_surface(outline(P), n)
 
-    drawn_surface = ""
+    drawn_surface, S = "", None
     if cfg.refine in ("visible", "visible+silhouette") and len(P_vis) >= 3:
         S = surface(P_goal)
         drawn_surface = "box" if S is None else "hull"
@@ -261,6 +261,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         T_world_obj_goal = T_world_obj_goal.copy()
         T_world_obj_goal[:3, 3] += v_shift
         P_goal = P_goal + v_shift
+        S = None if S is None else (S[0] + v_shift, S[1])  # moved with the object, for the refit
 
     # The mask the goal cloud was lifted from (segment's, less the scene surface the depth showed unchanged).
     goal_mask = clouds.goal_mask
@@ -281,7 +282,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
                                                         cfg.silhouette_weight_across), True
             if cfg.refine == "visible+silhouette" and cfg.visible_refit and len(P_vis) >= 3:
                 shift = _refit_along(shift, fit, base, box_outline(P_goal, n), n, ray, P_vis, task.K,
-                                     view.T_world_cam, view.depth, surface(P_goal))
+                                     view.T_world_cam, view.depth, S)
             disagree = _along(fit.shift - shift, ray, n)[0]
             if cfg.silhouette_along_huber_m > 0:
                 shift = _huber_along(shift, fit.shift, ray, n, cfg.silhouette_along_huber_m)
