@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["rect_polygon", "tabletop_shape", "relative_shape", "make_region", "in_shape", "pose_in_region",
-           "sample_in_shape", "TABLETOP_SPOTS", "RELATIONS"]
+__all__ = ["rect_polygon", "tabletop_shape", "relative_shape", "make_region", "in_shape", "region_margin",
+           "pose_in_region", "sample_in_shape", "TABLETOP_SPOTS", "RELATIONS"]
 
 TABLETOP_SPOTS = ("centre", "left_third", "right_third", "front_half", "back_half",
                   "front_left", "front_right", "back_left", "back_right")
@@ -99,6 +99,22 @@ def in_shape(xy, shape: dict) -> bool:
     e = np.roll(P, -1, axis=0) - P
     cross = e[:, 0] * (p[1] - P[:, 1]) - e[:, 1] * (p[0] - P[:, 0])
     return bool(np.all(cross >= -1e-9))
+
+
+def region_margin(xy, region: dict) -> float:
+    """How far world point ``xy`` (2,) lies inside ``region``'s shape and support rectangle, metres: the
+    distance to the nearest of their edges, negative outside (for a polygon, outside by the largest
+    violated edge's distance). ``in_shape`` and the rectangle test hold exactly where it is >= 0."""
+    p, sh = np.asarray(xy, float), region["shape"]
+    if sh["type"] == "annulus":
+        r = float(np.linalg.norm(p - np.asarray(sh["center"], float)))
+        m = [r - sh["r_min"], sh["r_max"] - r]
+    else:
+        P = np.asarray(sh["xy"], float)
+        e = np.roll(P, -1, axis=0) - P
+        m = list((e[:, 0] * (p[1] - P[:, 1]) - e[:, 1] * (p[0] - P[:, 0])) / np.linalg.norm(e, axis=1))
+    x0, x1, y0, y1 = region["support_rect"]
+    return float(min(m + [p[0] - x0, x1 - p[0], p[1] - y0, y1 - p[1]]))
 
 
 def pose_in_region(T_world_obj: np.ndarray, region: dict, c_obj: np.ndarray, P_obj: np.ndarray) -> bool:
