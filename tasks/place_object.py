@@ -60,7 +60,15 @@ from artifacts.inputs import TaskInputs
 from tasks.complete_shape import revolution_rings
 from tasks.config import PlaceObjectConfig
 from tasks.robot import T_world_ee_from_joints, load_robot
-from tasks.silhouette import SilhouetteFit, box_outline, fit_silhouette, hull_outline, silhouette_iou
+from tasks.silhouette import (
+    SilhouetteFit,
+    box_outline,
+    convex_hull,
+    fit_silhouette,
+    hull_outline,
+    silhouette_iou,
+    with_base,
+)
 from tasks.visible_fit import hull_surface, visible_shift
 
 __all__ = ["place_object", "grip_transform", "level_rotation", "anchor_in_plane", "principal_yaw", "mass_centre",
@@ -109,10 +117,7 @@ def principal_yaw(P: np.ndarray, n: np.ndarray) -> float:
 
 def _hull_volume(Q: np.ndarray) -> tuple[float, np.ndarray]:
     """Volume and volume centroid (3,) of the convex hull of ``Q`` (N, 3)."""
-    import open3d as o3d
-
-    mesh, _ = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(Q, np.float64))).compute_convex_hull()
-    V, F = np.asarray(mesh.vertices), np.asarray(mesh.triangles)
+    V, F = convex_hull(Q)
     o = V.mean(axis=0)
     a, b, c = V[F[:, 0]] - o, V[F[:, 1]] - o, V[F[:, 2]] - o
     vol = np.abs(np.einsum("ij,ij->i", a, np.cross(b, c))) / 6.0  # tetrahedra on the hull's faces
@@ -122,8 +127,7 @@ def _hull_volume(Q: np.ndarray) -> tuple[float, np.ndarray]:
 def mass_centre(P: np.ndarray, n: np.ndarray) -> np.ndarray:
     """(3,) the volume centroid of the convex hull of ``P`` (N, 3) and of ``P`` dropped along the unit
     normal ``n`` onto its lowest level (the solid ``hull_outline`` stands for)."""
-    z = P @ n
-    return _hull_volume(np.concatenate([P, P - (z - z.min())[:, None] * n]))[1]
+    return _hull_volume(with_base(P, n))[1]
 
 
 def fit_pivot(P: np.ndarray, n: np.ndarray, cfg: PlaceObjectConfig) -> np.ndarray:
@@ -168,7 +172,8 @@ def _refit_along(shift: np.ndarray, fit: SilhouetteFit, base: np.ndarray, corner
 
     The first visible alignment used the real object's size, but the editor drew it up to 20 % larger or
     smaller: a smaller drawn object shows its visible faces nearer its base centre, so matching the real
-    size's faces to them puts the object too far along the line of sight."""
+    size's faces to them puts the object too far along the line of sight. ``surface`` (samples and normals,
+    as ``visible_shift`` takes them, at the object's placement) is drawn so instead of the box."""
     R = rotation_about_axis(n, fit.yaw_rad)
     drawn = base + fit.shift + fit.scale * (corners - base) @ R.T
     if surface is not None:
@@ -238,17 +243,18 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     # The visible alignment compares centroids: the cloud without the blurred outline (lift_clouds).
     P_vis = clouds.P_obj_gen if clouds.P_obj_gen_core is None else clouds.P_obj_gen_core
 
+    # A completed round cloud has its far side and its base already: dropping it would widen a bowl's base
+    # to its rim.
+    drop = not len(P_added)
+
     def outline(P: np.ndarray) -> np.ndarray:
-        if cfg.silhouette_model == "box":
-            return box_outline(P, n)
-        # A completed round cloud has its far side and its base already: dropping it would widen a bowl's
-        # base to its rim.
-        return hull_outline(P, n, 0.5 * clouds.voxel_m, drop=not len(P_added))
+        return box_outline(P, n) if cfg.silhouette_model == "box" else hull_outline(P, n, 0.5 * clouds.voxel_m, drop)
 
     def surface(P: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The hull's faces for ``visible_shift``, or None: draw the box."""
         if cfg.visible_model == "box":
             return None
-        if cfg.visible_model == "auto" and _fill(hull_outline(P, n, drop=not len(P_added)), box_outline(P, n),
+        if cfg.visible_model == "auto" and _fill(hull_outline(P, n, drop=drop), box_outline(P, n),
                                                  n) > cfg.visible_hull_max_fill:
             return None
         return hull_surface(outline(P), n)

@@ -21,7 +21,8 @@ import numpy as np
 
 from artifacts.geometry import inv_T, pixels_from_points, plane_basis, rotation_about_axis, transform_points
 
-__all__ = ["SilhouetteFit", "box_outline", "hull_outline", "fit_silhouette", "silhouette_iou"]
+__all__ = ["SilhouetteFit", "box_outline", "with_base", "convex_hull", "hull_outline", "fit_silhouette",
+           "silhouette_iou"]
 
 
 @dataclass(frozen=True)
@@ -90,6 +91,22 @@ def box_outline(P: np.ndarray, n: np.ndarray) -> np.ndarray:
     return np.array([c + h * n for c in corners for h in (z.min(), z.max())])
 
 
+def with_base(P: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """(2N, 3) ``P`` (N, 3) and ``P`` dropped along the unit normal ``n`` onto its lowest level: the solid
+    a prism-like object seen from one side and above stands for."""
+    z = P @ n
+    return np.concatenate([P, P - (z - z.min())[:, None] * n])
+
+
+def convex_hull(Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (M, 3) and triangles (F, 3) int of the convex hull of ``Q`` (N, 3); RuntimeError from
+    qhull for a flat or collinear set."""
+    import open3d as o3d
+
+    mesh, _ = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(Q, np.float64))).compute_convex_hull()
+    return np.asarray(mesh.vertices), np.asarray(mesh.triangles)
+
+
 def hull_outline(P: np.ndarray, n: np.ndarray, inflate_m: float = 0.0, drop: bool = True) -> np.ndarray:
     """(M, 3) vertices of the convex hull of ``P`` (N, 3) and of ``P`` dropped along the unit normal ``n``
     onto its lowest level, each pushed ``inflate_m`` away from the hull's centre: a closer stand-in for the
@@ -100,14 +117,8 @@ def hull_outline(P: np.ndarray, n: np.ndarray, inflate_m: float = 0.0, drop: boo
     half a voxel inside the surface, hence ``inflate_m``. ``drop=False``: the hull of ``P`` alone, for a
     cloud that already holds its far side and its base (a completed round object: dropped, a bowl's rim
     would widen its base). A degenerate cloud (flat or collinear) falls back to ``box_outline``."""
-    import open3d as o3d
-
-    z = P @ n
-    X = np.concatenate([P, P - (z - z.min())[:, None] * n]) if drop else np.asarray(P)
     try:
-        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(X, np.float64)))
-        mesh, _ = pcd.compute_convex_hull()
-        V = np.asarray(mesh.vertices)
+        V, _ = convex_hull(with_base(P, n) if drop else P)
     except RuntimeError:  # qhull refuses a flat or collinear set
         return box_outline(P, n)
     if len(V) < 4:

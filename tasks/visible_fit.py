@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from artifacts.geometry import depth_at_points, plane_basis
+from tasks.silhouette import convex_hull
 
 __all__ = ["box_surface", "hull_surface", "visible_samples", "visible_shift"]
 
@@ -70,11 +71,8 @@ def hull_surface(V: np.ndarray, n: np.ndarray, step_m: float = 0.005) -> tuple[n
     (the base, resting on the support) are left out. Deterministic: the samples are spread over the
     faces by cumulative area and within a face by a low-discrepancy (R2) sequence, so that the density
     is the same on a hull's many small faces as on its large ones."""
-    import open3d as o3d
-
-    mesh, _ = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(V, np.float64))).compute_convex_hull()
-    Vh = np.asarray(mesh.vertices)
-    T = Vh[np.asarray(mesh.triangles)]  # (F, 3, 3)
+    Vh, F = convex_hull(V)
+    T = Vh[F]  # (F, 3, 3)
     N = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
     N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-15)
     N = np.where(np.einsum("ij,ij->i", N, T.mean(axis=1) - V.mean(axis=0))[:, None] < 0, -N, N)
@@ -108,7 +106,8 @@ def visible_shift(corners: np.ndarray, n: np.ndarray, P_gen: np.ndarray, K: np.n
     """(3,) in-plane shift (world metres, orthogonal to ``n``) that puts the centroid of the camera-visible
     surface of the box ``corners`` (8, 3) on the centroid of ``P_gen`` (M, 3); zeros when no part of the
     box would be visible. Visibility changes a little as the box moves, so it is recomputed
-    ``iterations`` times."""
+    ``iterations`` times. ``surface``: samples and normals ((S, 3), (S, 3), e.g. ``hull_surface``) drawn
+    instead of the box's (``corners`` is then not used)."""
     B = plane_basis(n)
     shift = np.zeros(3)
     P0, N = box_surface(corners, n) if surface is None else surface
