@@ -248,7 +248,9 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     drop = not len(P_added)
 
     def outline(P: np.ndarray) -> np.ndarray:
-        return box_outline(P, n) if cfg.silhouette_model == "box" else hull_outline(P, n, 0.5 * clouds.voxel_m, drop)
+        if cfg.silhouette_model == "box":
+            return box_outline(P, n)
+        return hull_outline(P, n, 0.5 * clouds.voxel_m, drop=drop)
 
     def surface(P: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """The hull's faces for ``visible_shift``, or None: draw the box."""
