@@ -9,60 +9,15 @@ import pytest
 
 from artifacts.geometry import inv_T, make_T, rotation_about_axis, transform_points
 from artifacts.grounding import Clouds, ContactFootprint, Masks
+from tasks.bench.toy import look_at
 from tasks.complete_shape import fit_revolution, revolution_rings
 from tasks.config import PlaceObjectConfig
+from tasks.lift_clouds import lift_masked
 from tasks.place_object import grip_transform, place_object
-from tests.tasks.synth import tiny_task
+from tests.tasks.synth import K_BENCH, tiny_task
+from tests.tasks.synth import render_solids as render
 
-K = np.array([[600.0, 0, 320], [0, 600.0, 240], [0, 0, 1]])  # the benchmark's 640 x 480 at 55 degrees
-
-
-def look_at(eye, target) -> np.ndarray:
-    """(4, 4) T_world_cam of a camera (OpenCV axes) at ``eye`` looking at ``target``, world z up."""
-    z = np.subtract(target, eye, dtype=float)
-    z /= np.linalg.norm(z)
-    x = np.cross(z, [0, 0, 1.0])
-    x /= np.linalg.norm(x)
-    return make_T(np.stack([x, np.cross(z, x), z], axis=1), eye)
-
-
-def render(T_world_cam, cylinders=(), boxes=(), shape=(480, 640)):
-    """Ray-cast z-depth (H, W) float32 and object mask (H, W) of vertical ``cylinders`` (cx, cy, r, z0, z1)
-    and axis-aligned ``boxes`` (x0, x1, y0, y1, z0, z1) standing on the floor z = 0."""
-    u, v = np.meshgrid(np.arange(shape[1]), np.arange(shape[0]))
-    d = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones(u.shape)], -1) @ T_world_cam[:3, :3].T
-    e = T_world_cam[:3, 3]
-    with np.errstate(divide="ignore", invalid="ignore"):  # rays parallel to a face: inf, never the nearest
-        t_floor = np.where(d[..., 2] < 0, -e[2] / d[..., 2], np.inf)
-        t_obj = np.full(u.shape, np.inf)
-        for cx, cy, r, z0, z1 in cylinders:
-            ox, oy = e[0] - cx, e[1] - cy
-            a = d[..., 0] ** 2 + d[..., 1] ** 2
-            b = 2 * (ox * d[..., 0] + oy * d[..., 1])
-            disc = b * b - 4 * a * (ox * ox + oy * oy - r * r)
-            t_side = (-b - np.sqrt(np.maximum(disc, 0))) / (2 * a)
-            z_side = e[2] + t_side * d[..., 2]
-            t_side = np.where((disc >= 0) & (t_side > 0) & (z_side >= z0) & (z_side <= z1), t_side, np.inf)
-            t_top = (z1 - e[2]) / d[..., 2]
-            hx, hy = ox + t_top * d[..., 0], oy + t_top * d[..., 1]
-            t_top = np.where((t_top > 0) & (hx * hx + hy * hy <= r * r), t_top, np.inf)
-            t_obj = np.minimum(t_obj, np.minimum(t_side, t_top))
-        for box in boxes:
-            lo, hi = np.array(box[0::2]), np.array(box[1::2])
-            t1, t2 = (lo - e) / d, (hi - e) / d
-            t_near, t_far = np.minimum(t1, t2).max(axis=-1), np.maximum(t1, t2).min(axis=-1)
-            t_obj = np.minimum(t_obj, np.where((t_near <= t_far) & (t_near > 0), t_near, np.inf))
-    mask = t_obj < t_floor
-    depth = np.minimum(t_obj, t_floor)
-    return np.where(np.isfinite(depth), depth, 0).astype(np.float32), mask
-
-
-def lift(depth, mask, T_world_cam) -> np.ndarray:
-    """(N, 3) world points of the masked depth pixels."""
-    v, u = np.nonzero(mask & (depth > 0))
-    z = depth[v, u]
-    P_cam = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=1)
-    return transform_points(T_world_cam, P_cam)
+K = K_BENCH
 
 
 def rect(P):
@@ -78,7 +33,7 @@ CYLINDER = (0.0, 0.0, 0.035, 0.0, 0.14)  # a 7 cm bottle-like cylinder at the or
 
 def test_a_round_object_seen_from_one_side_is_completed_about_its_true_axis():
     depth, mask = render(CAM_LEVEL, cylinders=[CYLINDER])
-    P = lift(depth, mask, CAM_LEVEL)
+    P = lift_masked(depth, K, CAM_LEVEL, mask)
     c, sides = rect(P)
     assert np.linalg.norm(c) > 0.015 and sides[0] < 0.04  # the one-sided cloud: half as deep, off the axis
     rings, rev = revolution_rings(P, K, CAM_LEVEL, depth, mask, spacing_m=0.0025)
@@ -96,7 +51,7 @@ def test_a_round_object_seen_from_one_side_is_completed_about_its_true_axis():
 def test_a_box_is_not_taken_for_a_round_object():
     box = (-0.04, 0.04, -0.03, 0.03, 0.0, 0.12)
     depth, mask = render(CAM, boxes=[box])
-    P = lift(depth, mask, CAM)
+    P = lift_masked(depth, K, CAM, mask)
     rings, rev = revolution_rings(P, K, CAM, depth, mask)
     assert rings.shape == (0, 3)
     assert rev is not None and rev.residual_ratio > 0.05  # the corners miss the circle, but not by enough:
@@ -110,7 +65,7 @@ def test_a_ring_the_object_view_contradicts_is_left_out():
     plate = (-0.08, 0.08, -0.03, 0.03, 0.0, 0.012)
     can = (0.0, 0.0, 0.03, 0.012, 0.17)
     depth, mask = render(CAM, cylinders=[can], boxes=[plate])
-    P = lift(depth, mask, CAM)
+    P = lift_masked(depth, K, CAM, mask)
     rings, rev = revolution_rings(P, K, CAM, depth, mask)
     assert rev.radii[0] > 0.05  # the plate's slice
     assert len(rings) and rings[:, 2].min() > 0.02  # the can's rings only (the slices up to the plate top left out)
@@ -132,7 +87,7 @@ def _round_object_task():
     task = tiny_task(T_world_base=T_world_base, T_world_ee_grasp=make_T(T_ee[:3, :3], [0.0, 0.0, 0.1]), K=K,
                      obj_depth=depth, obj_mask=mask, h=480, w=640)
     task = dataclasses.replace(task, object_view=dataclasses.replace(task.object_view, T_world_cam=CAM_LEVEL))
-    P = lift(depth, mask, CAM_LEVEL)
+    P = lift_masked(depth, K, CAM_LEVEL, mask)
     clouds = Clouds(P_obj=P, P_obj_gen=P + [0.3, 0.2, 0.75], P_world=np.zeros((1, 3)),
                     N_world=np.array([[0, 0, 1.0]]), voxel_m=0.005, world_voxel_m=0.01)
     fp = ContactFootprint(P_contact=np.array([[0.3, 0.2, 0.75]]), normal=np.array([0, 0, 1.0]), height_m=0.75,
@@ -171,7 +126,7 @@ def test_a_completed_bowl_keeps_its_narrow_base_in_the_silhouette_model():
     from tasks.silhouette import hull_outline, silhouette_iou
 
     depth, mask = render(CAM_LEVEL, cylinders=BOWL)
-    P = lift(depth, mask, CAM_LEVEL)
+    P = lift_masked(depth, K, CAM_LEVEL, mask)
     rings, _ = revolution_rings(P, K, CAM_LEVEL, depth, mask, spacing_m=0.0025)
     assert len(rings) and rings[:, 2].min() == P[:, 2].min()
     Q, n = np.concatenate([P, rings]), np.array([0, 0, 1.0])
@@ -213,9 +168,9 @@ def test_place_object_draws_the_visible_surface_from_the_hull_of_what_is_not_a_b
 
     n = np.array([0, 0, 1.0])
     depth, mask = render(CAM, boxes=[(-0.04, 0.04, -0.03, 0.03, 0.0, 0.12)])
-    P = lift(depth, mask, CAM)
+    P = lift_masked(depth, K, CAM, mask)
     assert po._fill(hull_outline(P, n), box_outline(P, n), n) > 0.95
     depth, mask = render(CAM_LEVEL, cylinders=[CYLINDER])
-    P = lift(depth, mask, CAM_LEVEL)
+    P = lift_masked(depth, K, CAM_LEVEL, mask)
     Q = np.concatenate([P, revolution_rings(P, K, CAM_LEVEL, depth, mask)[0]])
     assert abs(po._fill(hull_outline(Q, n, drop=False), box_outline(Q, n), n) - np.pi / 4) < 0.02

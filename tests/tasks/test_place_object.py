@@ -359,37 +359,30 @@ def test_the_silhouette_fit_uses_the_mask_the_goal_cloud_was_lifted_from(tmp_pat
     assert ref.silhouette_applied and np.linalg.norm(own.T_world_obj_goal[:3, 3] - ref.T_world_obj_goal[:3, 3]) > 1e-3
 
 
-def _l_bracket_boxes(turn_deg: float = 0.0, about=(0.0, 0.0)) -> list[tuple]:
-    """An L-bracket (a 12 x 5 x 0.6 cm plate, a 0.6 x 5 x 8 cm wall at its -x end) as axis-aligned boxes,
-    turned by a multiple of 90 degrees about the vertical line through ``about``."""
-    R = rotation_about_axis(np.array([0, 0, 1.0]), np.radians(turn_deg))[:2, :2]
-    out = []
-    for x0, x1, y0, y1, z0, z1 in ((-0.06, 0.06, -0.025, 0.025, 0.0, 0.006),
-                                   (-0.06, -0.054, -0.025, 0.025, 0.006, 0.086)):
-        xy = (np.array([[x0, y0], [x1, y1]]) - about) @ R.T + about
-        out.append((*np.sort(xy[:, 0]), *np.sort(xy[:, 1]), z0, z1))
-    return out
-
-
 def test_an_object_whose_mass_is_off_its_rectangle_is_turned_about_its_mass_centre():
     """The editor drew an L-bracket turned by 90 degrees about its centroid, in place. Turned about the
     rectangle's centre (2.3 cm from the centroid) the silhouette fit must move it about 3 cm to match, and
     the real object's centroid with it; turned about the hull's volume centroid (0.6 cm from the
     centroid: the cloud is one-sided) it moves under 1.2 cm."""
+    from tasks.bench.toy import look_at
+    from tasks.lift_clouds import lift_masked
     from tasks.place_object import fit_pivot, mass_centre
     from tasks.silhouette import fit_silhouette, hull_outline
-    from tests.tasks.test_complete_shape import CAM, K, lift, look_at, render
+    from tests.tasks.synth import K_BENCH as K
+    from tests.tasks.synth import l_bracket_boxes
+    from tests.tasks.synth import render_solids as render
+    from tests.tasks.test_complete_shape import CAM
 
     c_true = np.array([-0.057 * 2.4 / 6.0, 0.0])  # plate 3.6 cm^3 at x = 0, wall 2.4 cm^3 at x = -5.7 cm
-    depth, mask = render(CAM, boxes=_l_bracket_boxes())
-    P = lift(depth, mask, CAM)  # as the object view saw it, one-sided
+    depth, mask = render(CAM, boxes=l_bracket_boxes())
+    P = lift_masked(depth, K, CAM, mask)  # as the object view saw it, one-sided
     n = np.array([0, 0, 1.0])
     assert np.linalg.norm(mass_centre(P, n)[:2] - c_true) < 0.01
     pivot = fit_pivot(P, n, PlaceObjectConfig())
     centre = fit_pivot(P, n, PlaceObjectConfig(fit_pivot="rect_centre"))
     assert np.linalg.norm(centre[:2] - c_true) > 0.02 and np.linalg.norm(pivot[:2] - c_true) < 0.01
     scene_cam = look_at([0.2, -0.7, 0.6], [0.0, 0.0, 0.03])
-    _, goal_mask = render(scene_cam, boxes=_l_bracket_boxes(90.0, c_true))
+    _, goal_mask = render(scene_cam, boxes=l_bracket_boxes(90.0, c_true))
     no_depth = np.zeros(goal_mask.shape, np.float32)
     shifts = {}
     for name, base in (("mass", pivot), ("rect_centre", centre)):
@@ -400,6 +393,6 @@ def test_an_object_whose_mass_is_off_its_rectangle_is_turned_about_its_mass_cent
     assert shifts["mass"] < 0.012 and shifts["rect_centre"] > 0.025, shifts
     # A box's hull centroid lies near its rectangle's centre: the pivot stays there.
     box_depth, box_mask = render(CAM, boxes=[(-0.04, 0.04, -0.03, 0.03, 0.0, 0.12)])
-    P_box = lift(box_depth, box_mask, CAM)
+    P_box = lift_masked(box_depth, K, CAM, box_mask)
     np.testing.assert_allclose(fit_pivot(P_box, n, PlaceObjectConfig()),
                                fit_pivot(P_box, n, PlaceObjectConfig(fit_pivot="rect_centre")))

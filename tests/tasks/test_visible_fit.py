@@ -84,21 +84,22 @@ def test_an_l_brackets_visible_surface_is_drawn_from_its_hull_not_its_box():
     """An L-bracket placed at its true pose, seen by a scene camera: the visible part of its bounding box
     (a solid 12 x 5 x 8.6 cm block) has its centroid far from that of what the camera sees of the real
     bracket, so aligning the two moves the bracket off; its hull's visible part is far closer. Four turns."""
+    from tasks.lift_clouds import lift_masked
     from tasks.place_object import _fill
     from tasks.silhouette import hull_outline
     from tasks.visible_fit import hull_surface
-    from tests.tasks.test_complete_shape import CAM, lift, render
-    from tests.tasks.test_complete_shape import K as K_SIM
-    from tests.tasks.test_complete_shape import look_at as look_at_z
-    from tests.tasks.test_place_object import _l_bracket_boxes
+    from tests.tasks.synth import K_BENCH as K_SIM
+    from tests.tasks.synth import l_bracket_boxes
+    from tests.tasks.synth import render_solids as render
+    from tests.tasks.test_complete_shape import CAM
 
-    scene = look_at_z([0.2, -0.7, 0.6], [0.0, 0.0, 0.03])
+    scene = look_at([0.2, -0.7, 0.6], [0.0, 0.0, 0.03])
     off = {"box": [], "hull": []}
     for turn in (0.0, 90.0, 180.0, 270.0):
-        depth, mask = render(CAM, boxes=_l_bracket_boxes(turn))
-        P = lift(depth, mask, CAM)  # the object view's one-sided cloud
-        scene_depth, scene_mask = render(scene, boxes=_l_bracket_boxes(turn))
-        P_gen = lift(scene_depth, scene_mask, scene)
+        depth, mask = render(CAM, boxes=l_bracket_boxes(turn))
+        P = lift_masked(depth, K_SIM, CAM, mask)  # the object view's one-sided cloud
+        scene_depth, scene_mask = render(scene, boxes=l_bracket_boxes(turn))
+        P_gen = lift_masked(scene_depth, K_SIM, scene, scene_mask)
         floor = np.zeros(scene_depth.shape, np.float32)  # nothing nearer hides the bracket
         V, corners = hull_outline(P, N_UP), box_outline(P, N_UP)
         assert 0.45 < _fill(V, corners, N_UP) < 0.65
