@@ -199,11 +199,16 @@ class LiftCloudsConfig(Section):
     the seed-0 realistic goal images the outer 2 px were 2.1 % deeper than the truth at the median, the
     interior 0.1 %)."""
     unchanged_depth_m: float = Field(0.015, ge=0)
-    """A goal-mask pixel whose aligned goal depth is within this of the scene depth shows the scene's own
-    surface, unchanged (a support or neighbour the editor recoloured or shaded, a cast shadow), not an
-    object placed in front of it; thick parts of such pixels at the mask's outline are dropped before
-    lifting (``segment_goal.drop_outline_parts``). On the seed-0 realistic goal images 7 % of the object's
+    """A goal-mask pixel whose aligned goal depth is not in front of the scene depth by more than this shows
+    the scene's own surface, unchanged (a support or neighbour the editor recoloured or shaded, a cast
+    shadow), or something behind it, not an object placed in front of it (a placed object hides the scene);
+    thick parts of such pixels at the mask's outline are dropped before lifting
+    (``segment_goal.drop_outline_parts``). On the seed-0 realistic goal images 7 % of the object's
     pixels and 64 % of the mask's pixels beyond the object were within 1.5 cm. 0 disables, metres."""
+    unchanged_fill_px: int = Field(3, ge=0)
+    """For that test, a hole in the scene depth (a sensor's dropout on a glossy lid or along a depth edge) takes
+    the median of the valid scene depth within this many pixels: else the holes cut the scene's surface into
+    specks too thin to be dropped (a can's lid in front of the placed ring, seed-0 t019). 0 disables."""
     unchanged_min_radius_px: float = Field(4.5, gt=0)
     """Only parts holding a disc of this radius are dropped: the object's own pixels along its base, where
     it meets the support, are within ``unchanged_depth_m`` too, but as a thin band."""

@@ -3,8 +3,8 @@
 - ``P_obj``: object-view depth inside the (eroded) object mask, lifted with ``object_view.T_world_cam``;
 - ``P_obj_gen``: aligned goal depth inside the (eroded) goal mask, lifted with ``scene_view.T_world_cam``
   (the goal image is registered onto the scene camera's grid); the mask first loses the thick parts at
-  its outline where the goal depth equals the scene depth (``drop_unchanged``: a recoloured support, a
-  cast shadow: the scene's own surface, which colour alone could not tell from the object);
+  its outline where the goal depth is not in front of the scene depth (``drop_unchanged``: a recoloured
+  support, a cast shadow: the scene's own surface, which colour alone could not tell from the object);
 - ``P_world``: every valid scene-depth pixel, with normals oriented towards the scene camera.
 
 Each cloud is voxel-downsampled first (bounded cost, even density), then cleaned with Open3D's
@@ -24,7 +24,8 @@ from tasks.config import LiftCloudsConfig
 from tasks.errors import SegmentationFailed
 from tasks.segment_goal import drop_outline_parts
 
-__all__ = ["lift_clouds", "goal_clouds", "drop_unchanged", "lift_masked", "clean_object_cloud", "clean_world_cloud"]
+__all__ = ["lift_clouds", "goal_clouds", "drop_unchanged", "fill_depth_holes", "lift_masked", "clean_object_cloud",
+           "clean_world_cloud"]
 
 
 def _erode(mask: np.ndarray, px: int) -> np.ndarray:
@@ -94,18 +95,39 @@ def clean_world_cloud(P: np.ndarray, camera_world: np.ndarray, cfg: LiftCloudsCo
     return np.asarray(pcd.points).copy(), np.asarray(pcd.normals).copy()
 
 
+def fill_depth_holes(depth: np.ndarray, radius_px: int, where: np.ndarray) -> np.ndarray:
+    """``depth`` (H, W) metres with its holes (0 or not finite) under ``where`` (H, W) bool set to the median
+    of the valid depth in the (2 ``radius_px`` + 1)^2 window around; holes with no valid depth there stay 0."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    valid = np.isfinite(depth) & (depth > 0)
+    out = np.where(valid, depth, 0.0).astype(np.float32)
+    ys, xs = np.nonzero(where & ~valid)
+    if radius_px <= 0 or len(ys) == 0:
+        return out
+    padded = np.pad(np.where(valid, depth, np.nan).astype(np.float32), radius_px, constant_values=np.nan)
+    windows = sliding_window_view(padded, (2 * radius_px + 1,) * 2)[ys, xs].reshape(len(ys), -1)
+    seen = np.isfinite(windows).any(axis=1)
+    out[ys[seen], xs[seen]] = np.nanmedian(windows[seen], axis=1)
+    return out
+
+
 def drop_unchanged(goal_mask: np.ndarray, aligned: AlignedDepth, scene_depth: np.ndarray, cfg: LiftCloudsConfig
                    ) -> np.ndarray:
-    """(H, W) bool: ``goal_mask`` less the thick parts at its outline where the aligned goal depth equals the
-    scene depth (``unchanged_depth_m``): the scene's own surface, recoloured or shaded by the editor, which
-    the colour-based segmentation could not tell from the object. ``goal_mask`` itself when the test is
+    """(H, W) bool: ``goal_mask`` less the thick parts at its outline where the aligned goal depth is not in
+    front of the scene depth (``unchanged_depth_m``): the scene's own surface, recoloured or shaded by the
+    editor, which the colour-based segmentation could not tell from the object (a placed object hides the
+    scene, so it cannot be seen behind it either). ``goal_mask`` itself when the test is
     off, the aligned depth is too far off the scene's (``unchanged_max_residual_m``) or the test would take
     too much of the mask (``unchanged_min_kept``)."""
     mask = goal_mask.astype(bool)
     if cfg.unchanged_depth_m <= 0 or aligned.residual_median_m > cfg.unchanged_max_residual_m:
         return mask
     d = aligned.depth_gen
-    same = (scene_depth > 0) & (d > 0) & (np.abs(scene_depth - d) < cfg.unchanged_depth_m)
+    # A sensor's holes (a glossy can lid, the band along a depth edge) would cut the scene's surface into
+    # specks too thin to drop: there the scene depth is the median of the valid depth around.
+    scene_depth = fill_depth_holes(scene_depth, cfg.unchanged_fill_px, mask)
+    same = (scene_depth > 0) & (d > 0) & (d > scene_depth - cfg.unchanged_depth_m)
     return drop_outline_parts(mask, same, mask & ~same, cfg.unchanged_min_radius_px, cfg.unchanged_min_kept)
 
 

@@ -326,9 +326,11 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
     # palette closely: the editor's cast shadow on a neighbour of the object's own colour (a purple
     # cylinder beside a purple torus, a grey table under a grey bracket) does. The object's own parts that
     # look like a darkened scene come back with the growth (step 4).
-    cand = changed & looks & ~_shadow_mask(goal, scene_rgb)
+    shadow = _shadow_mask(goal, scene_rgb)
+    cand = changed & looks & ~shadow
     cand = cv2.morphologyEx(cand.astype(np.uint8), cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
     cand = (cv2.morphologyEx(cand, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0) & changed
+    kept = kept_texture(goal, scene_rgb, cfg.kept_texture_ncc)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(cand.astype(np.uint8), connectivity=8)
     best, best_score, best_sim, best_expected, rejected, accepted = None, -1.0, 0.0, None, [], []
     for i in range(1, n):
@@ -354,7 +356,9 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
             rejected.append(f"{area} px at similarity {sim:.2f}")
             continue
         fit = 1.0 if expected is None else 0.3 + float(np.exp(-abs(np.log(area / expected))))
-        score = sim * np.sqrt(area) * fit
+        # The pixels that kept the scene's texture are the scene's own surface, recoloured (a box the editor
+        # turned from orange to the object's dark red): they are no evidence of the object.
+        score = sim * np.sqrt(area) * fit * (1.0 - float(kept[region].mean()))
         accepted.append(region)
         if score > best_score:
             best, best_score, best_sim, best_expected = region, score, sim, expected
@@ -373,13 +377,12 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
     # A neighbour the editor recoloured in the object's colours, or shaded, changed and looks like the object,
     # and too little to be trimmed as a recoloured surface by the size prior: it kept the scene's texture.
     # After the merge, so that a recoloured neighbour that was a candidate of its own is not added back.
-    mask = drop_outline_parts(mask, kept_texture(goal, scene_rgb, cfg.kept_texture_ncc), best,
-                              cfg.kept_texture_min_radius_px)
+    mask = drop_outline_parts(mask, kept, best, cfg.kept_texture_min_radius_px)
     if best_expected is not None and mask.sum() < best_expected / (2 * cfg.max_growth):
         # Far too small: only a part of the object looks like its palette (a grey body lit like the grey wall
         # behind it, only the red cap matching). The change itself still outlines the object: take the
         # changed region around the candidate, less cast shadows, when its size fits.
-        mask = _changed_around(mask, changed & ~_shadow_mask(goal, scene_rgb), cfg.max_growth * best_expected)
+        mask = _changed_around(mask, changed & ~shadow, cfg.max_growth * best_expected)
     # Fill holes inside the object's outline (markings of another colour on its surface).
     contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     filled = np.zeros(mask.shape, np.uint8)

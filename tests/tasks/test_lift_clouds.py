@@ -110,3 +110,50 @@ def test_unchanged_depth_test_stands_down_when_the_depth_or_the_drop_is_not_cred
     big = _shaded_goal(rng, shade_rows=slice(60, 90))  # dropping 30 of 62 rows would leave under 60 %
     assert np.array_equal(lift_clouds(*big[:3], cfg).goal_mask, big[1].goal_mask)
     assert not (lift_clouds(*big[:3], cfg.model_copy(update={"unchanged_min_kept": 0.4})).goal_mask & big[4]).any()
+
+
+def _ring_behind_a_can(rng, lid_goal_depth):
+    """Seed-0 t019: the placed object (the box, 2.5 cm above the floor) stands behind a can whose lid (20 cm
+    above the floor) the goal mask took in. The sensor lost every other pixel of the lid's scene depth (a
+    glossy top), and the goal depth there is ``lid_goal_depth``: the lid's own (0.8) or blurred behind it."""
+    aligned, masks, task = _inputs(rng)
+    lid = np.zeros((H, W), bool)
+    lid[60:72, 45:75] = True
+    scene_depth = task.scene_view.depth.copy()
+    scene_depth[lid] = 0.8
+    holes = lid & (rng.random((H, W)) < 0.5)
+    scene_depth[holes] = 0.0
+    task = type(task)(**{**task.__dict__, "scene_view": type(task.scene_view)(
+        rgb=task.scene_view.rgb, depth=scene_depth, T_world_cam=task.scene_view.T_world_cam)})
+    depth = np.where(masks.goal_mask, 0.975, np.where(lid, lid_goal_depth, 1.0)).astype(np.float32)
+    aligned = AlignedDepth(**{**aligned.__dict__, "depth_gen": depth})
+    return aligned, Masks(**{**masks.__dict__, "goal_mask": masks.goal_mask | lid}), task, masks.goal_mask, lid
+
+
+def test_a_scene_surface_in_the_goal_mask_is_dropped_across_the_sensors_holes():
+    cfg = LiftCloudsConfig()
+    for lid_goal_depth in (0.8, 0.84):  # the lid's depth; 4 cm behind it (the goal cannot show the object there)
+        aligned, masks, task, box, lid = _ring_behind_a_can(np.random.default_rng(0), lid_goal_depth)
+        c = lift_clouds(aligned, masks, task, cfg)
+        # A rim of the lid stays, where the hole's window holds more floor than lid; the outlier filters drop it.
+        assert c.goal_mask[lid].mean() < 0.3 and c.goal_mask[box].all(), (lid_goal_depth, c.goal_mask[lid].mean())
+        assert np.all(c.P_obj_gen[:, 2] < 0.05)  # the box top only, none of the lid 20 cm up
+    # Without the hole filling the holes cut the lid into specks too thin to drop: the case this guards.
+    aligned, masks, task, box, lid = _ring_behind_a_can(np.random.default_rng(0), 0.8)
+    off = lift_clouds(aligned, masks, task, cfg.model_copy(update={"unchanged_fill_px": 0}))
+    assert off.goal_mask[lid].mean() > 0.9
+
+
+def test_fill_depth_holes_takes_the_median_of_the_valid_depth_around():
+    from tasks.lift_clouds import fill_depth_holes
+
+    d = np.full((20, 20), 2.0, np.float32)
+    d[:, 10:] = 1.0
+    d[5, 3] = d[5, 12] = 0.0
+    d[5, 10] = np.nan
+    d[15:, :] = 0.0  # a band wider than the window: the middle of it stays a hole
+    where = np.ones(d.shape, bool)
+    f = fill_depth_holes(d, 2, where)
+    assert f[5, 3] == 2.0 and f[5, 12] == 1.0 and f[5, 10] == 1.0  # nearer 1 m than 2 m at the edge
+    assert f[19, 5] == 0.0 and f[15, 5] == 2.0
+    assert fill_depth_holes(d, 2, np.zeros(d.shape, bool))[5, 3] == 0.0  # only under ``where``

@@ -403,3 +403,34 @@ def test_an_object_cut_in_two_by_a_band_of_the_scene_colour_is_taken_whole():
     assert m[40:50, 60:90].mean() > 0.8 and m[55:90, 60:90].mean() > 0.9
     m_off = _capped_can(np.random.default_rng(0), 0)
     assert m_off[55:90, 60:90].mean() > 0.9 and not m_off[40:50, 60:90].any()
+
+
+def _ring_beside_a_recoloured_box(rng, kept_texture_ncc):
+    """Seed-1 t004: a purple ring placed on a speckled table, and nearer the camera a speckled orange box that
+    the editor turned the ring's purple (its speckle kept). The box is three times the ring's size in pixels
+    and, nearer, fits the size prior as well as the ring does: only its kept texture tells it from the object."""
+    purple = (120, 50, 160)
+    scene = _speckle(rng, (150, 150, 140), (H, W))
+    box = np.s_[5:50, 75:155]
+    scene[box] = _speckle(rng, (200, 120, 40), (45, 80))
+    depth = np.ones((H, W), np.float32)
+    depth[box] = 0.58  # (1 / 0.58)^2 = 3x the pixels of the same area at 1 m
+    goal = scene.copy()
+    goal[box] = np.clip(scene[box] * (np.array(purple, np.float32) / (200, 120, 40)), 0, 255).astype(np.uint8)
+    placed = np.zeros((H, W), bool)
+    placed[70:100, 20:60] = True
+    goal[placed] = np.clip(np.array(purple) + rng.normal(0, 3, (int(placed.sum()), 3)), 0, 255).astype(np.uint8)
+    obj, obj_mask = _background(rng), np.zeros((H, W), bool)
+    obj_mask[40:70, 60:100] = True  # seen at 1 m, as many pixels as the ring
+    obj[obj_mask] = np.clip(np.array(purple) + rng.normal(0, 3, (int(obj_mask.sum()), 3)), 0, 255).astype(np.uint8)
+    reg, _ = _registered_task(scene, goal, obj, obj_mask)
+    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_mask=obj_mask, scene_depth=depth)
+    return segment(reg, task, SegmentConfig(kept_texture_ncc=kept_texture_ncc)).goal_mask, placed, box
+
+
+def test_a_recoloured_neighbour_larger_than_the_object_is_not_taken_for_it():
+    m, placed, box = _ring_beside_a_recoloured_box(np.random.default_rng(0), 0.85)
+    assert _iou(m, placed) > 0.85 and m[box].mean() < 0.02, (_iou(m, placed), m[box].mean())
+    # Without the kept-texture evidence the larger recoloured box wins: the case this guards against.
+    m_off, _, _ = _ring_beside_a_recoloured_box(np.random.default_rng(0), 1.0)
+    assert m_off[box].mean() > 0.8 and not (m_off & placed).any()
