@@ -14,6 +14,7 @@ __all__ = [
     "is_rigid",
     "inv_T",
     "make_T",
+    "look_at",
     "transform_points",
     "points_from_depth",
     "pixels_from_points",
@@ -88,6 +89,18 @@ def make_T(R: np.ndarray | None = None, t: np.ndarray | None = None) -> np.ndarr
     if t is not None:
         T[:3, 3] = np.asarray(t, dtype=float).reshape(3)
     return T
+
+
+def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """``T_world_cam`` (4, 4), OpenCV convention (z forward, y down), of a camera at ``eye`` (3,) looking at
+    ``target`` (3,), world metres; ``up`` is the world's up (z)."""
+    eye = np.asarray(eye, float)
+    z = np.asarray(target, float) - eye
+    z /= np.linalg.norm(z)
+    x = np.cross(z, np.asarray(up, float))
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)  # points down in the image because x is right and z forward
+    return make_T(np.stack([x, y, z], axis=1), eye)
 
 
 def transform_points(T_a_b: np.ndarray, P_b: np.ndarray) -> np.ndarray:

@@ -234,7 +234,7 @@ def _scene_tile(args) -> bytes:
     seed, i, w, h = args
     import cv2
 
-    from tasks.sim.render import look_at
+    from artifacts.geometry import look_at
 
     sc = make_scene(seed, i)
     cam = {"T_world_cam": _L(look_at(sc["camera"]["eye"], sc["camera"]["target"])), "fovy_deg": FOVY_DEG}

@@ -12,11 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from artifacts.geometry import inv_T, make_T, rotation_about_axis
+from artifacts.geometry import inv_T, look_at, make_T, rotation_about_axis
 from tasks.bench.regions import in_shape, make_region, relative_shape, sample_in_shape, tabletop_shape
 from tasks.robot import T_world_ee_from_joints, load_robot
 from tasks.sim.objects import get_object, object_ids
-from tasks.sim.render import look_at
 from tasks.sim.scenes import N_SCENES, N_TABLE_SCENES, footprints_on
 from tasks.sim.world import OBJECT_BODY, build_world
 

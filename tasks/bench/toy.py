@@ -11,25 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
-from artifacts.geometry import make_T
+from artifacts.geometry import look_at, make_T
 from tasks.robot import T_world_ee_from_joints, load_robot
 
-__all__ = ["write_toy_task", "look_at", "TOY_INV_SCALE", "TOY_INV_SHIFT"]
+__all__ = ["write_toy_task", "TOY_INV_SCALE", "TOY_INV_SHIFT"]
 
 TOY_INV_SCALE = 0.7
 """Scale of the toy's relative inverse-depth estimate, metres (the estimate is ``a / depth + c``)."""
 TOY_INV_SHIFT = 0.15
 """Shift of the toy's relative inverse-depth estimate."""
-
-
-def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """``T_world_cam`` (OpenCV: z forward, y down) of a camera at ``eye`` looking at ``target``; world z up."""
-    z = np.asarray(target, float) - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    return make_T(np.stack([x, y, z], axis=1), eye)
 
 
 def _texture(rng: np.random.Generator, n: int = 256) -> np.ndarray:

@@ -11,10 +11,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from artifacts.geometry import make_T
 from tasks.bench.profiles import SensorNoise
 
-__all__ = ["K_from_fovy", "look_at", "render_views", "apply_sensor", "png_bytes", "depth_png_bytes",
+__all__ = ["K_from_fovy", "render_views", "apply_sensor", "png_bytes", "depth_png_bytes",
            "ZFAR_M"]
 
 ZFAR_M = 20.0
@@ -25,17 +24,6 @@ def K_from_fovy(fovy_deg: float, width: int, height: int) -> np.ndarray:
     """(3, 3) pinhole K of a MuJoCo camera with vertical field of view ``fovy_deg`` (square pixels)."""
     f = 0.5 * height / np.tan(np.deg2rad(fovy_deg) / 2)
     return np.array([[f, 0.0, width / 2 - 0.5], [0.0, f, height / 2 - 0.5], [0.0, 0.0, 1.0]])
-
-
-def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """``T_world_cam`` (4, 4), OpenCV convention (z forward, y down), of a camera at ``eye`` looking at ``target``."""
-    eye = np.asarray(eye, float)
-    z = np.asarray(target, float) - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, np.asarray(up, float))
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)  # points down in the image because x is right and z forward
-    return make_T(np.stack([x, y, z], axis=1), eye)
 
 
 def render_views(model, cameras: list[str], width: int, height: int, seg: bool = True) -> dict:

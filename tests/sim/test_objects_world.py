@@ -9,9 +9,9 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from artifacts.geometry import make_T  # noqa: E402
+from artifacts.geometry import look_at, make_T  # noqa: E402
 from tasks.sim.objects import OBJECTS, get_object, sample_surface_points  # noqa: E402
-from tasks.sim.render import K_from_fovy, look_at, render_views  # noqa: E402
+from tasks.sim.render import K_from_fovy, render_views  # noqa: E402
 from tasks.sim.scenes import N_SCENES, make_scene  # noqa: E402
 from tasks.sim.world import OBJECT_BODY, build_world  # noqa: E402
 

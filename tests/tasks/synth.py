@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from artifacts.geometry import make_T, rotation_about_axis
+from artifacts.geometry import look_at, make_T, rotation_about_axis
 from artifacts.inputs import CameraView, GripperState, TaskInputs
 from tasks.robot import load_robot
 
@@ -46,6 +46,7 @@ def board_depth(K: np.ndarray, T_world_cam: np.ndarray, y: float, z_top: float, 
 
 
 K_BENCH = np.array([[600.0, 0, 320], [0, 600.0, 240], [0, 0, 1]])  # the benchmark's 640 x 480 at 55 degrees
+CAM_OBJECT = look_at([0.55, 0.2, 0.45], [0.0, 0.0, 0.07])  # an object view from one side and above, for K_BENCH
 
 
 def render_solids(T_world_cam, cylinders=(), boxes=(), K=K_BENCH, shape=(480, 640)):

@@ -103,9 +103,8 @@ def test_box_object_model_covers_the_side_the_object_view_did_not_see():
 
 def test_unobserved_fraction_counts_the_envelope_outside_the_scene_view():
     """A camera 3 m back sees the AM whole; pointed down at the floor in front of it, it sees none of it."""
-    from artifacts.geometry import make_T
+    from artifacts.geometry import look_at, make_T
     from tasks.carried import unobserved_fraction
-    from tasks.sim.render import look_at
 
     rng = np.random.default_rng(0)
     robot = load_robot("tarot650")

@@ -7,14 +7,13 @@ import cv2
 import numpy as np
 import pytest
 
-from artifacts.geometry import inv_T, make_T, rotation_about_axis, transform_points
+from artifacts.geometry import inv_T, look_at, make_T, rotation_about_axis, transform_points
 from artifacts.grounding import Clouds, ContactFootprint, Masks
-from tasks.bench.toy import look_at
 from tasks.complete_shape import fit_revolution, revolution_rings
 from tasks.config import PlaceObjectConfig
 from tasks.lift_clouds import lift_masked
 from tasks.place_object import grip_transform, place_object
-from tests.tasks.synth import K_BENCH, tiny_task
+from tests.tasks.synth import CAM_OBJECT, K_BENCH, tiny_task
 from tests.tasks.synth import render_solids as render
 
 K = K_BENCH
@@ -26,7 +25,7 @@ def rect(P):
     return np.array([cx, cy]), np.sort([w, h])
 
 
-CAM = look_at([0.55, 0.2, 0.45], [0.0, 0.0, 0.07])
+CAM = CAM_OBJECT
 CAM_LEVEL = look_at([0.55, 0.2, 0.1], [0.0, 0.0, 0.07])  # below the top: the front half of the wall only
 CYLINDER = (0.0, 0.0, 0.035, 0.0, 0.14)  # a 7 cm bottle-like cylinder at the origin
 

@@ -136,7 +136,7 @@ def test_goal_depth_off_in_scale_is_rescaled_along_the_camera_rays():
 def _task_with_camera(eye, target, depth=None):
     import dataclasses
 
-    from tasks.bench.toy import look_at
+    from artifacts.geometry import look_at
     from tests.tasks.synth import tiny_task
 
     K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])

@@ -128,7 +128,7 @@ def test_refit_along_the_line_of_sight_undoes_the_drawn_size_error():
     line of sight. The silhouette fit finds the drawn size; the alignment redone at that size is right."""
     import cv2
 
-    from tasks.bench.toy import look_at
+    from artifacts.geometry import look_at
     from tasks.place_object import _refit_along
     from tasks.silhouette import fit_silhouette
     from tasks.visible_fit import visible_shift
@@ -162,7 +162,7 @@ def _turned_box_case(rng, drawn_yaw):
     cloud and mask of the drawn box, and the real box after the visible alignment at yaw 0."""
     import cv2
 
-    from tasks.bench.toy import look_at
+    from artifacts.geometry import look_at
     from tasks.visible_fit import visible_shift
     from tests.tasks.test_visible_fit import N_UP, K, _box, _seen
 
@@ -224,7 +224,7 @@ def test_huber_fusion_halves_a_depth_scale_error_along_the_line_of_sight():
     the two moves half the way back, or ``delta`` when they differ by more than twice that."""
     import cv2
 
-    from tasks.bench.toy import look_at
+    from artifacts.geometry import look_at
     from tasks.place_object import _huber_along
     from tasks.silhouette import fit_silhouette
     from tasks.visible_fit import visible_shift
@@ -364,14 +364,14 @@ def test_an_object_whose_mass_is_off_its_rectangle_is_turned_about_its_mass_cent
     rectangle's centre (2.3 cm from the centroid) the silhouette fit must move it about 3 cm to match, and
     the real object's centroid with it; turned about the hull's volume centroid (0.6 cm from the
     centroid: the cloud is one-sided) it moves under 1.2 cm."""
-    from tasks.bench.toy import look_at
+    from artifacts.geometry import look_at
     from tasks.lift_clouds import lift_masked
     from tasks.place_object import fit_pivot, mass_centre
     from tasks.silhouette import fit_silhouette, hull_outline
+    from tests.tasks.synth import CAM_OBJECT as CAM
     from tests.tasks.synth import K_BENCH as K
     from tests.tasks.synth import l_bracket_boxes
     from tests.tasks.synth import render_solids as render
-    from tests.tasks.test_complete_shape import CAM
 
     c_true = np.array([-0.057 * 2.4 / 6.0, 0.0])  # plate 3.6 cm^3 at x = 0, wall 2.4 cm^3 at x = -5.7 cm
     depth, mask = render(CAM, boxes=l_bracket_boxes())

@@ -154,7 +154,7 @@ def test_flow_near_the_goal_outside_the_scene_view_is_measured():
     view; none of it is seen with the camera turned away, all of it from 4 m back."""
     import dataclasses
 
-    from tasks.sim.render import look_at
+    from artifacts.geometry import look_at
 
     pl, cl, task = gap_case(512)
     sp = seed_path(pl, cl, task, SeedPathConfig())

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from tasks.bench.toy import look_at
+from artifacts.geometry import look_at
 from tasks.silhouette import box_outline
 from tasks.visible_fit import box_surface, visible_samples, visible_shift
 from tests.tasks.synth import board_depth
@@ -88,10 +88,10 @@ def test_an_l_brackets_visible_surface_is_drawn_from_its_hull_not_its_box():
     from tasks.place_object import _fill
     from tasks.silhouette import hull_outline
     from tasks.visible_fit import hull_surface
+    from tests.tasks.synth import CAM_OBJECT as CAM
     from tests.tasks.synth import K_BENCH as K_SIM
     from tests.tasks.synth import l_bracket_boxes
     from tests.tasks.synth import render_solids as render
-    from tests.tasks.test_complete_shape import CAM
 
     scene = look_at([0.2, -0.7, 0.6], [0.0, 0.0, 0.03])
     off = {"box": [], "hull": []}
