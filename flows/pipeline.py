@@ -23,7 +23,7 @@ DEFAULT = register_pipeline(Pipeline("default", (
     Stage("load_task", load_task, inputs=(SOURCE,), config=("load_task",), version="1"),
     Stage("foresight", foresight, inputs=("load_task",), config=("foresight",), version="2"),
     Stage("register_goal", register_goal, inputs=("foresight", "load_task"), config=("register_goal",), version="2"),
-    Stage("segment", segment, inputs=("register_goal", "load_task"), config=("segment",), version="12"),
+    Stage("segment", segment, inputs=("register_goal", "load_task"), config=("segment",), version="13"),
     Stage("estimate_depth", estimate_depth, inputs=("register_goal", "foresight", "load_task"),
           config=("estimate_depth",), version="1"),
     Stage("align_depth", align_depth, inputs=("estimate_depth", "segment", "load_task"), config=("align_depth",),

@@ -372,7 +372,8 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
         spread = best_expected is not None and grown.sum() > cfg.max_growth * max(best_expected, best.sum())
         mask = best if spread else grown
     if cfg.merge_near_px > 0 and best_expected is not None:
-        mask = _merge_near(mask, [r for r in accepted if r is not best], cfg.merge_near_px,
+        # Only parts that hid the scene's texture: a recoloured neighbour beside the object is no part of it.
+        mask = _merge_near(mask, [r for r in accepted if r is not best and kept[r].mean() < 0.5], cfg.merge_near_px,
                            cfg.merge_max_area * best_expected)
     # A neighbour the editor recoloured in the object's colours, or shaded, changed and looks like the object,
     # and too little to be trimmed as a recoloured surface by the size prior: it kept the scene's texture.

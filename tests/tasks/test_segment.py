@@ -405,6 +405,26 @@ def test_an_object_cut_in_two_by_a_band_of_the_scene_colour_is_taken_whole():
     assert m_off[55:90, 60:90].mean() > 0.9 and not m_off[40:50, 60:90].any()
 
 
+def _box_beside_a_recoloured_strip(rng, kept_texture_ncc):
+    """A green box on a speckled grey wall, and 5 px right of it a 6 px strip of the wall the editor turned
+    green, its speckle kept: an object-like candidate within ``merge_near_px``, too thin for the outline
+    test (``kept_texture_min_radius_px``) to drop."""
+    scene = _speckle(rng, (128, 128, 128), (H, W))
+    goal = scene.copy()
+    goal[50:90, 60:90] = np.clip(np.array(GREEN) + rng.normal(0, 3, (40, 30, 3)), 0, 255).astype(np.uint8)
+    goal[50:90, 95:101] = np.clip(scene[50:90, 95:101] * (np.array(GREEN) / 128.0), 0, 255).astype(np.uint8)
+    reg, task = _goal_task(scene, goal, GREEN, np.s_[45:90, 60:90], rng)
+    # The change test's closing joins gaps under 5 px and the candidates' opening takes one more: merge from 8 px.
+    return segment(reg, task, SegmentConfig(kept_texture_ncc=kept_texture_ncc, merge_near_px=8)).goal_mask
+
+
+def test_a_recoloured_strip_beside_the_object_is_not_merged_into_it():
+    m = _box_beside_a_recoloured_strip(np.random.default_rng(0), 0.85)
+    assert m[50:90, 60:90].mean() > 0.95 and m[50:90, 95:101].mean() < 0.05, m[50:90, 95:101].mean()
+    # Without the kept-texture evidence the strip is merged: the case this guards against.
+    assert _box_beside_a_recoloured_strip(np.random.default_rng(0), 1.0)[50:90, 95:101].mean() > 0.7
+
+
 def _ring_beside_a_recoloured_box(rng, kept_texture_ncc):
     """Seed-1 t004: a purple ring placed on a speckled table, and nearer the camera a speckled orange box that
     the editor turned the ring's purple (its speckle kept). The box is three times the ring's size in pixels
