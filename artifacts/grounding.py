@@ -277,7 +277,8 @@ class Placement:
     observed (place_object ``complete``); 0: none."""
     visible_surface: str = ""
     """What the visible alignment drew of the object (place_object ``visible_model``): ``box``, or
-    ``hull`` for an object that is not box-like; empty: the alignment did not run."""
+    ``hull`` for an object that is not box-like, either with ``+open`` for a hollow one drawn as its open
+    shell (``open_margin_m``); empty: the alignment did not run."""
 
     def previews(self) -> dict[str, np.ndarray]:
         """The footprint (green), the held object (red) and the placed one (orange); added points in purple."""

@@ -334,6 +334,15 @@ class PlaceObjectConfig(Section):
     """Volume of the (uninflated) hull over that of the box above which ``auto`` takes the object for a
     box. A cylinder's is pi/4 = 0.785; on the seed-0 and seed-1 benchmarks the round objects, the cone, the
     L-bracket and the bowl measure 0.30-0.78, the boxes 0.80-0.98 (the toy car 0.65-0.82)."""
+    open_margin_m: float = Field(0.015, ge=0)
+    """A hollow object is drawn as its open shell (``visible_fit.open_top``: no lid, inner walls, the floor
+    at the base) when the object view saw into it, more than this under its top, at half the top it saw:
+    the scene camera sees a tray's floor and far inner wall, not a lid at the rim, and matching a lid to
+    them put hollow objects too far along the line of sight (seed 0 and 1, along the line of sight: grey
+    tray +0.68 cm mean, 7 of 7 positive; white bowl +0.46). Grounding error mean, re-run on stored inputs,
+    closed -> open: realistic seed 0 0.805 -> 0.767 (the 10 trays and bowls 0.747 -> 0.436), seed 1 0.815 ->
+    0.817 (3 tasks 0.500 -> 0.525), hard 1.823 -> 1.826 (8 tasks 2.261 -> 2.285). Trays, bowls and one mug
+    open; the other objects are drawn as before. 0 disables, metres."""
     visible_refit: bool = True
     """``visible+silhouette``: redo the visible alignment along the line of sight with the box at the size
     and turn the silhouette fit found (False: the version 6 placement)."""

@@ -69,7 +69,7 @@ from tasks.silhouette import (
     silhouette_iou,
     with_base,
 )
-from tasks.visible_fit import hull_surface, visible_shift
+from tasks.visible_fit import box_surface, hull_surface, open_top, visible_shift
 
 __all__ = ["place_object", "grip_transform", "level_rotation", "anchor_in_plane", "principal_yaw", "mass_centre",
            "fit_pivot"]
@@ -164,7 +164,8 @@ def _weighted_along_and_across(shift: np.ndarray, ray: np.ndarray, n: np.ndarray
 
 def _refit_along(shift: np.ndarray, fit: SilhouetteFit, base: np.ndarray, corners: np.ndarray, n: np.ndarray,
                  ray: np.ndarray, P_gen: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
-                 scene_depth: np.ndarray, surface: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+                 scene_depth: np.ndarray, surface: tuple[np.ndarray, np.ndarray] | None = None,
+                 self_occluding: bool = False) -> np.ndarray:
     """(3,) in-plane ``shift`` with its component along the camera ray's projection replaced by where the
     visible surface of the object's box ``corners`` (8, 3), drawn as the silhouette ``fit`` found it (scaled
     and turned about ``base``, at ``base + fit.shift``), has its centroid on ``P_gen``'s (M, 3) as the scene
@@ -173,12 +174,13 @@ def _refit_along(shift: np.ndarray, fit: SilhouetteFit, base: np.ndarray, corner
     The first visible alignment used the real object's size, but the editor drew it up to 20 % larger or
     smaller: a smaller drawn object shows its visible faces nearer its base centre, so matching the real
     size's faces to them puts the object too far along the line of sight. ``surface`` (samples and normals,
-    as ``visible_shift`` takes them, at the object's placement) is drawn so instead of the box."""
+    as ``visible_shift`` takes them, at the object's placement, ``self_occluding`` as there) is drawn so
+    instead of the box."""
     R = rotation_about_axis(n, fit.yaw_rad)
     drawn = base + fit.shift + fit.scale * (corners - base) @ R.T
     if surface is not None:
         surface = (base + fit.shift + fit.scale * (surface[0] - base) @ R.T, surface[1] @ R.T)
-    v = visible_shift(drawn, n, P_gen, K, T_world_cam, scene_depth, surface=surface)
+    v = visible_shift(drawn, n, P_gen, K, T_world_cam, scene_depth, surface=surface, self_occluding=self_occluding)
     a, r = _along(shift, ray, n)
     return shift if r is None else shift - a * r + ((fit.shift + v) @ r) * r
 
@@ -252,20 +254,29 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
             return box_outline(P, n)
         return hull_outline(P, n, 0.5 * clouds.voxel_m, drop=drop)
 
-    def surface(P: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """The hull's faces for ``visible_shift``, or None: draw the box."""
-        if cfg.visible_model == "box":
-            return None
-        if cfg.visible_model == "auto" and _fill(hull_outline(P, n, drop=drop), box_outline(P, n),
-                                                 n) > cfg.visible_hull_max_fill:
-            return None
-        return hull_surface(outline(P), n)
+    def surface(P: np.ndarray) -> tuple[tuple[np.ndarray, np.ndarray] | None, str]:
+        """The surface ``visible_shift`` draws (samples, normals; None: the box) and its name
+        (``Placement.visible_surface``)."""
+        hull = cfg.visible_model == "hull" or (cfg.visible_model == "auto" and _fill(
+            hull_outline(P, n, drop=drop), box_outline(P, n), n) <= cfg.visible_hull_max_fill)
+        S = hull_surface(outline(P), n) if hull else None
+        name = "hull" if hull else "box"
+        if cfg.open_margin_m > 0:
+            # A hollow object (a tray, a bowl) shows the scene camera its floor, not a lid at its rim.
+            ov = task.object_view
+            shell = open_top(*(S if hull else box_surface(box_outline(P, n), n)), n, clouds.P_obj,
+                             inv_T(T_world_obj_goal @ inv_T(T_world_obj_grip) @ T_move), task.K, ov.T_world_cam,
+                             ov.depth, None if masks is None else masks.obj_mask, cfg.open_margin_m)
+            if shell is not None:
+                return shell, name + "+open"
+        return S, name
 
-    drawn_surface, S = "", None
+    drawn_surface, S, shell = "", None, False
     if cfg.refine in ("visible", "visible+silhouette") and len(P_vis) >= 3:
-        S = surface(P_goal)
-        drawn_surface = "box" if S is None else "hull"
-        v_shift = visible_shift(box_outline(P_goal, n), n, P_vis, task.K, view.T_world_cam, view.depth, surface=S)
+        S, drawn_surface = surface(P_goal)
+        shell = drawn_surface.endswith("+open")
+        v_shift = visible_shift(box_outline(P_goal, n), n, P_vis, task.K, view.T_world_cam, view.depth, surface=S,
+                                self_occluding=shell)
         T_world_obj_goal = T_world_obj_goal.copy()
         T_world_obj_goal[:3, 3] += v_shift
         P_goal = P_goal + v_shift
@@ -290,7 +301,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
                                                         cfg.silhouette_weight_across), True
             if cfg.refine == "visible+silhouette" and cfg.visible_refit and len(P_vis) >= 3:
                 shift = _refit_along(shift, fit, base, box_outline(P_goal, n), n, ray, P_vis, task.K,
-                                     view.T_world_cam, view.depth, S)
+                                     view.T_world_cam, view.depth, S, shell)
             disagree = _along(fit.shift - shift, ray, n)[0]
             if cfg.silhouette_along_huber_m > 0:
                 shift = _huber_along(shift, fit.shift, ray, n, cfg.silhouette_along_huber_m)

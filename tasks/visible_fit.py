@@ -11,7 +11,8 @@ the shift that makes the two views agree.
 
 An object that is not box-like (an L-bracket, a cone, a bowl, a bottle) is drawn by the convex hull of
 its cloud instead (``hull_surface``; ``place_object``'s ``visible_model``): the visible faces of its box
-can lie centimetres from its own.
+can lie centimetres from its own. A hollow one (a tray, a bowl), into which the object view saw, is drawn
+as its open shell (``open_top``): the scene camera sees its floor and far inner wall, not a lid at its rim.
 
 Known bias (measured on the seed-0 benchmark, not yet corrected): the box samples are uniform per
 surface area, ``P_obj_gen`` is not (a voxel grid keeps more points per area on faces oblique to it, and
@@ -29,10 +30,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from artifacts.geometry import depth_at_points, plane_basis
+from artifacts.geometry import depth_at_points, pixels_from_points, plane_basis, transform_points
 from tasks.silhouette import convex_hull
 
-__all__ = ["box_surface", "hull_surface", "visible_samples", "visible_shift"]
+__all__ = ["box_surface", "hull_surface", "visible_samples", "visible_shift", "open_top", "nearest_first"]
 
 
 def box_surface(corners: np.ndarray, n: np.ndarray, step_m: float = 0.005) -> tuple[np.ndarray, np.ndarray]:
@@ -100,14 +101,67 @@ def visible_samples(P: np.ndarray, N: np.ndarray, K: np.ndarray, T_world_cam: np
     return facing & inside & ~hidden
 
 
+def open_top(S: np.ndarray, N: np.ndarray, n: np.ndarray, P_view: np.ndarray, T_view_goal: np.ndarray,
+             K: np.ndarray, T_world_cam: np.ndarray, depth: np.ndarray, mask: np.ndarray | None, margin_m: float,
+             min_open: float = 0.5) -> tuple[np.ndarray, np.ndarray] | None:
+    """The drawn surface of a hollow object (a tray, a bowl) as an open shell, or None for a closed one.
+
+    ``S``, ``N`` (S, 3): the closed surface's samples and outward normals at the goal (world), ``n`` the
+    support's unit normal. The object view (camera ``T_world_cam``, ``depth`` (H, W) metres, object ``mask``
+    (H, W) bool or None) saw the object cloud ``P_view`` (M, 3, world); ``T_view_goal`` (4, 4) moves the goal
+    back to that view. Where the object camera looked through the top (the object it met on that ray lies
+    more than ``margin_m`` under the top) at ``min_open`` of the top samples it saw, the object is hollow:
+    its top is dropped, its walls get an inner side (the samples flipped inward), and the top comes back as
+    the floor, at the base (the floor of a tray, a bowl or a mug is within a centimetre of it; a deep mug's
+    is often not seen at all). The scene camera sees that floor and the far inner wall, not a lid at the
+    rim. The shell is not convex: draw it with
+    ``visible_shift(..., self_occluding=True)``."""
+    cam = np.asarray(T_world_cam, float)
+    top = N @ n > 0.9
+    side = np.abs(N @ n) < 0.5
+    S_view = transform_points(T_view_goal, S[top])
+    inside, z, d = depth_at_points(S_view, K, cam, depth)
+    if mask is not None:
+        uv, _ = pixels_from_points(transform_points(np.linalg.inv(cam), S_view[inside]), K)
+        inside[inside] = mask[np.round(uv[:, 1]).astype(int), np.round(uv[:, 0]).astype(int)]
+    seen = inside & (d > 0)
+    # Where the camera's ray meets the object, in the goal frame: more than ``margin_m`` under the top there,
+    # the camera looked into the object (a tissue box's tuft above its top is not an opening).
+    rays = (S_view - cam[:3, 3]) / np.maximum(z, 1e-9)[:, None]
+    P_hit = transform_points(np.linalg.inv(T_view_goal), cam[:3, 3] + rays * d[:, None])
+    through = seen & ((S[top] - P_hit) @ n > margin_m)
+    if seen.sum() < 10 or through.sum() < min_open * seen.sum():
+        return None
+    floor = S[top] - ((S[top] @ n) - float((S @ n).min()))[:, None] * n  # at the base: a tray's, a mug's
+    P = np.concatenate([S[~top], S[side], floor])
+    return P, np.concatenate([N[~top], -N[side], np.tile(n, (len(floor), 1))])
+
+
+def nearest_first(P: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, shape: tuple[int, int],
+                  cell_px: int = 4, tol_m: float = 0.01) -> np.ndarray:
+    """(S,) bool: the points ``P`` (S, 3, world) not hidden behind others of them from the camera: within
+    ``tol_m`` of the nearest point in their ``cell_px`` square of the image (H, W = ``shape``). Needed for
+    a surface that is not convex (``open_top``): the tray's front wall hides part of its floor."""
+    uv, z = pixels_from_points(transform_points(np.linalg.inv(np.asarray(T_world_cam, float)), P), K)
+    H, W = shape
+    cu = np.clip(np.floor(uv[:, 0] / cell_px), 0, (W - 1) // cell_px).astype(int)
+    cv = np.clip(np.floor(uv[:, 1] / cell_px), 0, (H - 1) // cell_px).astype(int)
+    cell = cv * (W // cell_px + 1) + cu
+    nearest = np.full(cell.max() + 1, np.inf)
+    np.minimum.at(nearest, cell, z)
+    return z <= nearest[cell] + tol_m
+
+
 def visible_shift(corners: np.ndarray, n: np.ndarray, P_gen: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
                   scene_depth: np.ndarray, iterations: int = 2,
-                  surface: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+                  surface: tuple[np.ndarray, np.ndarray] | None = None, self_occluding: bool = False
+                  ) -> np.ndarray:
     """(3,) in-plane shift (world metres, orthogonal to ``n``) that puts the centroid of the camera-visible
     surface of the box ``corners`` (8, 3) on the centroid of ``P_gen`` (M, 3); zeros when no part of the
     box would be visible. Visibility changes a little as the box moves, so it is recomputed
     ``iterations`` times. ``surface``: samples and normals ((S, 3), (S, 3), e.g. ``hull_surface``) drawn
-    instead of the box's (``corners`` is then not used)."""
+    instead of the box's (``corners`` is then not used); ``self_occluding``: that surface is not convex
+    (``open_top``), and its samples hidden behind its others are left out (``nearest_first``)."""
     B = plane_basis(n)
     shift = np.zeros(3)
     P0, N = box_surface(corners, n) if surface is None else surface
@@ -115,6 +169,8 @@ def visible_shift(corners: np.ndarray, n: np.ndarray, P_gen: np.ndarray, K: np.n
     for _ in range(iterations):
         P = P0 + shift
         vis = visible_samples(P, N, K, T_world_cam, scene_depth)
+        if self_occluding and vis.any():
+            vis[vis] = nearest_first(P[vis], K, T_world_cam, scene_depth.shape)
         if vis.sum() < 3:
             break
         d = c_gen - P[vis].mean(axis=0)

@@ -107,3 +107,85 @@ def test_an_l_brackets_visible_surface_is_drawn_from_its_hull_not_its_box():
         off["hull"].append(np.linalg.norm(visible_shift(corners, N_UP, P_gen, K_SIM, scene, floor,
                                                         surface=hull_surface(V, N_UP))))
     assert np.mean(off["hull"]) < 0.6 * np.mean(off["box"]) and max(off["hull"]) < 0.02, off
+
+
+def _tray_boxes():
+    """A 16 x 12 x 5 cm tray (0.6 cm floor and walls) centred on the origin of the floor z = 0, as boxes."""
+    w, h, t = (0.08, 0.06), 0.05, 0.006
+    return [(-w[0], w[0], -w[1], w[1], 0.0, t),
+            (-w[0], -w[0] + t, -w[1], w[1], t, h), (w[0] - t, w[0], -w[1], w[1], t, h),
+            (-w[0] + t, w[0] - t, -w[1], -w[1] + t, t, h), (-w[0] + t, w[0] - t, w[1] - t, w[1], t, h)]
+
+
+def test_a_trays_visible_surface_is_its_open_shell():
+    """A tray placed at its true pose, seen from above by a scene camera: its closed box has a lid at the rim,
+    which the camera does not see; it sees the tray's floor and far inner wall. Aligning the box's visible
+    part with the cloud moves the tray off; the open shell (``open_top``: the object view saw into the tray)
+    stays close. Two scene views; a solid block of the tray's size stays closed."""
+    import open3d as o3d
+
+    from tasks.lift_clouds import lift_masked
+    from tasks.visible_fit import open_top
+    from tests.tasks.synth import CAM_OBJECT as CAM
+    from tests.tasks.synth import K_BENCH as K_SIM
+    from tests.tasks.synth import render_solids as render
+
+    def lift(depth, K, cam, mask):  # as lift_clouds does: a 5 mm voxel grid
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(lift_masked(depth, K, cam, mask)))
+        return np.asarray(pcd.voxel_down_sample(0.005).points)
+
+    depth, mask = render(CAM, boxes=_tray_boxes())
+    P = lift(depth, K_SIM, CAM, mask)  # the object view, from above one side
+    goal = np.eye(4)  # the tray stays where the object view saw it: any shift is the model's error
+    corners = box_outline(P, N_UP)
+    shell = open_top(*box_surface(corners, N_UP), N_UP, P, goal, K_SIM, CAM, depth, mask, 0.015)
+    assert shell is not None and np.mean(shell[0] @ N_UP < 0.005) > 0.3  # the floor, at the base
+    d_solid, m_solid = render(CAM, boxes=[(-0.08, 0.08, -0.06, 0.06, 0.0, 0.05)])
+    P_solid = lift(d_solid, K_SIM, CAM, m_solid)
+    closed = box_surface(box_outline(P_solid, N_UP), N_UP)
+    assert open_top(*closed, N_UP, P_solid, goal, K_SIM, CAM, d_solid, m_solid, 0.015) is None
+    off = {"closed": [], "open": []}
+    for eye in ([0.2, -0.7, 0.6], [-0.5, -0.4, 0.7]):
+        scene = look_at(eye, [0.0, 0.0, 0.02])
+        scene_depth, scene_mask = render(scene, boxes=_tray_boxes())
+        P_gen = lift(scene_depth, K_SIM, scene, scene_mask)
+        floor = np.zeros(scene_depth.shape, np.float32)
+        off["closed"].append(np.linalg.norm(visible_shift(corners, N_UP, P_gen, K_SIM, scene, floor)))
+        off["open"].append(np.linalg.norm(visible_shift(corners, N_UP, P_gen, K_SIM, scene, floor, surface=shell,
+                                                        self_occluding=True)))
+    assert max(off["open"]) < 0.5 * min(off["closed"]) and max(off["open"]) < 0.008, off
+
+
+def test_place_object_draws_a_tray_as_its_open_shell_and_a_box_closed():
+    import dataclasses
+
+    from artifacts.geometry import make_T, rotation_about_axis
+    from artifacts.grounding import Clouds, ContactFootprint, Masks
+    from tasks.config import PlaceObjectConfig
+    from tasks.lift_clouds import lift_masked
+    from tasks.place_object import grip_transform, place_object
+    from tests.tasks.synth import CAM_OBJECT as CAM
+    from tests.tasks.synth import K_BENCH as K_SIM
+    from tests.tasks.synth import render_solids as render
+    from tests.tasks.synth import tiny_task
+
+    T_world_base = make_T(rotation_about_axis(N_UP, 0.4), [1.0, -0.5, 1.6])
+    T_ee, _ = grip_transform(tiny_task(T_world_base=T_world_base))
+    for boxes, drawn in ((_tray_boxes(), "box+open"), ([(-0.08, 0.08, -0.06, 0.06, 0.0, 0.05)], "box")):
+        depth, mask = render(CAM, boxes=boxes)
+        task = tiny_task(T_world_base=T_world_base, T_world_ee_grasp=make_T(T_ee[:3, :3], [0.0, 0.0, 0.1]),
+                         K=K_SIM, obj_depth=depth, obj_mask=mask, h=480, w=640)
+        task = dataclasses.replace(task, object_view=dataclasses.replace(task.object_view, T_world_cam=CAM))
+        P = lift_masked(depth, K_SIM, CAM, mask)[::7]
+        clouds = Clouds(P_obj=P, P_obj_gen=P + [0.3, 0.2, 0.75], P_world=np.zeros((1, 3)), N_world=N_UP[None],
+                        voxel_m=0.005, world_voxel_m=0.01)
+        fp = ContactFootprint(P_contact=np.array([[0.3, 0.2, 0.75]]), normal=N_UP, height_m=0.75,
+                              centre=np.array([0.3, 0.2, 0.75]), n_candidates=1, n_supported=1,
+                              P_candidates=np.array([[0.3, 0.2, 0.75]]))
+        grey = np.zeros((480, 640, 3), np.uint8)
+        masks = Masks(obj_mask=mask, goal_mask=np.zeros((480, 640), bool), obj_confidence=1.0, goal_confidence=1.0,
+                      method="synthetic", obj_rgb=grey, goal_rgb=grey)
+        out = place_object(fp, clouds, task, masks, PlaceObjectConfig(refine="visible"))
+        assert out.visible_surface == drawn, (drawn, out.visible_surface)
+        off = place_object(fp, clouds, task, masks, PlaceObjectConfig(refine="visible", open_margin_m=0.0))
+        assert off.visible_surface == "box"
