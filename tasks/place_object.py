@@ -264,7 +264,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         if cfg.open_margin_m > 0:
             # A hollow object (a tray, a bowl) shows the scene camera its floor, not a lid at its rim.
             ov = task.object_view
-            shell = open_top(*(S if hull else box_surface(box_outline(P, n), n)), n, clouds.P_obj,
+            shell = open_top(*(S if hull else box_surface(box_outline(P, n), n)), n,
                              inv_T(T_world_obj_goal @ inv_T(T_world_obj_grip) @ T_move), task.K, ov.T_world_cam,
                              ov.depth, None if masks is None else masks.obj_mask, cfg.open_margin_m)
             if shell is not None:

@@ -101,21 +101,20 @@ def visible_samples(P: np.ndarray, N: np.ndarray, K: np.ndarray, T_world_cam: np
     return facing & inside & ~hidden
 
 
-def open_top(S: np.ndarray, N: np.ndarray, n: np.ndarray, P_view: np.ndarray, T_view_goal: np.ndarray,
-             K: np.ndarray, T_world_cam: np.ndarray, depth: np.ndarray, mask: np.ndarray | None, margin_m: float,
+def open_top(S: np.ndarray, N: np.ndarray, n: np.ndarray, T_view_goal: np.ndarray, K: np.ndarray,
+             T_world_cam: np.ndarray, depth: np.ndarray, mask: np.ndarray | None, margin_m: float,
              min_open: float = 0.5) -> tuple[np.ndarray, np.ndarray] | None:
     """The drawn surface of a hollow object (a tray, a bowl) as an open shell, or None for a closed one.
 
     ``S``, ``N`` (S, 3): the closed surface's samples and outward normals at the goal (world), ``n`` the
-    support's unit normal. The object view (camera ``T_world_cam``, ``depth`` (H, W) metres, object ``mask``
-    (H, W) bool or None) saw the object cloud ``P_view`` (M, 3, world); ``T_view_goal`` (4, 4) moves the goal
-    back to that view. Where the object camera looked through the top (the object it met on that ray lies
-    more than ``margin_m`` under the top) at ``min_open`` of the top samples it saw, the object is hollow:
-    its top is dropped, its walls get an inner side (the samples flipped inward), and the top comes back as
-    the floor, at the base (the floor of a tray, a bowl or a mug is within a centimetre of it; a deep mug's
-    is often not seen at all). The scene camera sees that floor and the far inner wall, not a lid at the
-    rim. The shell is not convex: draw it with
-    ``visible_shift(..., self_occluding=True)``."""
+    support's unit normal; ``T_view_goal`` (4, 4) moves the goal back to where the object view (camera
+    ``T_world_cam``, ``depth`` (H, W) metres, object ``mask`` (H, W) bool or None) saw the object. Where the
+    object camera looked through the top (the object it met on that ray lies more than ``margin_m`` under
+    the top) at ``min_open`` of the top samples it saw, the object is hollow: its top is dropped, its walls
+    get an inner side (the samples flipped inward), and the top comes back as the floor, at the base (the
+    floor of a tray, a bowl or a mug is within a centimetre of it; a deep mug's is often not seen at all).
+    The scene camera sees that floor and the far inner wall, not a lid at the rim. The shell is not convex:
+    draw it with ``visible_shift(..., self_occluding=True)``."""
     cam = np.asarray(T_world_cam, float)
     top = N @ n > 0.9
     side = np.abs(N @ n) < 0.5

@@ -138,12 +138,12 @@ def test_a_trays_visible_surface_is_its_open_shell():
     P = lift(depth, K_SIM, CAM, mask)  # the object view, from above one side
     goal = np.eye(4)  # the tray stays where the object view saw it: any shift is the model's error
     corners = box_outline(P, N_UP)
-    shell = open_top(*box_surface(corners, N_UP), N_UP, P, goal, K_SIM, CAM, depth, mask, 0.015)
+    shell = open_top(*box_surface(corners, N_UP), N_UP, goal, K_SIM, CAM, depth, mask, 0.015)
     assert shell is not None and np.mean(shell[0] @ N_UP < 0.005) > 0.3  # the floor, at the base
     d_solid, m_solid = render(CAM, boxes=[(-0.08, 0.08, -0.06, 0.06, 0.0, 0.05)])
     P_solid = lift(d_solid, K_SIM, CAM, m_solid)
     closed = box_surface(box_outline(P_solid, N_UP), N_UP)
-    assert open_top(*closed, N_UP, P_solid, goal, K_SIM, CAM, d_solid, m_solid, 0.015) is None
+    assert open_top(*closed, N_UP, goal, K_SIM, CAM, d_solid, m_solid, 0.015) is None
     off = {"closed": [], "open": []}
     for eye in ([0.2, -0.7, 0.6], [-0.5, -0.4, 0.7]):
         scene = look_at(eye, [0.0, 0.0, 0.02])
