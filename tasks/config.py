@@ -211,6 +211,16 @@ class LiftCloudsConfig(Section):
     """For that test, a hole in the scene depth (a sensor's dropout on a glossy lid or along a depth edge) takes
     the median of the valid scene depth within this many pixels: else the holes cut the scene's surface into
     specks too thin to be dropped (a can's lid in front of the placed ring, seed-0 t019). 0 disables."""
+    grow_front_m: float = Field(0.05, ge=0)
+    """The goal mask grows into the parts beside it where the aligned goal depth stands this far in front of
+    the scene depth (``lift_clouds.grow_in_front``): a part of the placed object the colour test missed (seed-1
+    t018's L-bracket upright, read as a shadow: its footprint refusal becomes a placement, grounding error
+    1.37 cm). Re-run on the stored inputs, off -> 0.05: placed and in the region realistic seed 0 83 / 80 ->
+    83 / 80 (grounding mean 0.7674 -> 0.7685), seed 1 31 / 31 -> 32 / 32, hard 60 / 52 -> 60 / 52 (1.8263 ->
+    1.8234). Only applied where the aligned depth is credible (``unchanged_max_residual_m``). 0 disables,
+    metres."""
+    grow_front_px: int = Field(15, ge=1)
+    """How far beside the goal mask ``grow_front_m`` looks, pixels."""
     unchanged_min_radius_px: float = Field(4.5, gt=0)
     """Only parts holding a disc of this radius are dropped: the object's own pixels along its base, where
     it meets the support, are within ``unchanged_depth_m`` too, but as a thin band."""

@@ -4,7 +4,9 @@
 - ``P_obj_gen``: aligned goal depth inside the (eroded) goal mask, lifted with ``scene_view.T_world_cam``
   (the goal image is registered onto the scene camera's grid); the mask first loses the thick parts at
   its outline where the goal depth is not in front of the scene depth (``drop_unchanged``: a recoloured
-  support, a cast shadow: the scene's own surface, which colour alone could not tell from the object);
+  support, a cast shadow: the scene's own surface, which colour alone could not tell from the object),
+  then gains the parts beside it that stand well in front of the scene depth (``grow_in_front``: a part
+  of the object the colour test missed);
 - ``P_world``: every valid scene-depth pixel, with normals oriented towards the scene camera.
 
 Each cloud is voxel-downsampled first (bounded cost, even density), then cleaned with Open3D's
@@ -24,8 +26,8 @@ from tasks.config import LiftCloudsConfig
 from tasks.errors import SegmentationFailed
 from tasks.segment_goal import drop_outline_parts
 
-__all__ = ["lift_clouds", "goal_clouds", "drop_unchanged", "fill_depth_holes", "lift_masked", "clean_object_cloud",
-           "clean_world_cloud"]
+__all__ = ["lift_clouds", "goal_clouds", "drop_unchanged", "grow_in_front", "fill_depth_holes", "lift_masked",
+           "clean_object_cloud", "clean_world_cloud"]
 
 
 def _erode(mask: np.ndarray, px: int) -> np.ndarray:
@@ -131,13 +133,36 @@ def drop_unchanged(goal_mask: np.ndarray, aligned: AlignedDepth, scene_depth: np
     return drop_outline_parts(mask, same, mask & ~same, cfg.unchanged_min_radius_px, cfg.unchanged_min_kept)
 
 
+def grow_in_front(goal_mask: np.ndarray, aligned: AlignedDepth, scene_depth: np.ndarray, cfg: LiftCloudsConfig
+                  ) -> np.ndarray:
+    """(H, W) bool: ``goal_mask`` with the parts beside it (within ``grow_front_px``) where the aligned goal
+    depth stands more than ``grow_front_m`` in front of the scene depth: something placed there, which the
+    colour test missed (an L-bracket's grey upright, a spray can's grey body read as shadow). Only parts that
+    survive a 5 x 5 opening and touch the mask; ``goal_mask`` itself when off or the depth is not credible."""
+    import cv2
+
+    mask = goal_mask.astype(bool)
+    if cfg.grow_front_m <= 0 or aligned.residual_median_m > cfg.unchanged_max_residual_m or not mask.any():
+        return mask
+    d = aligned.depth_gen
+    k = 2 * cfg.grow_front_px + 1
+    band = (cv2.dilate(mask.astype(np.uint8), np.ones((k, k), np.uint8)) > 0) & ~mask
+    front = band & (scene_depth > 0) & (d > 0) & (d < scene_depth - cfg.grow_front_m)
+    front = cv2.morphologyEx(front.astype(np.uint8), cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
+    n, labels = cv2.connectedComponents(front, connectivity=8)
+    touch = cv2.dilate(mask.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    ids = np.unique(labels[touch & (labels > 0)])
+    return mask | np.isin(labels, ids[ids > 0])
+
+
 def goal_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: LiftCloudsConfig
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``P_obj_gen`` and ``P_obj_gen_core`` (world, metres): the aligned goal depth inside the goal mask less
-    its unchanged scene surface (``drop_unchanged``), and inside that mask eroded by ``gen_core_erode_px``;
+    its unchanged scene surface (``drop_unchanged``) and with what it missed in front (``grow_in_front``),
+    and inside that mask eroded by ``gen_core_erode_px``;
     and that mask (H, W) bool. ``SegmentationFailed`` when too few points."""
     sv = task.scene_view
-    goal_mask = drop_unchanged(masks.goal_mask, aligned, sv.depth, cfg)
+    goal_mask = grow_in_front(drop_unchanged(masks.goal_mask, aligned, sv.depth, cfg), aligned, sv.depth, cfg)
     gen_mask = _erode(goal_mask, cfg.gen_erode_px)
     if not gen_mask.any():  # a thin mask would vanish entirely: keep it uneroded then
         gen_mask = goal_mask

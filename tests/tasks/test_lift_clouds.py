@@ -157,3 +157,22 @@ def test_fill_depth_holes_takes_the_median_of_the_valid_depth_around():
     assert f[5, 3] == 2.0 and f[5, 12] == 1.0 and f[5, 10] == 1.0  # nearer 1 m than 2 m at the edge
     assert f[19, 5] == 0.0 and f[15, 5] == 2.0
     assert fill_depth_holes(d, 2, np.zeros(d.shape, bool))[5, 3] == 0.0  # only under ``where``
+
+
+def test_a_part_of_the_object_the_mask_missed_is_grown_into_from_the_depth():
+    """The goal mask holds the box's top only; beside it the goal depth shows a 10 px upright standing 10 cm
+    in front of the floor (the colour test took it for a shadow), and 2 px bands as far in front above and
+    below the box (the monocular depth blurred across its outline). The upright joins the mask, the thin
+    bands do not."""
+    rng = np.random.default_rng(0)
+    aligned, masks, task = _inputs(rng)
+    upright = np.zeros((H, W), bool)
+    upright[30:60, 75:85] = True
+    band = (np.pad(masks.goal_mask, 2)[:-4, 2:-2] | np.pad(masks.goal_mask, 2)[4:, 2:-2]) & ~masks.goal_mask & ~upright
+    assert band.sum() > 100
+    depth = np.where(masks.goal_mask | upright | band, 0.9, 1.0).astype(np.float32)
+    aligned = AlignedDepth(**{**aligned.__dict__, "depth_gen": depth})
+    c = lift_clouds(aligned, masks, task, LiftCloudsConfig())
+    assert c.goal_mask[upright].mean() > 0.9 and not (c.goal_mask & band).any() and c.goal_mask[masks.goal_mask].all()
+    off = lift_clouds(aligned, masks, task, LiftCloudsConfig(grow_front_m=0.0))
+    assert np.array_equal(off.goal_mask, masks.goal_mask)
