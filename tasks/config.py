@@ -137,13 +137,15 @@ class SegmentConfig(Section):
     """Such a part of the goal mask is dropped when it reaches the mask's outline and holds a disc of this
     radius: where one of the object's straight edges lines up with one of the scene's, the correlation is
     high too, but only in a strip along them."""
-    merge_near_px: int = Field(6, ge=0)
+    merge_near_px: int = Field(3, ge=0)
     """Other object-like candidates (palette similarity at least ``min_similarity``, less than half their pixels
     keeping the scene's texture) within this many pixels of the mask are added to it while the whole stays
     under ``merge_max_area`` x the expected area: an object of several colours, or lit from one side, can be
-    cut into parts by a band the change test misses (a can's red cap above a rim of the wall's colour; an
-    L-bracket's upright beyond the dark edge where it meets its plate: seed-1 t018 IoU 0.46 at 3 px, 0.65 at
-    6 px; no other mask of seed 0, seed 1 or hard seed 0 changed by more than 0.05 IoU). 0 disables."""
+    cut into parts by a band the change test misses (a can's red cap above a rim of the wall's colour). At 6
+    px seed-1 t018's L-bracket upright, beyond the dark edge where it meets its plate, joins the plate (IoU
+    0.46 -> 0.65; no other mask of seed 0, seed 1 or hard seed 0 changed by more than 0.05 IoU), but the task
+    still stopped at footprint, and ``lift_clouds.grow_front_m`` now recovers that upright from the depth:
+    kept at 3 px, as every benchmark sweep ran. 0 disables."""
     merge_max_area: float = Field(1.5, gt=0)
     """Upper bound of a merged mask, times the object's expected pixel area there (``merge_near_px``)."""
 
