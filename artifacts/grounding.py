@@ -154,7 +154,7 @@ class AlignedDepth:
 class Clouds:
     """``lift_clouds``: the three point clouds of the paper, in the world frame."""
 
-    SCHEMA = "4"
+    SCHEMA = "5"
 
     P_obj: np.ndarray
     """(N, 3) float64 world metres: the real object as seen in the object view (before grasp)."""
@@ -176,9 +176,15 @@ class Clouds:
     """(H, W) bool, scene camera grid: the goal mask ``P_obj_gen`` was lifted from: segment's, less the parts
     where the aligned goal depth shows the scene's surface unchanged (``lift_clouds.drop_unchanged``); the
     silhouette fit uses it too. None: segment's mask as it was."""
+    gen_occluded: np.ndarray | None = None
+    """(M,) bool per point of ``P_obj_gen``: next to a nearer part of the goal image outside the mask
+    (``lift_clouds.next_to_occluder``), where the monocular depth is pulled towards that part. None: not
+    tested."""
 
     def previews(self) -> dict[str, np.ndarray]:
-        out = {"clouds": scatter_render([(self.P_world, (150, 150, 150)), (self.P_obj_gen, (40, 90, 255))]),
+        occ = np.zeros(len(self.P_obj_gen), bool) if self.gen_occluded is None else self.gen_occluded
+        out = {"clouds": scatter_render([(self.P_world, (150, 150, 150)), (self.P_obj_gen[~occ], (40, 90, 255)),
+                                         (self.P_obj_gen[occ], (255, 140, 0))]),
                "P_obj": scatter_render([(self.P_obj, (220, 40, 40))])}
         if self.goal_mask is not None:
             out["lifted_goal_mask"] = np.repeat(255 * self.goal_mask[..., None].astype(np.uint8), 3, axis=2)
@@ -190,7 +196,7 @@ class Clouds:
 class ContactFootprint:
     """``footprint``: where the placed object touches its support."""
 
-    SCHEMA = "4"
+    SCHEMA = "5"
 
     P_contact: np.ndarray
     """(C, 3) float64 world metres: dense contact footprint on the support."""
@@ -212,6 +218,9 @@ class ContactFootprint:
     """Where the support plane comes from: ``scene`` (P_world), ``scene_rescaled`` (P_world after the depth
     rescale) or ``goal_object`` (the generated object's own lowest points: a support the scene camera sees
     edge-on leaves no points in P_world)."""
+    height_ratio: float = float("nan")
+    """The generated object's height above the support over the real object's (``footprint.check_heights``;
+    without the points next to an occluder where that was needed). NaN: not measured."""
 
     def previews(self) -> dict[str, np.ndarray]:
         return {"footprint": scatter_render([(self.P_contact, (40, 200, 40)), (self.P_candidates, (40, 90, 255))])}

@@ -223,6 +223,18 @@ class LiftCloudsConfig(Section):
     metres."""
     grow_front_px: int = Field(15, ge=1)
     """How far beside the goal mask ``grow_front_m`` looks, pixels."""
+    occluder_band_px: int = Field(6, ge=0)
+    """P_obj_gen's points within this many pixels of an occluder are flagged (``Clouds.gen_occluded``): a
+    part outside the goal mask nearer than the object and standing above its lowest points; the footprint's
+    height test leaves them out of a too-tall reading (seed-0 t019's ring behind a can read 2.03 times its
+    height, 1.21 without them). Re-run on the stored inputs, 0 -> 6: placed and in the region realistic
+    seed 0 83 / 80 -> 84 / 81 (grounding mean 0.7685 -> 0.7636; t019 0.35 cm), seed 1 32 / 32 unchanged,
+    hard 60 / 52 -> 61 / 53 (1.8234 -> 1.8291; its t019 2.17 cm); no other task changed. 0 disables."""
+    occluder_depth_m: float = Field(0.03, gt=0)
+    """An occluder's aligned goal depth is nearer than the object's median depth by more than this, metres ..."""
+    occluder_height_m: float = Field(0.02, ge=0)
+    """... and its point stands more than this above the object's lowest points (the support in front of
+    the object is nearer too, but at its foot), metres."""
     unchanged_min_radius_px: float = Field(4.5, gt=0)
     """Only parts holding a disc of this radius are dropped: the object's own pixels along its base, where
     it meets the support, are within ``unchanged_depth_m`` too, but as a thin band."""
@@ -290,8 +302,11 @@ class FootprintConfig(Section):
     """Of the support heights the rescale can reach, those supporting at least this fraction of the best
     one's candidates compete, and the smallest change among them wins (a nearby box top must not beat the
     table for a few candidates more)."""
+    occluder_min_kept: float = Field(0.25, gt=0, le=1)
+    """A generated object too tall for the range is measured again without its points next to an occluder
+    (``Clouds.gen_occluded``: the blurred depth there only lifts), while at least this fraction remains."""
     height_ratio_range: tuple[float, float] = (0.3, 1.6)
-    """The generated object's height above the support (95th percentile of P_obj_gen) over the real
+    """The generated object's height above the support (99th percentile of P_obj_gen) over the real
     object's (P_obj's extent along world z) must lie in this range, else GroundingInconsistent. Editors
     draw objects up to ~25% off in size; a mask on a flat recoloured patch or on half the object is
     far outside."""

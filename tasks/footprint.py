@@ -24,6 +24,10 @@ An object standing behind a nearer one (a box in front of it in the scene view) 
 part, so its lowest visible points float above its support. When nothing matches and the scene depth
 just below the candidates is nearer than they are, the support is the highest up-facing surface below
 them (``occluded_*``), not a rescale of the depth onto something else.
+
+The height test (``check_heights``) measures a generated object that reads too tall again without its
+points next to a nearer part of the goal image (``Clouds.gen_occluded``): the monocular depth blurred across
+that edge pulls them towards the occluder and so only lifts them (a ring behind a can, seen above its lid).
 """
 
 from __future__ import annotations
@@ -113,24 +117,35 @@ def inside_convex_hull_xy(P: np.ndarray, Q: np.ndarray, margin_m: float = 0.0) -
     return np.all(cross >= -margin_m * e_len[None], axis=1)
 
 
-def check_heights(P_obj: np.ndarray, P_gen: np.ndarray, n: np.ndarray, h: float, cfg: FootprintConfig) -> float:
+def check_heights(P_obj: np.ndarray, P_gen: np.ndarray, n: np.ndarray, h: float, cfg: FootprintConfig,
+                  occluded: np.ndarray | None = None) -> float:
     """Ratio of the generated object's height above the support plane (n, h) to the real object's height;
     raise ``GroundingInconsistent`` outside ``cfg.height_ratio_range``.
 
     The real object stands upright in the object view (world z up) and keeps that orientation in the
-    gripper and at the goal (orientation consistency), so the two heights are comparable."""
+    gripper and at the goal (orientation consistency), so the two heights are comparable. A ratio above
+    the range is measured again without the points ``occluded`` (M,) bool flags (``Clouds.gen_occluded``)
+    while at least ``occluder_min_kept`` of ``P_gen`` (M, 3) remains."""
     lo_z, hi_z = np.percentile(P_obj[:, 2], [2, 98])
     h_real = float(hi_z - lo_z)
-    # The top is a small part of what the scene camera sees of some objects (an L-bracket's upright seen
-    # edge-on above its plate): a high percentile, the cleaned cloud has few outliers.
-    h_gen = float(np.percentile(P_gen @ n, 99) - h)
-    ratio = h_gen / max(h_real, 1e-3)
     lo, hi = cfg.height_ratio_range
+
+    def height(P: np.ndarray) -> float:
+        # The top is a small part of what the scene camera sees of some objects (an L-bracket's upright seen
+        # edge-on above its plate): a high percentile, the cleaned cloud has few outliers.
+        return float(np.percentile(P @ n, 99) - h)
+
+    h_gen, note = height(P_gen), ""
+    if (h_gen / max(h_real, 1e-3) > hi and occluded is not None and occluded.any()
+            and (~occluded).mean() >= cfg.occluder_min_kept):
+        h_gen = height(P_gen[~occluded])
+        note = f", without the {int(occluded.sum())} of {len(P_gen)} points next to a nearer part"
+    ratio = h_gen / max(h_real, 1e-3)
     if not lo <= ratio <= hi:
         raise GroundingInconsistent(
             f"the object in the goal image stands {h_gen * 100:.1f} cm above its support but the real object is "
-            f"{h_real * 100:.1f} cm tall (ratio {ratio:.2f}, allowed {lo}-{hi}): the goal mask or the object-view "
-            f"mask is not the object")
+            f"{h_real * 100:.1f} cm tall (ratio {ratio:.2f}, allowed {lo}-{hi}{note}): the goal mask or the "
+            f"object-view mask is not the object")
     return ratio
 
 
@@ -185,11 +200,11 @@ def footprint(clouds: Clouds, task: TaskInputs | None, cfg: FootprintConfig) -> 
         # along near-level rays, so the candidates' heights are the least affected by it.
         if view_elevation_deg(o, cands) < cfg.grazing_view_deg or o[2] < float(np.median(cands[:, 2])):
             z_low = float(np.percentile(P_gen[:, 2], cfg.low_percentile))
-            return _footprint_on_plane(clouds.P_obj, P_gen, cands, P_sup[:0], z_low, "goal_object", cfg)
+            return _footprint_on_plane(clouds, P_gen, cands, P_sup[:0], z_low, "goal_object", cfg)
         if bottom_occluded(cands, task, cfg):
             below = support_below(cands, P_sup, cfg)
             if below is not None:
-                return _footprint_on_plane(clouds.P_obj, P_gen, cands, P_sup, below, "scene_below_occluder", cfg)
+                return _footprint_on_plane(clouds, P_gen, cands, P_sup, below, "scene_below_occluder", cfg)
         found = rescale_along_rays(P_gen, o, P_sup, cfg) if cfg.max_depth_rescale > 1.0 and len(P_sup) else None
         if found is not None:
             P_gen, rescale = found
@@ -212,12 +227,12 @@ def footprint(clouds: Clouds, task: TaskInputs | None, cfg: FootprintConfig) -> 
     on_plane = np.abs(P_sup @ n - h) < cfg.plane_dist_m
     under = on_plane & inside_convex_hull_xy(P_sup, P_gen, cfg.hull_margin_m)
     P_contact = P_sup[under] if under.sum() >= 3 else P_sup[matched][inl]
-    check_heights(clouds.P_obj, P_gen, n, h, cfg)
+    ratio = check_heights(clouds.P_obj, P_gen, n, h, cfg, clouds.gen_occluded)
     c = P_contact.mean(axis=0)
     centre = c - (n @ c - h) * n  # onto the plane
     return ContactFootprint(P_contact=P_contact, normal=n, height_m=h, centre=centre, n_candidates=int(len(cands)),
                             n_supported=int(has.sum()), P_candidates=cands, depth_rescale=rescale,
-                            support_source=source)
+                            support_source=source, height_ratio=ratio)
 
 
 def bottom_occluded(cands: np.ndarray, task: TaskInputs, cfg: FootprintConfig) -> bool:
@@ -258,14 +273,14 @@ def support_below(cands: np.ndarray, P_sup: np.ndarray, cfg: FootprintConfig) ->
     return float(np.median(band))
 
 
-def _footprint_on_plane(P_obj, P_gen, cands, P_sup, h, source, cfg) -> ContactFootprint:
+def _footprint_on_plane(clouds, P_gen, cands, P_sup, h, source, cfg) -> ContactFootprint:
     """The footprint on the level support at height ``h`` (the points of ``P_sup`` under the generated
     object's xy hull, else the candidates dropped onto it), centred under the generated object's xy
     median; for the fallbacks, whose support was not matched point by point."""
     n = np.array([0.0, 0.0, 1.0])
-    check_heights(P_obj, P_gen, n, h, cfg)
+    ratio = check_heights(clouds.P_obj, P_gen, n, h, cfg, clouds.gen_occluded)
     under = (np.abs(P_sup[:, 2] - h) < cfg.plane_dist_m) & inside_convex_hull_xy(P_sup, P_gen, cfg.hull_margin_m)
     P_contact = P_sup[under] if under.sum() >= 3 else np.column_stack([cands[:, :2], np.full(len(cands), h)])
     centre = np.array([*np.median(P_gen[:, :2], axis=0), h])
     return ContactFootprint(P_contact=P_contact, normal=n, height_m=h, centre=centre, n_candidates=int(len(cands)),
-                            n_supported=0, P_candidates=cands, support_source=source)
+                            n_supported=0, P_candidates=cands, support_source=source, height_ratio=ratio)

@@ -9,6 +9,10 @@
   of the object the colour test missed);
 - ``P_world``: every valid scene-depth pixel, with normals oriented towards the scene camera.
 
+``P_obj_gen``'s points next to a nearer part of the goal image outside the mask (a can the object stands
+behind) are flagged (``next_to_occluder``): the monocular depth blurs across that edge and pulls them
+towards the occluder, which lifts them, so the footprint's height test can leave them out.
+
 Each cloud is voxel-downsampled first (bounded cost, even density), then cleaned with Open3D's
 statistical outlier removal; the object clouds also get radius outlier removal and keep only their
 largest DBSCAN cluster (the paper's projection-outlier filtering: flying pixels at depth edges form
@@ -19,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from artifacts.geometry import points_from_depth, transform_points
+from artifacts.geometry import inv_T, pixels_from_points, points_from_depth, transform_points
 from artifacts.grounding import AlignedDepth, Clouds, Masks
 from artifacts.inputs import TaskInputs
 from tasks.config import LiftCloudsConfig
@@ -27,7 +31,7 @@ from tasks.errors import SegmentationFailed
 from tasks.segment_goal import drop_outline_parts
 
 __all__ = ["lift_clouds", "goal_clouds", "drop_unchanged", "grow_in_front", "fill_depth_holes", "lift_masked",
-           "clean_object_cloud", "clean_world_cloud"]
+           "next_to_occluder", "clean_object_cloud", "clean_world_cloud"]
 
 
 def _erode(mask: np.ndarray, px: int) -> np.ndarray:
@@ -155,6 +159,37 @@ def grow_in_front(goal_mask: np.ndarray, aligned: AlignedDepth, scene_depth: np.
     return mask | np.isin(labels, ids[ids > 0])
 
 
+def next_to_occluder(P_gen: np.ndarray, goal_mask: np.ndarray, aligned: AlignedDepth, task: TaskInputs,
+                     cfg: LiftCloudsConfig) -> np.ndarray:
+    """(M,) bool: the points of ``P_gen`` (M, 3) world metres whose scene-view pixel lies within
+    ``occluder_band_px`` of an occluder: a pixel outside ``goal_mask`` (H, W) whose aligned goal depth is
+    nearer than the object's median depth by more than ``occluder_depth_m`` and whose point stands more
+    than ``occluder_height_m`` above the object's lowest points (a can the object stands behind, not the
+    support in front of it). The goal depth on both sides of the edge shares its scale error."""
+    import cv2
+
+    if cfg.occluder_band_px <= 0 or len(P_gen) == 0:
+        return np.zeros(len(P_gen), bool)
+    sv, K = task.scene_view, task.K
+    uv, z = pixels_from_points(transform_points(inv_T(sv.T_world_cam), P_gen), K)
+    d = np.where(np.isfinite(aligned.depth_gen), aligned.depth_gen, 0.0)
+    H, W = d.shape
+    v, u = np.mgrid[0:H, 0:W]
+    # World height of every pixel's goal-depth point: the third row of T_world_cam applied to the ray.
+    R, t = sv.T_world_cam[2, :3], sv.T_world_cam[2, 3]
+    z_world = d * (R[0] * (u - K[0, 2]) / K[0, 0] + R[1] * (v - K[1, 2]) / K[1, 1] + R[2]) + t
+    z_low = float(np.percentile(P_gen[:, 2], 1))
+    occluder = (~goal_mask.astype(bool) & (d > 0) & (d < float(np.median(z)) - cfg.occluder_depth_m)
+                & (z_world > z_low + cfg.occluder_height_m))
+    k = 2 * cfg.occluder_band_px + 1
+    band = cv2.dilate(occluder.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
+    px = np.round(uv).astype(int)
+    inside = (z > 0) & (px[:, 0] >= 0) & (px[:, 0] < W) & (px[:, 1] >= 0) & (px[:, 1] < H)
+    out = np.zeros(len(P_gen), bool)
+    out[inside] = band[px[inside, 1], px[inside, 0]]
+    return out
+
+
 def goal_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: LiftCloudsConfig
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``P_obj_gen`` and ``P_obj_gen_core`` (world, metres): the aligned goal depth inside the goal mask less
@@ -188,4 +223,5 @@ def lift_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: Lift
     P_gen, P_core, goal_mask = goal_clouds(aligned, masks, task, cfg)
     P_world, N_world = clean_world_cloud(lift_masked(sv.depth, task.K, sv.T_world_cam), sv.T_world_cam[:3, 3], cfg)
     return Clouds(P_obj=P_obj, P_obj_gen=P_gen, P_world=P_world, N_world=N_world, voxel_m=cfg.obj_voxel_m,
-                  world_voxel_m=cfg.world_voxel_m, P_obj_gen_core=P_core, goal_mask=goal_mask)
+                  world_voxel_m=cfg.world_voxel_m, P_obj_gen_core=P_core, goal_mask=goal_mask,
+                  gen_occluded=next_to_occluder(P_gen, goal_mask, aligned, task, cfg))

@@ -185,3 +185,35 @@ def test_object_standing_behind_an_occluder_gets_the_support_below():
     no_occluder = dataclasses.replace(task, scene_view=dataclasses.replace(task.scene_view, depth=0 * depth))
     with pytest.raises(NoSupportFound):  # without the occluder's evidence a floating object has no support
         footprint(clouds(P_gen, table, real), no_occluder, FootprintConfig(max_depth_rescale=1.0))
+
+
+def test_points_lifted_next_to_an_occluder_are_left_out_of_a_too_tall_reading():
+    """Seed-0 t019: a 2 cm ring behind a can; the monocular depth next to the can's lid pulls the ring's
+    points towards the lid and lifts them to 4.5 cm. Those points are flagged (``Clouds.gen_occluded``): a
+    too-tall reading is measured again without them, while enough points remain; no other reading is."""
+    rng = np.random.default_rng(0)
+    ring = box_surface((0.2, 0.1), (0.1, 0.1, 0.02), 0.5, rng)
+    lifted = ring[ring[:, 1] < 0.07] + [0.0, 0.0, 0.025]  # the part above the lid, in the blurred band
+    P_gen = np.concatenate([ring[ring[:, 1] >= 0.07], lifted])
+    flags = np.r_[np.zeros(int((ring[:, 1] >= 0.07).sum()), bool), np.ones(len(lifted), bool)]
+    real = box_surface((0.0, 0.0), (0.1, 0.1, 0.02), 0.0, rng)
+    world = plane(0.5, rng)
+    N = np.tile([0.0, 0.0, 1.0], (len(world), 1))
+    make = lambda P, occ: Clouds(P_obj=real, P_obj_gen=P, P_world=world, N_world=N, voxel_m=0.005,  # noqa: E731
+                                 world_voxel_m=0.01, gen_occluded=occ)
+    with pytest.raises(GroundingInconsistent, match=r"ratio 2\.\d"):
+        footprint(make(P_gen, None), None, FootprintConfig())
+    fp = footprint(make(P_gen, flags), None, FootprintConfig())
+    assert fp.height_ratio == pytest.approx(1.0, abs=0.1) and fp.height_m == pytest.approx(0.5, abs=0.002)
+    # Too few points would remain: the reading stands.
+    with pytest.raises(GroundingInconsistent, match=r"ratio 2\.\d"):
+        footprint(make(P_gen, flags), None, FootprintConfig(occluder_min_kept=0.95))
+    # Only a too-tall reading is measured again (seed-0 t085): an L-bracket whose upright lies next to a
+    # nearer part keeps its height, which the plate alone would not have.
+    plate = box_surface((0.2, 0.1), (0.12, 0.10, 0.004), 0.5, rng, step=0.003)
+    upright = box_surface((0.2, 0.15), (0.12, 0.004, 0.08), 0.5, rng, faces=("top", "-y"), step=0.006)[::3]
+    bracket = np.concatenate([box_surface((0.0, 0.0), (0.12, 0.10, 0.004), 0.0, rng),
+                              box_surface((0.0, 0.05), (0.12, 0.004, 0.08), 0.0, rng)])
+    c = Clouds(P_obj=bracket, P_obj_gen=np.concatenate([plate, upright]), P_world=world, N_world=N, voxel_m=0.005,
+               world_voxel_m=0.01, gen_occluded=np.r_[np.zeros(len(plate), bool), np.ones(len(upright), bool)])
+    assert footprint(c, None, FootprintConfig()).height_ratio == pytest.approx(1.0, abs=0.15)

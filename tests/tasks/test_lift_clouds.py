@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from artifacts.geometry import make_T
+from artifacts.geometry import inv_T, look_at, make_T, pixels_from_points, transform_points
 from artifacts.grounding import AlignedDepth, Masks
 from tasks.config import LiftCloudsConfig
 from tasks.errors import SegmentationFailed
@@ -176,3 +176,61 @@ def test_a_part_of_the_object_the_mask_missed_is_grown_into_from_the_depth():
     assert c.goal_mask[upright].mean() > 0.9 and not (c.goal_mask & band).any() and c.goal_mask[masks.goal_mask].all()
     off = lift_clouds(aligned, masks, task, LiftCloudsConfig(grow_front_m=0.0))
     assert np.array_equal(off.goal_mask, masks.goal_mask)
+
+
+def _raycast_depth(K, T_world_cam, boxes, shape):
+    """(H, W) z-depth of the floor z = 0 and axis-aligned ``boxes`` [(lo (3,), hi (3,))], and (H, W) int: which
+    box each pixel sees (-1 the floor)."""
+    H_, W_ = shape
+    v, u = np.mgrid[0:H_, 0:W_]
+    rays_cam = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones(shape)], -1)  # z = 1
+    d = rays_cam @ T_world_cam[:3, :3].T
+    o = T_world_cam[:3, 3]
+    depth, which = -o[2] / d[..., 2], np.full(shape, -1)
+    for i, (lo, hi) in enumerate(boxes):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t0, t1 = (np.asarray(lo) - o) / d, (np.asarray(hi) - o) / d
+        t_in = np.minimum(t0, t1).max(-1)
+        t_out = np.maximum(t0, t1).min(-1)
+        hit = (t_in <= t_out) & (t_in > 0) & (t_in < depth)
+        depth[hit], which[hit] = t_in[hit], i
+    return depth.astype(np.float32), which
+
+
+def test_points_next_to_a_nearer_part_outside_the_mask_are_flagged():
+    """Seed-0 t019 seen obliquely: the placed box stands behind a taller can. Its points within
+    ``occluder_band_px`` of the can are flagged (the monocular depth there is pulled towards the can), the
+    others are not; neither the floor in front of the box, nearer too but at its foot, nor a taller board
+    behind it is an occluder."""
+    K = np.array([[300.0, 0, 80], [0, 300.0, 60], [0, 0, 1]])
+    T_world_cam = look_at([0.0, -0.8, 0.3], [0.0, 0.1, 0.03])  # low: the floor before the box is 3 cm nearer
+    obj = ([-0.07, 0.06, 0.0], [0.07, 0.24, 0.08])
+    board = ([-0.12, 0.3, 0.0], [0.12, 0.32, 0.3])
+    can = ([-0.03, -0.05, 0.0], [0.03, 0.0, 0.1])
+    cfg = LiftCloudsConfig()
+    for boxes, expect_flags in (([obj, board, can], True), ([obj, board], False)):
+        depth, which = _raycast_depth(K, T_world_cam, boxes, (120, 160))
+        box = which == 0
+        assert box.sum() > 300
+        task = tiny_task(scene_depth=np.where(box, 0, depth).astype(np.float32), obj_depth=depth, K=K)
+        views = {n: type(getattr(task, n))(rgb=getattr(task, n).rgb, depth=getattr(task, n).depth,
+                                           T_world_cam=T_world_cam) for n in ("object_view", "scene_view")}
+        task = type(task)(**{**task.__dict__, **views})
+        masks = Masks(obj_mask=box, goal_mask=box, obj_confidence=1.0, goal_confidence=1.0, method="test",
+                      obj_rgb=np.zeros((120, 160, 3), np.uint8), goal_rgb=np.zeros((120, 160, 3), np.uint8))
+        aligned = AlignedDepth(depth_gen=depth, scale=1.0, shift=0.0, space="depth", inlier_fraction=1.0,
+                               residual_median_m=0.0, residual_p90_m=0.0, n_fit_pixels=1,
+                               residual_m=np.zeros(depth.shape))
+        c = lift_clouds(aligned, masks, task, cfg.model_copy(update={"unchanged_depth_m": 0.0}))
+        flags = c.gen_occluded
+        assert flags.shape == (len(c.P_obj_gen),) and flags.any() == expect_flags, (boxes, flags.sum())
+        if expect_flags:
+            # The flagged points are those whose pixel lies within the band of the can's pixels.
+            can_px = np.argwhere(which == 2)
+            uv, _ = pixels_from_points(transform_points(inv_T(T_world_cam), c.P_obj_gen), K)
+            dist = np.min(np.abs(uv[:, None, ::-1] - can_px[None]).max(-1), axis=1)
+            assert np.all(dist[flags] <= cfg.occluder_band_px + 1) and np.all(dist[~flags] > cfg.occluder_band_px - 1)
+            assert 0.1 < flags.mean() < 0.9
+            off = lift_clouds(aligned, masks, task, cfg.model_copy(update={"unchanged_depth_m": 0.0,
+                                                                        "occluder_band_px": 0}))
+            assert not off.gen_occluded.any()
