@@ -181,6 +181,11 @@ class Clouds:
     (``lift_clouds.next_to_occluder``), where the monocular depth is pulled towards that part. None: not
     tested."""
 
+    def __post_init__(self):
+        if self.gen_occluded is not None and np.shape(self.gen_occluded) != (len(self.P_obj_gen),):
+            raise ValueError(f"Clouds.gen_occluded has shape {np.shape(self.gen_occluded)}, P_obj_gen "
+                             f"{len(self.P_obj_gen)} points: the flags belong to another cloud")
+
     def previews(self) -> dict[str, np.ndarray]:
         occ = np.zeros(len(self.P_obj_gen), bool) if self.gen_occluded is None else self.gen_occluded
         out = {"clouds": scatter_render([(self.P_world, (150, 150, 150)), (self.P_obj_gen[~occ], (40, 90, 255)),

@@ -190,12 +190,12 @@ def next_to_occluder(P_gen: np.ndarray, goal_mask: np.ndarray, aligned: AlignedD
     return out
 
 
-def goal_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: LiftCloudsConfig
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``P_obj_gen`` and ``P_obj_gen_core`` (world, metres): the aligned goal depth inside the goal mask less
-    its unchanged scene surface (``drop_unchanged``) and with what it missed in front (``grow_in_front``),
-    and inside that mask eroded by ``gen_core_erode_px``;
-    and that mask (H, W) bool. ``SegmentationFailed`` when too few points."""
+def goal_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: LiftCloudsConfig) -> dict:
+    """The goal-side fields of ``Clouds``, by name: ``P_obj_gen`` and ``P_obj_gen_core`` (world, metres), the
+    aligned goal depth inside the goal mask less its unchanged scene surface (``drop_unchanged``) and with
+    what it missed in front (``grow_in_front``), and inside that mask eroded by ``gen_core_erode_px``;
+    ``goal_mask``, that mask (H, W) bool; ``gen_occluded`` (``next_to_occluder``). ``SegmentationFailed``
+    when too few points."""
     sv = task.scene_view
     goal_mask = grow_in_front(drop_unchanged(masks.goal_mask, aligned, sv.depth, cfg), aligned, sv.depth, cfg)
     gen_mask = _erode(goal_mask, cfg.gen_erode_px)
@@ -209,7 +209,8 @@ def goal_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: Lift
     P_core = clean_object_cloud(lift_masked(aligned.depth_gen, task.K, sv.T_world_cam, core_mask), cfg.obj_voxel_m, cfg)
     if len(P_core) < cfg.min_points:  # a small or thin object has no core to speak of: the whole cloud
         P_core = P_gen
-    return P_gen, P_core, goal_mask
+    return {"P_obj_gen": P_gen, "P_obj_gen_core": P_core, "goal_mask": goal_mask,
+            "gen_occluded": next_to_occluder(P_gen, goal_mask, aligned, task, cfg)}
 
 
 def lift_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: LiftCloudsConfig) -> Clouds:
@@ -220,8 +221,7 @@ def lift_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: Lift
     if len(P_obj) < cfg.min_points:
         raise SegmentationFailed(f"the object mask holds {len(P_obj)} clean depth points in the object view "
                                  f"(need {cfg.min_points})")
-    P_gen, P_core, goal_mask = goal_clouds(aligned, masks, task, cfg)
+    goal = goal_clouds(aligned, masks, task, cfg)
     P_world, N_world = clean_world_cloud(lift_masked(sv.depth, task.K, sv.T_world_cam), sv.T_world_cam[:3, 3], cfg)
-    return Clouds(P_obj=P_obj, P_obj_gen=P_gen, P_world=P_world, N_world=N_world, voxel_m=cfg.obj_voxel_m,
-                  world_voxel_m=cfg.world_voxel_m, P_obj_gen_core=P_core, goal_mask=goal_mask,
-                  gen_occluded=next_to_occluder(P_gen, goal_mask, aligned, task, cfg))
+    return Clouds(P_obj=P_obj, P_world=P_world, N_world=N_world, voxel_m=cfg.obj_voxel_m,
+                  world_voxel_m=cfg.world_voxel_m, **goal)

@@ -106,9 +106,7 @@ def budget_task(task_dir: Path, arts: dict, config, candidate: int, truth: TrueG
                        ("true_both", true_masks, true_aligned)):
         stage = "lift_clouds"
         try:
-            P_gen, P_core, goal_mask = goal_clouds(a, m, task, config.lift_clouds)
-            clouds = dataclasses.replace(arts["lift_clouds"], P_obj_gen=P_gen, P_obj_gen_core=P_core,
-                                         goal_mask=goal_mask)
+            clouds = dataclasses.replace(arts["lift_clouds"], **goal_clouds(a, m, task, config.lift_clouds))
             stage = "footprint"
             fp = footprint(clouds, task, config.footprint)
             stage = "place_object"

@@ -1,5 +1,7 @@
 """lift_clouds: world frame, outliers removed, voxel density, normals towards the camera."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -234,3 +236,12 @@ def test_points_next_to_a_nearer_part_outside_the_mask_are_flagged():
             off = lift_clouds(aligned, masks, task, cfg.model_copy(update={"unchanged_depth_m": 0.0,
                                                                         "occluder_band_px": 0}))
             assert not off.gen_occluded.any()
+
+
+def test_flags_of_another_cloud_are_refused():
+    """``Clouds.gen_occluded`` belongs to ``P_obj_gen`` point by point: a cloud swapped without its flags
+    (the error budget's true-input variants) must not reach the footprint with the old ones."""
+    aligned, masks, task = _inputs(np.random.default_rng(0))
+    c = lift_clouds(aligned, masks, task, LiftCloudsConfig())
+    with pytest.raises(ValueError, match="gen_occluded has shape"):
+        dataclasses.replace(c, P_obj_gen=c.P_obj_gen[:-3])
