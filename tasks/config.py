@@ -223,6 +223,12 @@ class LiftCloudsConfig(Section):
     metres."""
     grow_front_px: int = Field(15, ge=1)
     """How far beside the goal mask ``grow_front_m`` looks, pixels."""
+    grow_front_rounds: int = Field(3, ge=1)
+    """Rounds of that growth, each looking ``grow_front_px`` beside the mask grown so far: a long missed
+    part (seed-1 t032: the mask held a spray can's red cap, its grey body read as shadow reaches well
+    below) is taken to its foot, whose lowest points are the contact. Re-run on the stored inputs, 1 -> 3:
+    placed and in the region seed 1 32 / 32 -> 33 / 33 (grounding mean 0.8341 -> 0.8286; t032 0.42 cm, t018
+    1.37 -> 1.61), realistic seed 0 84 / 81 and hard 61 / 53 unchanged, no task there changed."""
     occluder_band_px: int = Field(6, ge=0)
     """P_obj_gen's points within this many pixels of an occluder are flagged (``Clouds.gen_occluded``): a
     part outside the goal mask nearer than the object and standing above its lowest points; the footprint's

@@ -142,7 +142,8 @@ def grow_in_front(goal_mask: np.ndarray, aligned: AlignedDepth, scene_depth: np.
     """(H, W) bool: ``goal_mask`` with the parts beside it (within ``grow_front_px``) where the aligned goal
     depth stands more than ``grow_front_m`` in front of the scene depth: something placed there, which the
     colour test missed (an L-bracket's grey upright, a spray can's grey body read as shadow). Only parts that
-    survive a 5 x 5 opening and touch the mask; ``goal_mask`` itself when off or the depth is not credible."""
+    survive a 5 x 5 opening and touch the mask, for ``grow_front_rounds`` rounds (a long part is taken band
+    by band); ``goal_mask`` itself when off or the depth is not credible."""
     import cv2
 
     mask = goal_mask.astype(bool)
@@ -150,13 +151,18 @@ def grow_in_front(goal_mask: np.ndarray, aligned: AlignedDepth, scene_depth: np.
         return mask
     d = aligned.depth_gen
     k = 2 * cfg.grow_front_px + 1
-    band = (cv2.dilate(mask.astype(np.uint8), np.ones((k, k), np.uint8)) > 0) & ~mask
-    front = band & (scene_depth > 0) & (d > 0) & (d < scene_depth - cfg.grow_front_m)
-    front = cv2.morphologyEx(front.astype(np.uint8), cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
-    n, labels = cv2.connectedComponents(front, connectivity=8)
-    touch = cv2.dilate(mask.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
-    ids = np.unique(labels[touch & (labels > 0)])
-    return mask | np.isin(labels, ids[ids > 0])
+    in_front = (scene_depth > 0) & (d > 0) & (d < scene_depth - cfg.grow_front_m)
+    for _ in range(cfg.grow_front_rounds):
+        band = (cv2.dilate(mask.astype(np.uint8), np.ones((k, k), np.uint8)) > 0) & ~mask
+        front = cv2.morphologyEx((band & in_front).astype(np.uint8), cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
+        n, labels = cv2.connectedComponents(front, connectivity=8)
+        touch = cv2.dilate(mask.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+        ids = np.unique(labels[touch & (labels > 0)])
+        grown = np.isin(labels, ids[ids > 0])
+        if not grown.any():
+            break
+        mask = mask | grown
+    return mask
 
 
 def next_to_occluder(P_gen: np.ndarray, goal_mask: np.ndarray, aligned: AlignedDepth, task: TaskInputs,

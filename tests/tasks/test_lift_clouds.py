@@ -245,3 +245,21 @@ def test_flags_of_another_cloud_are_refused():
     c = lift_clouds(aligned, masks, task, LiftCloudsConfig())
     with pytest.raises(ValueError, match="gen_occluded has shape"):
         dataclasses.replace(c, P_obj_gen=c.P_obj_gen[:-3])
+
+
+def test_a_long_missed_part_is_grown_into_round_by_round():
+    """Seed-1 t032: the goal mask holds a spray can's red cap only; its grey body, read as shadow, reaches
+    40 px below, 10 cm in front of the floor. One round of ``grow_in_front`` takes the 15 px beside the
+    mask, three take the body to its foot (whose lowest points are then the can's contact)."""
+    aligned, masks, task = _inputs(np.random.default_rng(0))
+    cap = np.zeros((H, W), bool)
+    cap[10:20, 50:70] = True
+    body = np.zeros((H, W), bool)
+    body[20:62, 50:70] = True
+    depth = np.where(cap | body, 0.9, 1.0).astype(np.float32)
+    aligned = AlignedDepth(**{**aligned.__dict__, "depth_gen": depth})
+    masks = Masks(**{**masks.__dict__, "goal_mask": cap})
+    one = lift_clouds(aligned, masks, task, LiftCloudsConfig(grow_front_rounds=1)).goal_mask
+    three = lift_clouds(aligned, masks, task, LiftCloudsConfig(grow_front_rounds=3)).goal_mask
+    assert one[20:35, 50:70].all() and not one[36:62].any()
+    assert three[body].all() and not (three & ~(cap | body)).any()
