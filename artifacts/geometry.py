@@ -153,7 +153,8 @@ def depth_at_points(P_world: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Where world points (N, 3) fall in a depth image (H, W) of the camera ``T_world_cam``: ``inside`` (N,)
     bool (in front of the camera and within the image), their own z-depth (N,) and the image's depth at
-    their nearest pixel (N,; 0 outside the image, and where the image has no measurement)."""
+    their nearest pixel (N,; 0 outside the image, and where the image has no measurement). Any per-pixel
+    image reads so (a mask or a band as float: its value at each point's pixel)."""
     T_cam_world = inv_T(np.asarray(T_world_cam, np.float64))
     uv, z = pixels_from_points(transform_points(T_cam_world, P_world), K)
     H, W = depth.shape

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from artifacts.geometry import inv_T, pixels_from_points, points_from_depth, transform_points
+from artifacts.geometry import depth_at_points, points_from_depth, transform_points
 from artifacts.grounding import AlignedDepth, Clouds, Masks
 from artifacts.inputs import TaskInputs
 from tasks.config import LiftCloudsConfig
@@ -177,23 +177,16 @@ def next_to_occluder(P_gen: np.ndarray, goal_mask: np.ndarray, aligned: AlignedD
     if cfg.occluder_band_px <= 0 or len(P_gen) == 0:
         return np.zeros(len(P_gen), bool)
     sv, K = task.scene_view, task.K
-    uv, z = pixels_from_points(transform_points(inv_T(sv.T_world_cam), P_gen), K)
-    d = np.where(np.isfinite(aligned.depth_gen), aligned.depth_gen, 0.0)
-    H, W = d.shape
-    v, u = np.mgrid[0:H, 0:W]
-    # World height of every pixel's goal-depth point: the third row of T_world_cam applied to the ray.
-    R, t = sv.T_world_cam[2, :3], sv.T_world_cam[2, 3]
-    z_world = d * (R[0] * (u - K[0, 2]) / K[0, 0] + R[1] * (v - K[1, 2]) / K[1, 1] + R[2]) + t
-    z_low = float(np.percentile(P_gen[:, 2], 1))
-    occluder = (~goal_mask.astype(bool) & (d > 0) & (d < float(np.median(z)) - cfg.occluder_depth_m)
-                & (z_world > z_low + cfg.occluder_height_m))
+    _, z, _ = depth_at_points(P_gen, K, sv.T_world_cam, sv.depth)  # z: each point's depth in the scene camera
+    nearer = ~goal_mask.astype(bool) & (aligned.depth_gen < float(np.median(z)) - cfg.occluder_depth_m)
+    P_cam, uv = points_from_depth(aligned.depth_gen, K, nearer)
+    high = transform_points(sv.T_world_cam, P_cam)[:, 2] > float(np.percentile(P_gen[:, 2], 1)) + cfg.occluder_height_m
+    occluder = np.zeros(goal_mask.shape, np.uint8)
+    occluder[uv[high, 1], uv[high, 0]] = 1
     k = 2 * cfg.occluder_band_px + 1
-    band = cv2.dilate(occluder.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
-    px = np.round(uv).astype(int)
-    inside = (z > 0) & (px[:, 0] >= 0) & (px[:, 0] < W) & (px[:, 1] >= 0) & (px[:, 1] < H)
-    out = np.zeros(len(P_gen), bool)
-    out[inside] = band[px[inside, 1], px[inside, 0]]
-    return out
+    band = cv2.dilate(occluder, np.ones((k, k), np.uint8)).astype(np.float32)
+    inside, _, on_band = depth_at_points(P_gen, K, sv.T_world_cam, band)  # the band's value at each point
+    return inside & (on_band > 0)
 
 
 def goal_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: LiftCloudsConfig) -> dict:

@@ -121,8 +121,7 @@ def open_top(S: np.ndarray, N: np.ndarray, n: np.ndarray, T_view_goal: np.ndarra
     S_view = transform_points(T_view_goal, S[top])
     inside, z, d = depth_at_points(S_view, K, cam, depth)
     if mask is not None:
-        uv, _ = pixels_from_points(transform_points(np.linalg.inv(cam), S_view[inside]), K)
-        inside[inside] = mask[np.round(uv[:, 1]).astype(int), np.round(uv[:, 0]).astype(int)]
+        inside &= depth_at_points(S_view, K, cam, mask.astype(np.float32))[2] > 0
     seen = inside & (d > 0)
     # Where the camera's ray meets the object, in the goal frame: more than ``margin_m`` under the top there,
     # the camera looked into the object (a tissue box's tuft above its top is not an opening).

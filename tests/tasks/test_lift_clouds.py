@@ -10,7 +10,7 @@ from artifacts.grounding import AlignedDepth, Masks
 from tasks.config import LiftCloudsConfig
 from tasks.errors import SegmentationFailed
 from tasks.lift_clouds import lift_clouds
-from tests.tasks.synth import tiny_task
+from tests.tasks.synth import render_solids, tiny_task
 
 H, W = 90, 120
 
@@ -24,15 +24,24 @@ def _inputs(rng):
     depth = floor.copy()
     depth[box] = 0.9
     depth[35, 50] = 0.5  # a flying pixel inside the mask, 40 cm off the object
-    task = tiny_task(scene_depth=floor + rng.normal(0, 0.001, floor.shape).astype(np.float32), obj_depth=depth, K=K)
-    views = {name: type(getattr(task, name))(rgb=getattr(task, name).rgb, depth=getattr(task, name).depth,
-                                             T_world_cam=T_world_cam) for name in ("object_view", "scene_view")}
-    task = type(task)(**{**task.__dict__, **views})
+    task = _posed(tiny_task(scene_depth=floor + rng.normal(0, 0.001, floor.shape).astype(np.float32),
+                            obj_depth=depth, K=K), T_world_cam)
     masks = Masks(obj_mask=box, goal_mask=box, obj_confidence=1.0, goal_confidence=1.0, method="test",
                   obj_rgb=np.zeros((H, W, 3), np.uint8), goal_rgb=np.zeros((H, W, 3), np.uint8))
-    aligned = AlignedDepth(depth_gen=depth, scale=1.0, shift=0.0, space="depth", inlier_fraction=1.0,
-                           residual_median_m=0.0, residual_p90_m=0.0, n_fit_pixels=1, residual_m=np.zeros((H, W)))
-    return aligned, masks, task
+    return _aligned(depth), masks, task
+
+
+def _posed(task, T_world_cam):
+    """``task`` with both views seen from ``T_world_cam``."""
+    views = {name: type(getattr(task, name))(rgb=getattr(task, name).rgb, depth=getattr(task, name).depth,
+                                             T_world_cam=T_world_cam) for name in ("object_view", "scene_view")}
+    return type(task)(**{**task.__dict__, **views})
+
+
+def _aligned(depth):
+    """An exact alignment of goal depth ``depth`` (H, W)."""
+    return AlignedDepth(depth_gen=depth, scale=1.0, shift=0.0, space="depth", inlier_fraction=1.0,
+                        residual_median_m=0.0, residual_p90_m=0.0, n_fit_pixels=1, residual_m=np.zeros(depth.shape))
 
 
 def test_clouds_in_world_without_outliers():
@@ -180,23 +189,11 @@ def test_a_part_of_the_object_the_mask_missed_is_grown_into_from_the_depth():
     assert np.array_equal(off.goal_mask, masks.goal_mask)
 
 
-def _raycast_depth(K, T_world_cam, boxes, shape):
-    """(H, W) z-depth of the floor z = 0 and axis-aligned ``boxes`` [(lo (3,), hi (3,))], and (H, W) int: which
-    box each pixel sees (-1 the floor)."""
-    H_, W_ = shape
-    v, u = np.mgrid[0:H_, 0:W_]
-    rays_cam = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones(shape)], -1)  # z = 1
-    d = rays_cam @ T_world_cam[:3, :3].T
-    o = T_world_cam[:3, 3]
-    depth, which = -o[2] / d[..., 2], np.full(shape, -1)
-    for i, (lo, hi) in enumerate(boxes):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t0, t1 = (np.asarray(lo) - o) / d, (np.asarray(hi) - o) / d
-        t_in = np.minimum(t0, t1).max(-1)
-        t_out = np.maximum(t0, t1).min(-1)
-        hit = (t_in <= t_out) & (t_in > 0) & (t_in < depth)
-        depth[hit], which[hit] = t_in[hit], i
-    return depth.astype(np.float32), which
+def _seen(T_world_cam, K, boxes, i, shape):
+    """(H, W) bool: the pixels where box ``i`` of ``boxes`` is the nearest surface (``render_solids``)."""
+    depth, _ = render_solids(T_world_cam, boxes=boxes, K=K, shape=shape)
+    own, hit = render_solids(T_world_cam, boxes=[boxes[i]], K=K, shape=shape)
+    return hit & (np.abs(own - depth) < 1e-6)
 
 
 def test_points_next_to_a_nearer_part_outside_the_mask_are_flagged():
@@ -206,35 +203,30 @@ def test_points_next_to_a_nearer_part_outside_the_mask_are_flagged():
     behind it is an occluder."""
     K = np.array([[300.0, 0, 80], [0, 300.0, 60], [0, 0, 1]])
     T_world_cam = look_at([0.0, -0.8, 0.3], [0.0, 0.1, 0.03])  # low: the floor before the box is 3 cm nearer
-    obj = ([-0.07, 0.06, 0.0], [0.07, 0.24, 0.08])
-    board = ([-0.12, 0.3, 0.0], [0.12, 0.32, 0.3])
-    can = ([-0.03, -0.05, 0.0], [0.03, 0.0, 0.1])
+    obj = (-0.07, 0.07, 0.06, 0.24, 0.0, 0.08)  # x0, x1, y0, y1, z0, z1
+    board = (-0.12, 0.12, 0.3, 0.32, 0.0, 0.3)
+    can = (-0.03, 0.03, -0.05, 0.0, 0.0, 0.1)
     cfg = LiftCloudsConfig()
     for boxes, expect_flags in (([obj, board, can], True), ([obj, board], False)):
-        depth, which = _raycast_depth(K, T_world_cam, boxes, (120, 160))
-        box = which == 0
+        depth, _ = render_solids(T_world_cam, boxes=boxes, K=K, shape=(120, 160))
+        box = _seen(T_world_cam, K, boxes, 0, (120, 160))
         assert box.sum() > 300
-        task = tiny_task(scene_depth=np.where(box, 0, depth).astype(np.float32), obj_depth=depth, K=K)
-        views = {n: type(getattr(task, n))(rgb=getattr(task, n).rgb, depth=getattr(task, n).depth,
-                                           T_world_cam=T_world_cam) for n in ("object_view", "scene_view")}
-        task = type(task)(**{**task.__dict__, **views})
+        task = _posed(tiny_task(scene_depth=np.where(box, 0, depth).astype(np.float32), obj_depth=depth, K=K),
+                      T_world_cam)
         masks = Masks(obj_mask=box, goal_mask=box, obj_confidence=1.0, goal_confidence=1.0, method="test",
                       obj_rgb=np.zeros((120, 160, 3), np.uint8), goal_rgb=np.zeros((120, 160, 3), np.uint8))
-        aligned = AlignedDepth(depth_gen=depth, scale=1.0, shift=0.0, space="depth", inlier_fraction=1.0,
-                               residual_median_m=0.0, residual_p90_m=0.0, n_fit_pixels=1,
-                               residual_m=np.zeros(depth.shape))
-        c = lift_clouds(aligned, masks, task, cfg.model_copy(update={"unchanged_depth_m": 0.0}))
+        c = lift_clouds(_aligned(depth), masks, task, cfg.model_copy(update={"unchanged_depth_m": 0.0}))
         flags = c.gen_occluded
         assert flags.shape == (len(c.P_obj_gen),) and flags.any() == expect_flags, (boxes, flags.sum())
         if expect_flags:
             # The flagged points are those whose pixel lies within the band of the can's pixels.
-            can_px = np.argwhere(which == 2)
+            can_px = np.argwhere(_seen(T_world_cam, K, boxes, 2, (120, 160)))
             uv, _ = pixels_from_points(transform_points(inv_T(T_world_cam), c.P_obj_gen), K)
             dist = np.min(np.abs(uv[:, None, ::-1] - can_px[None]).max(-1), axis=1)
             assert np.all(dist[flags] <= cfg.occluder_band_px + 1) and np.all(dist[~flags] > cfg.occluder_band_px - 1)
             assert 0.1 < flags.mean() < 0.9
-            off = lift_clouds(aligned, masks, task, cfg.model_copy(update={"unchanged_depth_m": 0.0,
-                                                                        "occluder_band_px": 0}))
+            off = lift_clouds(_aligned(depth), masks, task, cfg.model_copy(update={"unchanged_depth_m": 0.0,
+                                                                                "occluder_band_px": 0}))
             assert not off.gen_occluded.any()
 
 
