@@ -60,7 +60,8 @@ lift_clouds: {obj_voxel_m: 0.005, world_voxel_m: 0.01, obj_erode_px: 0, gen_erod
   occluder_band_px: 6, occluder_depth_m: 0.03, occluder_height_m: 0.02}
 footprint: {contact_band_m: 0.015, low_percentile: 1.0, search_xy_m: 0.04, search_dz_m: 0.04, normal_tol_deg: 25.0, plane_dist_m: 0.006, hull_margin_m: 0.0, min_support_points: 5,
   max_depth_rescale: 1.25, rescale_keep_fraction: 0.5, grazing_view_deg: 10.0, occlusion_probe_m: 0.03,
-  occlusion_margin_m: 0.03, occluded_search_xy_m: 0.15, occluded_drop_m: 0.2, occluder_min_kept: 0.25, height_ratio_range: [0.3, 1.6]}
+  occlusion_margin_m: 0.03, occluded_search_xy_m: 0.15, occluded_drop_m: 0.2, occluder_min_kept: 0.25,
+  low_top_tol_m: 0.01, low_top_min_share: 0.8, low_top_cell_m: 0.01, height_ratio_range: [0.3, 1.6]}
 place_object: {yaw: keep, anchor: rect_centre, refine: visible+silhouette, silhouette_model: hull, complete: revolve,
   revolve_slice_m: 0.01, revolve_max_residual: 0.1, revolve_min_span_deg: 120.0, revolve_free_space_m: 0.01,
   revolve_max_contradicted: 0.1, fit_pivot: mass, fit_pivot_min_offset_m: 0.012, visible_model: auto,

@@ -311,6 +311,14 @@ class FootprintConfig(Section):
     occluder_min_kept: float = Field(0.25, gt=0, le=1)
     """A generated object too tall for the range is measured again without its points next to an occluder
     (``Clouds.gen_occluded``: the blurred depth there only lifts), while at least this fraction remains."""
+    low_top_tol_m: float = Field(0.01, ge=0)
+    """A generated object too low for the range stands when the real object's top, seen from above, lies
+    within this of the reading (above its base) over ``low_top_min_share`` of its footprint, metres (an
+    L-bracket's plate; ``check_heights``). 0: never."""
+    low_top_min_share: float = Field(0.8, gt=0, le=1)
+    """... that share of its footprint cells (``low_top_cell_m``)."""
+    low_top_cell_m: float = Field(0.01, gt=0)
+    """... in world-xy cells this wide, metres."""
     height_ratio_range: tuple[float, float] = (0.3, 1.6)
     """The generated object's height above the support (99th percentile of P_obj_gen) over the real
     object's (P_obj's extent along world z) must lie in this range, else GroundingInconsistent. Editors

@@ -28,6 +28,8 @@ them (``occluded_*``), not a rescale of the depth onto something else.
 The height test (``check_heights``) measures a generated object that reads too tall again without its
 points next to a nearer part of the goal image (``Clouds.gen_occluded``): the monocular depth blurred across
 that edge pulls them towards the occluder and so only lifts them (a ring behind a can, seen above its lid).
+A reading far too low stands for an object that is mostly low seen from above (an L-bracket whose plate
+the mask holds, its upright missed).
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ from tasks.config import FootprintConfig
 from tasks.errors import GroundingInconsistent, NoSupportFound
 
 __all__ = ["footprint", "contact_candidates", "fit_plane_robust", "inside_convex_hull_xy", "check_heights",
-           "rescale_along_rays", "view_elevation_deg"]
+           "low_top_share", "rescale_along_rays", "view_elevation_deg"]
 
 
 def contact_candidates(P_gen: np.ndarray, cfg: FootprintConfig) -> np.ndarray:
@@ -125,7 +127,11 @@ def check_heights(P_obj: np.ndarray, P_gen: np.ndarray, n: np.ndarray, h: float,
     The real object stands upright in the object view (world z up) and keeps that orientation in the
     gripper and at the goal (orientation consistency), so the two heights are comparable. A ratio above
     the range is measured again without the points ``occluded`` (M,) bool flags (``Clouds.gen_occluded``)
-    while at least ``occluder_min_kept`` of ``P_gen`` (M, 3) remains."""
+    while at least ``occluder_min_kept`` of ``P_gen`` (M, 3) remains. A ratio below the range stands when the
+    object is mostly low seen from above (``low_top_share`` of its top within ``low_top_tol_m`` of the reading
+    at least ``low_top_min_share``): the mask then holds what is most of the object, an L-bracket's plate, and
+    missed a thin part standing above it (its upright, shaded like a cast shadow). On a can or a box the
+    camera sees the top above all, so a mask that reads that low there is not on the object."""
     lo_z, hi_z = np.percentile(P_obj[:, 2], [2, 98])
     h_real = float(hi_z - lo_z)
     lo, hi = cfg.height_ratio_range
@@ -141,12 +147,27 @@ def check_heights(P_obj: np.ndarray, P_gen: np.ndarray, n: np.ndarray, h: float,
         h_gen = height(P_gen[~occluded])
         note = f", without the {int(occluded.sum())} of {len(P_gen)} points next to a nearer part"
     ratio = h_gen / max(h_real, 1e-3)
+    if ratio < lo and h_gen > 0 and cfg.low_top_tol_m > 0 and (
+            low_top_share(P_obj, h_gen + cfg.low_top_tol_m, cfg.low_top_cell_m) >= cfg.low_top_min_share):
+        return ratio  # the mask saw the low part that is most of the object seen from above (the plate)
     if not lo <= ratio <= hi:
         raise GroundingInconsistent(
             f"the object in the goal image stands {h_gen * 100:.1f} cm above its support but the real object is "
             f"{h_real * 100:.1f} cm tall (ratio {ratio:.2f}, allowed {lo}-{hi}{note}): the goal mask or the "
             f"object-view mask is not the object")
     return ratio
+
+
+def low_top_share(P_obj: np.ndarray, h: float, cell_m: float) -> float:
+    """Share of the real object's footprint whose top, seen from above, stands at most ``h`` above its base:
+    ``P_obj`` (N, 3) world metres (upright, z up) binned in world-xy cells of ``cell_m``, each cell's
+    highest point against the object's base (2nd percentile of z). An L-bracket's plate: about 0.9; a can,
+    a box: about 0."""
+    z = P_obj[:, 2] - np.percentile(P_obj[:, 2], 2)
+    _, cell = np.unique(np.floor(P_obj[:, :2] / cell_m).astype(np.int64), axis=0, return_inverse=True)
+    top = np.full(int(cell.max()) + 1, -np.inf)
+    np.maximum.at(top, cell.ravel(), z)
+    return float((top <= h).mean())
 
 
 def rescale_along_rays(P_gen: np.ndarray, o: np.ndarray, P_sup: np.ndarray, cfg: FootprintConfig

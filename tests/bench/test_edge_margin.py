@@ -1,10 +1,10 @@
 """region_margin: the distance inside a goal region's nearest edge, negative outside, agreeing with the
-region test; the edge-margin benchmark refuses a folder it cannot read."""
+region test, and in camera pixels; the edge-margin benchmark refuses a folder it cannot read."""
 
 import numpy as np
 import pytest
 
-from tasks.bench.edge_margin import main
+from tasks.bench.edge_margin import main, margin_px
 from tasks.bench.regions import in_shape, rect_polygon, region_margin, relative_shape
 
 RECT = [-1.0, 1.0, -1.0, 1.0]  # the support's top
@@ -37,3 +37,12 @@ def test_edge_margin_names_a_folder_it_cannot_read(tmp_path, capsys):
     assert "nope: not a folder" in capsys.readouterr().err
     assert main([str(tmp_path)]) == 2
     assert "no task there has a scored good goal image" in capsys.readouterr().err
+
+
+def test_margin_in_pixels_shrinks_with_the_distance_from_the_camera():
+    from artifacts.geometry import make_T
+
+    K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
+    T_world_cam = make_T(np.eye(3), [0.5, 0.0, 0.0])  # looking along world +z
+    assert margin_px(np.array([0.5, 0.1, 2.0]), 0.01, K, T_world_cam) == pytest.approx(2.5)
+    assert margin_px(np.array([0.0, 0.0, 4.0]), 0.01, K, T_world_cam) == pytest.approx(1.25)

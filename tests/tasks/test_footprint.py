@@ -111,6 +111,29 @@ def test_l_bracket_seen_from_the_front_is_as_tall_as_the_real_one():
     assert footprint(c, None, FootprintConfig()).height_m == pytest.approx(0.5, abs=0.002)
 
 
+def test_a_reading_far_too_low_stands_only_for_an_object_that_is_mostly_low_from_above():
+    """Seed-0 t068: the goal mask holds an L-bracket's plate only (its upright, shaded, read as a cast
+    shadow): 0.4 cm of an 8 cm object. Seen from above the bracket is mostly that plate, so the reading
+    stands; the same flat cloud against a box of the bracket's size is no view of it."""
+    from tasks.footprint import low_top_share
+
+    rng = np.random.default_rng(0)
+    plate_only = box_surface((0.2, 0.1), (0.12, 0.10, 0.004), 0.5, rng, step=0.003)
+    bracket = np.concatenate([box_surface((0.0, 0.0), (0.12, 0.10, 0.004), 0.0, rng),
+                              box_surface((0.0, 0.05), (0.12, 0.004, 0.08), 0.0, rng)])
+    block = box_surface((0.0, 0.0), (0.12, 0.10, 0.08), 0.0, rng)
+    assert low_top_share(bracket, 0.014, 0.01) > 0.8 and low_top_share(block, 0.014, 0.01) < 0.2
+    world = plane(0.5, rng)
+    make = lambda real: Clouds(P_obj=real, P_obj_gen=plate_only, P_world=world,  # noqa: E731
+                               N_world=np.tile([0, 0, 1.0], (len(world), 1)), voxel_m=0.005, world_voxel_m=0.01)
+    fp = footprint(make(bracket), None, FootprintConfig())
+    assert fp.height_m == pytest.approx(0.5, abs=0.002) and fp.height_ratio < 0.1
+    with pytest.raises(GroundingInconsistent, match=r"ratio 0\.0\d"):
+        footprint(make(block), None, FootprintConfig())
+    with pytest.raises(GroundingInconsistent, match=r"ratio 0\.0\d"):
+        footprint(make(bracket), None, FootprintConfig(low_top_tol_m=0.0))
+
+
 def test_goal_depth_off_in_scale_is_rescaled_along_the_camera_rays():
     """The generated object's depth is 15% too far: its lowest points sink 15 cm below the table, out of
     the search tolerance. Scaled back about the camera centre it stands on the table where it should."""
