@@ -225,7 +225,8 @@ class ContactFootprint:
     edge-on leaves no points in P_world)."""
     height_ratio: float = float("nan")
     """The generated object's height above the support over the real object's (``footprint.check_heights``;
-    without the points next to an occluder where that was needed). NaN: not measured."""
+    without the points next to an occluder where that was needed). Below ``height_ratio_range``: a mostly low
+    object whose low part alone the mask holds (``footprint.low_top_share``). NaN: not measured."""
 
     def previews(self) -> dict[str, np.ndarray]:
         return {"footprint": scatter_render([(self.P_contact, (40, 200, 40)), (self.P_candidates, (40, 90, 255))])}
