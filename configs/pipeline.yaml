@@ -58,7 +58,7 @@ lift_clouds: {obj_voxel_m: 0.005, world_voxel_m: 0.01, obj_erode_px: 0, gen_erod
   sor_neighbors: 20, sor_std_ratio: 2.0, radius_factor: 3.0, radius_min_points: 3, dbscan_factor: 3.0, normal_radius_factor: 3.0, min_points: 20,
   unchanged_fill_px: 3, grow_front_m: 0.05, grow_front_px: 15, grow_front_rounds: 3,
   occluder_band_px: 6, occluder_depth_m: 0.03, occluder_height_m: 0.02}
-footprint: {contact_band_m: 0.015, low_percentile: 1.0, search_xy_m: 0.04, search_dz_m: 0.04, normal_tol_deg: 25.0, plane_dist_m: 0.006, hull_margin_m: 0.0, min_support_points: 5,
+footprint: {contact_band_m: 0.015, low_percentile: 1.0, search_xy_m: 0.04, search_dz_m: 0.04, normal_tol_deg: 25.0, plane_dist_m: 0.006, min_tilted_support_points: 20, hull_margin_m: 0.0, min_support_points: 5,
   max_depth_rescale: 1.25, rescale_keep_fraction: 0.5, grazing_view_deg: 10.0, occlusion_probe_m: 0.03,
   occlusion_margin_m: 0.03, occluded_search_xy_m: 0.15, occluded_drop_m: 0.2, occluder_min_kept: 0.25,
   low_top_tol_m: 0.01, low_top_min_share: 0.8, low_top_cell_m: 0.01, height_ratio_range: [0.3, 1.6]}

@@ -282,6 +282,9 @@ class FootprintConfig(Section):
     """Support points' normals lie within this angle of world +z, degrees."""
     plane_dist_m: float = Field(0.006, gt=0)
     """Inlier distance of the support-plane fit, metres."""
+    min_tilted_support_points: int = Field(20, ge=0)
+    """A support plane fitted tilted from level through fewer inliers than this is taken level instead, at
+    their median height (``fit_plane_robust``; 0: any fit stands)."""
     hull_margin_m: float = Field(0.0, ge=0)
     """The dense footprint is the support under P_obj_gen's xy hull grown by this, metres."""
     min_support_points: int = Field(5, ge=3)

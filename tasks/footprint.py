@@ -4,8 +4,9 @@ The generated object's geometry is not the real one, but it stands at the right 
 points (a height band above its robust minimum, world z) are contact candidates. For each, support
 points of ``P_world`` are searched within a horizontal and vertical tolerance, keeping only points
 whose normal is close to +z (a surface something can stand on). A robust plane through the matched
-support gives the normal and height. The dense footprint is the support surface under the generated
-object's xy hull: ``P_world`` shows the scene *before* placement, so that surface is visible there.
+support gives the normal and height (level unless enough points show a tilt:
+``min_tilted_support_points``). The dense footprint is the support surface under the generated object's
+xy hull: ``P_world`` shows the scene *before* placement, so that surface is visible there.
 
 The monocular depth may still be off in scale near the object (a few per cent of a few metres), so
 its lowest points can float above or sink below the support by more than the search tolerance. The
@@ -65,8 +66,11 @@ def _match_support(cands: np.ndarray, P_sup: np.ndarray, cfg: FootprintConfig) -
 
 
 def fit_plane_robust(P: np.ndarray, dist_m: float, max_tilt_deg: float, rng: np.random.Generator,
-                     iterations: int = 200) -> tuple[np.ndarray, float, np.ndarray]:
+                     iterations: int = 200, min_tilted_points: int = 0) -> tuple[np.ndarray, float, np.ndarray]:
     """RANSAC plane through ``P`` (N, 3) with normal within ``max_tilt_deg`` of +z, refined on its inliers.
+    A tilted plane with fewer than ``min_tilted_points`` inliers gives way to the level plane at their median
+    height: through a handful of noisy points some tilted plane always fits (seven points of a box top
+    under a sensor's centimetre of noise gave 23 degrees), and a level support is the likely one.
 
     Returns the unit normal n (3,) pointing up, the height h (median of n . p over inliers: p on the
     plane satisfy n . p = h) and the inlier mask (N,).
@@ -98,6 +102,9 @@ def fit_plane_robust(P: np.ndarray, dist_m: float, max_tilt_deg: float, rng: np.
         if n_ref[2] >= cos_tilt:
             n = n_ref
         inl = np.abs(P @ n - float(np.median(P[inl] @ n))) < dist_m
+    if n[2] < 1.0 and inl.sum() < min_tilted_points:
+        n, z = np.array([0.0, 0.0, 1.0]), P[inl, 2] if inl.any() else P[:, 2]
+        inl = np.abs(P[:, 2] - float(np.median(z))) < dist_m
     return n, float(np.median(P[inl] @ n)) if inl.any() else h, inl
 
 
@@ -239,7 +246,8 @@ def footprint(clouds: Clouds, task: TaskInputs | None, cfg: FootprintConfig) -> 
             f"{cfg.search_dz_m * 100:.0f} cm vertically ({int(matched.sum())} support points matched), "
             f"also after rescaling the goal depth by up to {cfg.max_depth_rescale:g}x along the camera rays")
     rng = np.random.default_rng(0)
-    n, h, inl = fit_plane_robust(P_sup[matched], cfg.plane_dist_m, cfg.normal_tol_deg, rng)
+    n, h, inl = fit_plane_robust(P_sup[matched], cfg.plane_dist_m, cfg.normal_tol_deg, rng,
+                                 min_tilted_points=cfg.min_tilted_support_points)
     if inl.sum() < 3:  # up-facing points that lie on no level plane (a slope, scattered noise): no support
         raise NoSupportFound(
             f"the {int(matched.sum())} support points under the contact candidates lie on no plane within "

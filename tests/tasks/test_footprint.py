@@ -134,6 +134,25 @@ def test_a_reading_far_too_low_stands_only_for_an_object_that_is_mostly_low_from
         footprint(make(bracket), None, FootprintConfig(low_top_tol_m=0.0))
 
 
+def test_a_plane_tilted_through_a_handful_of_noisy_support_points_is_taken_level():
+    """Hard t009: seven points of a box top, under a centimetre of sensor noise, fit a plane tilted 23
+    degrees, which levelled the tray onto a slope. So few points cannot show a tilt: the level plane at
+    their median height stands; a well-sampled tilted support keeps its tilt."""
+    from tasks.footprint import fit_plane_robust
+
+    rng = np.random.default_rng(2)
+    few = np.c_[rng.uniform(-0.015, 0.015, (7, 2)), 0.5 + 0.008 * rng.standard_normal(7)]
+    n, _, _ = fit_plane_robust(few, 0.006, 25.0, np.random.default_rng(0))
+    assert np.degrees(np.arccos(n[2])) > 15  # what the fit alone makes of them
+    n, h, inl = fit_plane_robust(few, 0.006, 25.0, np.random.default_rng(0), min_tilted_points=20)
+    assert n[2] == 1.0 and h == pytest.approx(0.5, abs=0.004) and inl.sum() >= 5
+    slope = np.radians(8.0)
+    xy = rng.uniform(-0.1, 0.1, (400, 2))
+    ramp = np.c_[xy, 0.5 + np.tan(slope) * xy[:, 0] + 0.001 * rng.standard_normal(400)]
+    n, _, _ = fit_plane_robust(ramp, 0.006, 25.0, np.random.default_rng(0), min_tilted_points=20)
+    assert np.degrees(np.arccos(n[2])) == pytest.approx(8.0, abs=0.5)
+
+
 def test_goal_depth_off_in_scale_is_rescaled_along_the_camera_rays():
     """The generated object's depth is 15% too far: its lowest points sink 15 cm below the table, out of
     the search tolerance. Scaled back about the camera centre it stands on the table where it should."""
