@@ -39,7 +39,7 @@ import numpy as np
 
 from artifacts.grounding import Clouds, ContactFootprint
 from artifacts.inputs import TaskInputs
-from tasks.config import FootprintConfig
+from tasks.config_grounding import FootprintConfig
 from tasks.errors import GroundingInconsistent, NoSupportFound
 
 __all__ = ["footprint", "contact_candidates", "fit_plane_robust", "inside_convex_hull_xy", "check_heights",
@@ -103,8 +103,8 @@ def fit_plane_robust(P: np.ndarray, dist_m: float, max_tilt_deg: float, rng: np.
             n = n_ref
         inl = np.abs(P @ n - float(np.median(P[inl] @ n))) < dist_m
     if n[2] < 1.0 and inl.sum() < min_tilted_points:
-        n, z = np.array([0.0, 0.0, 1.0]), P[inl, 2] if inl.any() else P[:, 2]
-        inl = np.abs(P[:, 2] - float(np.median(z))) < dist_m
+        z_level = float(np.median(P[inl, 2] if inl.any() else P[:, 2]))
+        n, inl = np.array([0.0, 0.0, 1.0]), np.abs(P[:, 2] - z_level) < dist_m
     return n, float(np.median(P[inl] @ n)) if inl.any() else h, inl
 
 
@@ -141,6 +141,7 @@ def check_heights(P_obj: np.ndarray, P_gen: np.ndarray, n: np.ndarray, h: float,
     camera sees the top above all, so a mask that reads that low there is not on the object."""
     lo_z, hi_z = np.percentile(P_obj[:, 2], [2, 98])
     h_real = float(hi_z - lo_z)
+    h_div = max(h_real, 1e-3)  # a flat object: no division by zero
     lo, hi = cfg.height_ratio_range
 
     def height(P: np.ndarray) -> float:
@@ -149,11 +150,11 @@ def check_heights(P_obj: np.ndarray, P_gen: np.ndarray, n: np.ndarray, h: float,
         return float(np.percentile(P @ n, 99) - h)
 
     h_gen, note = height(P_gen), ""
-    if (h_gen / max(h_real, 1e-3) > hi and occluded is not None and occluded.any()
+    if (h_gen / h_div > hi and occluded is not None and occluded.any()
             and (~occluded).mean() >= cfg.occluder_min_kept):
         h_gen = height(P_gen[~occluded])
         note = f", without the {int(occluded.sum())} of {len(P_gen)} points next to a nearer part"
-    ratio = h_gen / max(h_real, 1e-3)
+    ratio = h_gen / h_div
     if ratio < lo and h_gen > 0 and cfg.low_top_tol_m > 0 and (
             low_top_share(P_obj, h_gen + cfg.low_top_tol_m, cfg.low_top_cell_m) >= cfg.low_top_min_share):
         return ratio  # the mask saw the low part that is most of the object seen from above (the plate)

@@ -26,7 +26,7 @@ import numpy as np
 from artifacts.geometry import depth_at_points, points_from_depth, transform_points
 from artifacts.grounding import AlignedDepth, Clouds, Masks
 from artifacts.inputs import TaskInputs
-from tasks.config import LiftCloudsConfig
+from tasks.config_grounding import LiftCloudsConfig
 from tasks.errors import SegmentationFailed
 from tasks.segment_goal import drop_outline_parts
 
@@ -155,7 +155,7 @@ def grow_in_front(goal_mask: np.ndarray, aligned: AlignedDepth, scene_depth: np.
     for _ in range(cfg.grow_front_rounds):
         band = (cv2.dilate(mask.astype(np.uint8), np.ones((k, k), np.uint8)) > 0) & ~mask
         front = cv2.morphologyEx((band & in_front).astype(np.uint8), cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
-        n, labels = cv2.connectedComponents(front, connectivity=8)
+        _, labels = cv2.connectedComponents(front, connectivity=8)
         touch = cv2.dilate(mask.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
         ids = np.unique(labels[touch & (labels > 0)])
         grown = np.isin(labels, ids[ids > 0])

@@ -58,7 +58,7 @@ from artifacts.geometry import inv_T, make_T, plane_basis, rotation_about_axis, 
 from artifacts.grounding import Clouds, ContactFootprint, Masks, Placement
 from artifacts.inputs import TaskInputs
 from tasks.complete_shape import revolution_rings
-from tasks.config import PlaceObjectConfig
+from tasks.config_grounding import PlaceObjectConfig
 from tasks.robot import T_world_ee_from_joints, load_robot
 from tasks.silhouette import (
     SilhouetteFit,

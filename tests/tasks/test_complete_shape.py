@@ -10,7 +10,7 @@ import pytest
 from artifacts.geometry import inv_T, look_at, make_T, rotation_about_axis, transform_points
 from artifacts.grounding import Clouds, ContactFootprint, Masks
 from tasks.complete_shape import fit_revolution, revolution_rings
-from tasks.config import PlaceObjectConfig
+from tasks.config_grounding import PlaceObjectConfig
 from tasks.lift_clouds import lift_masked
 from tasks.place_object import grip_transform, place_object
 from tests.tasks.synth import CAM_OBJECT, K_BENCH, tiny_task

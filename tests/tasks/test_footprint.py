@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from artifacts.grounding import Clouds
-from tasks.config import FootprintConfig
+from tasks.config_grounding import FootprintConfig
 from tasks.errors import GroundingInconsistent, NoSupportFound
 from tasks.footprint import footprint
 

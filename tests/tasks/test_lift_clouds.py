@@ -7,7 +7,7 @@ import pytest
 
 from artifacts.geometry import inv_T, look_at, make_T, pixels_from_points, transform_points
 from artifacts.grounding import AlignedDepth, Masks
-from tasks.config import LiftCloudsConfig
+from tasks.config_grounding import LiftCloudsConfig
 from tasks.errors import SegmentationFailed
 from tasks.lift_clouds import lift_clouds
 from tests.tasks.synth import render_solids, tiny_task

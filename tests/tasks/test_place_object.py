@@ -5,7 +5,7 @@ import pytest
 
 from artifacts.geometry import inv_T, make_T, rotation_about_axis, transform_points
 from artifacts.grounding import Clouds, ContactFootprint
-from tasks.config import PlaceObjectConfig
+from tasks.config_grounding import PlaceObjectConfig
 from tasks.place_object import grip_transform, place_object
 from tests.tasks.synth import tiny_task
 from tests.tasks.test_footprint import box_surface

@@ -161,7 +161,7 @@ def test_place_object_draws_a_tray_as_its_open_shell_and_a_box_closed():
 
     from artifacts.geometry import make_T, rotation_about_axis
     from artifacts.grounding import Clouds, ContactFootprint, Masks
-    from tasks.config import PlaceObjectConfig
+    from tasks.config_grounding import PlaceObjectConfig
     from tasks.lift_clouds import lift_masked
     from tasks.place_object import grip_transform, place_object
     from tests.tasks.synth import CAM_OBJECT as CAM
