@@ -12,7 +12,13 @@ unseen one: each horizontal slice of the side wall is an arc of a circle about o
 
 1. **Fit**: cut the cloud into horizontal slices (``slice_m``; world z, which is the object's up in the
    object view) and fit circles with one shared centre and a radius per slice (algebraic fit, then
-   Gauss-Newton on the geometric distances).
+   Gauss-Newton on the geometric distances). Then **refit on the wall that faces the object camera**:
+   the points whose outward normal on the circle faces it, each slice weighted by its own scatter and
+   each point robustly. The rest are an inner wall seen through an opening or a lid, and they pull the
+   axis towards the camera and shrink the radii (realistic seed 0: the tape roll's axis 0.7 cm off and
+   its 4.7 cm radius fitted 4.0, the yellow can's 0.3-0.5 cm off and 3.3 fitted 2.9-3.1; after the refit
+   both within 0.05 cm and 0.05 cm). The refit is kept only where it fits its points at least twice as
+   well as the first fit did all of them (a box's faces do not; a bottle's first fit is already right).
 2. **Is it round?** The fit must explain the points (median |distance to its slice's circle| at most
    ``max_residual`` of the median radius) and the points must surround the axis (``min_span_deg`` of
    the 360 degrees around it, in 10 degree bins; a side wall seen level spans a little under half a turn,
@@ -34,10 +40,18 @@ foot the silhouette model stands on (``place_object`` does not drop a completed 
 
 Measured by re-running ``place_object`` on stored inputs (grounding error mean, cm): realistic seed 0
 (83 placements) 1.068 -> 0.973, the cyan bottle 1.49 -> 0.56, the spray can 1.01 -> 0.58, the red mug
-1.65 -> 1.38; nothing is added to any box, tray, L-bracket or the traffic cone (its square base). Held-out
-seed 1: 1.236 -> 1.150. Hard seed 0: 2.158 -> 2.137. With the end rings and the undropped hull (and
-``fit_pivot: mass``, which changes no round object): seed 0 0.946 -> 0.890 (the bowl 1.61 -> 0.74),
-seed 1 1.128 -> 1.062, hard 2.097 -> 2.078.
+1.65 -> 1.38. Held-out seed 1: 1.236 -> 1.150. Hard seed 0: 2.158 -> 2.137. With the end rings and the
+undropped hull (and ``fit_pivot: mass``, which changes no round object): seed 0 0.946 -> 0.890 (the bowl
+1.61 -> 0.74), seed 1 1.128 -> 1.062, hard 2.097 -> 2.078. With the refit on the facing wall and the
+completed outline not inflated (sweeps, place_object v17): seed 0 0.7750 -> 0.7366 (over each object's
+5 tasks: the tape roll 0.62 -> 0.39, the red mug 1.37 -> 1.05), seed 1 0.8285 -> 0.6960, hard 1.7480 ->
+1.7846 (worse on average, but one more placement in its region).
+
+Which clouds are completed (the 237 object clouds of the realistic seed-0 and seed-1 and the hard seed-0
+sets): every black marker, cyan bottle, lime jar, spray can, tape roll, white bowl and yellow can; 11 of 12
+red mugs, 7 of 11 purple rings, 5 of 12 traffic cones (the others' square base contradicts the rings), 1
+of 12 green cubes; no blue box, cereal box, tissue box, wooden block, book, tray, L-bracket, multimeter or
+toy car. The refit on the facing wall changes none of these counts.
 
 Frames: world metres, in the object view (before the grasp), z up.
 """
@@ -69,9 +83,61 @@ class Revolution:
     """How much of the turn about the axis the points cover (10 degree bins), degrees."""
 
 
-def fit_revolution(P: np.ndarray, slice_m: float = 0.01, min_slice_points: int = 12) -> Revolution | None:
+def _fit_circles(Q: np.ndarray, kk: np.ndarray, m: int, c0: np.ndarray | None = None, robust: bool = False,
+                 sigma_floor_m: float = 0.001) -> tuple[np.ndarray, np.ndarray]:
+    """Circles with one shared centre (2,) and a radius per slice (m,) fitted to the xy points ``Q`` (N, 2)
+    of slices ``kk`` (N,): the algebraic (Kasa) fit, or ``c0`` as the start, then Gauss-Newton on the
+    geometric distances (the algebraic fit favours small circles on short arcs), least squares or
+    ``robust``ly weighted."""
+    rows = np.arange(len(Q))
+    if c0 is None:
+        # |q|^2 = 2 c.q + e_k with e_k = r_k^2 - |c|^2, linear in c and e.
+        A = np.zeros((len(Q), 2 + m))
+        A[:, :2], A[rows, 2 + kk] = 2 * Q, 1.0
+        x, *_ = np.linalg.lstsq(A, (Q**2).sum(axis=1), rcond=None)
+        c = x[:2]
+        r = np.sqrt(np.maximum(x[2:] + c @ c, 1e-8))
+    else:
+        c = np.asarray(c0, float)
+        d = np.linalg.norm(Q - c, axis=1)
+        r = np.bincount(kk, weights=d, minlength=m) / np.maximum(np.bincount(kk, minlength=m), 1)
+    for _ in range(15):
+        d = Q - c
+        dist = np.linalg.norm(d, axis=1) + 1e-12
+        res = dist - r[kk]
+        w = np.ones(len(Q))
+        if robust:
+            # Each slice weighted by its own scatter (a lid's points, radii 0 to r, fit no circle and must
+            # not outweigh the walls' arcs), each point robustly (Cauchy: a mug's handle is not its wall).
+            sigma = np.array([np.median(np.abs(res[kk == j])) if np.any(kk == j) else 1.0 for j in range(m)])
+            s_k = np.maximum(1.4826 * sigma, sigma_floor_m)[kk]
+            w = 1.0 / s_k / np.sqrt(1.0 + (res / (3.0 * s_k)) ** 2)
+        J = np.zeros((len(Q), 2 + m))
+        J[:, :2], J[rows, 2 + kk] = -d / dist[:, None], -1.0
+        step, *_ = np.linalg.lstsq(J * w[:, None], -res * w, rcond=None)
+        c, r = c + step[:2], r + step[2:]
+        if np.abs(step).max() < 1e-6:
+            break
+    return c, r
+
+
+def _ratio(Q: np.ndarray, kk: np.ndarray, c: np.ndarray, r: np.ndarray) -> float:
+    """Median |distance of ``Q`` (N, 2) to its slice's circle| over the median radius."""
+    return float(np.median(np.abs(np.linalg.norm(Q - c, axis=1) - r[kk])) / max(np.median(np.abs(r)), 1e-9))
+
+
+def fit_revolution(P: np.ndarray, slice_m: float = 0.01, min_slice_points: int = 12,
+                   cam_xy: np.ndarray | None = None, facing_tol_m: float = 0.005, rounds: int = 4
+                   ) -> Revolution | None:
     """Fit circles with one shared centre and a radius per horizontal slice to points ``P`` (N, 3);
-    None when fewer than two slices hold ``min_slice_points`` points."""
+    None when fewer than two slices hold ``min_slice_points`` points.
+
+    ``cam_xy`` (2,): where the camera that saw ``P`` stands (world xy). The circles are then fitted, in
+    ``rounds`` passes, to the points whose outward normal on the circle faces that camera (within
+    ``facing_tol_m``): the outer wall's far half faces away, so a point there is an inner wall seen
+    through an opening (a tape roll, a mug) or a top face (a can's lid). Fitted with the rest, those
+    pull the axis towards the camera and shrink the radii: a tape roll's outer front arc (4.7 cm) and
+    inner back arc (3.3 cm) make a 4.0 cm circle 0.7 cm nearer the camera."""
     z = P[:, 2]
     k = np.floor((z - z.min()) / slice_m).astype(int)
     counts = np.bincount(k)
@@ -80,29 +146,25 @@ def fit_revolution(P: np.ndarray, slice_m: float = 0.01, min_slice_points: int =
         return None
     sel = np.isin(k, ids)
     Q, kk, m = P[sel, :2], np.searchsorted(ids, k[sel]), len(ids)
-    rows = np.arange(len(Q))
-    # Algebraic (Kasa) fit: |q|^2 = 2 c.q + e_k with e_k = r_k^2 - |c|^2, linear in c and e.
-    A = np.zeros((len(Q), 2 + m))
-    A[:, :2], A[rows, 2 + kk] = 2 * Q, 1.0
-    x, *_ = np.linalg.lstsq(A, (Q**2).sum(axis=1), rcond=None)
-    c = x[:2]
-    r = np.sqrt(np.maximum(x[2:] + c @ c, 1e-8))
-    # Gauss-Newton on the geometric distances: the algebraic fit favours small circles on short arcs.
-    for _ in range(15):
-        d = Q - c
-        dist = np.linalg.norm(d, axis=1) + 1e-12
-        J = np.zeros((len(Q), 2 + m))
-        J[:, :2], J[rows, 2 + kk] = -d / dist[:, None], -1.0
-        step, *_ = np.linalg.lstsq(J, -(dist - r[kk]), rcond=None)
-        c, r = c + step[:2], r + step[2:]
-        if np.abs(step).max() < 1e-6:
-            break
-    resid = np.abs(np.linalg.norm(Q - c, axis=1) - r[kk])
+    c, r = _fit_circles(Q, kk, m)
+    # Whether the object is round is judged on this plain fit to all the points: a box's facing points,
+    # or all its points weighted robustly, can fit a circle about as well as a mug's wall with its handle.
+    residual_ratio = _ratio(Q, kk, c, r)
     ang = np.arctan2(Q[:, 1] - c[1], Q[:, 0] - c[0])
     span = 10.0 * np.count_nonzero(np.histogram(ang, bins=36, range=(-np.pi, np.pi))[0])
+    use, c0, r0 = np.ones(len(Q), bool), c, r
+    for _ in range(rounds if cam_xy is not None else 0):
+        to_cam = np.asarray(cam_xy, float) - Q
+        facing = np.einsum("ij,ij->i", Q - c, to_cam) / np.linalg.norm(to_cam, axis=1) >= -facing_tol_m
+        if np.array_equal(facing, use) or np.bincount(kk[facing], minlength=m).min() < 3:
+            break
+        use = facing
+        c, r = _fit_circles(Q[use], kk[use], m, c, robust=True)
+    if use.all() or _ratio(Q[use], kk[use], c, r) > 0.5 * residual_ratio:
+        c, r = c0, r0  # not a wall that fits a circle much better than all the points did: a box's faces
     heights = np.bincount(kk, weights=P[sel, 2], minlength=m) / np.bincount(kk, minlength=m)
-    return Revolution(axis_xy=c, heights=heights, radii=np.abs(r),
-                      residual_ratio=float(np.median(resid) / max(np.median(np.abs(r)), 1e-9)), span_deg=span)
+    return Revolution(axis_xy=c, heights=heights, radii=np.abs(r), residual_ratio=residual_ratio,
+                      span_deg=span)
 
 
 def _nearest_depth(depth: np.ndarray) -> np.ndarray:
@@ -142,7 +204,7 @@ def revolution_rings(P: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, dept
     the object's ``mask`` (H, W), grown by ``mask_grow_px`` for its blurred edge) does not contradict, and
     the fit. (0, 3) when the cloud is not round (see the module docstring); the fit is None when there
     are too few slices to try."""
-    rev = fit_revolution(P, slice_m)
+    rev = fit_revolution(P, slice_m, cam_xy=np.asarray(T_world_cam, float)[:2, 3])
     none = np.zeros((0, 3))
     if rev is None or rev.residual_ratio > max_residual or rev.span_deg < min_span_deg:
         return none, rev

@@ -246,13 +246,16 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     P_vis = clouds.P_obj_gen if clouds.P_obj_gen_core is None else clouds.P_obj_gen_core
 
     # A completed round cloud has its far side and its base already: dropping it would widen a bowl's base
-    # to its rim.
+    # to its rim. Its outline is then mostly its rings, on the wall the fit found (radii measured within
+    # 0.1 cm of the true ones: tape roll, cans, jar, mug), so it is not inflated by the half voxel the
+    # observed points may lie inside the surface.
     drop = not len(P_added)
+    inflate_m = 0.5 * clouds.voxel_m if drop else 0.0
 
     def outline(P: np.ndarray) -> np.ndarray:
         if cfg.silhouette_model == "box":
             return box_outline(P, n)
-        return hull_outline(P, n, 0.5 * clouds.voxel_m, drop=drop)
+        return hull_outline(P, n, inflate_m, drop=drop)
 
     def surface(P: np.ndarray) -> tuple[tuple[np.ndarray, np.ndarray] | None, str]:
         """The surface ``visible_shift`` draws (samples, normals; None: the box) and its name

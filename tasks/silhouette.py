@@ -99,11 +99,20 @@ def with_base(P: np.ndarray, n: np.ndarray) -> np.ndarray:
 
 
 def convex_hull(Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices (M, 3) and triangles (F, 3) int of the convex hull of ``Q`` (N, 3); RuntimeError from
-    qhull for a flat or collinear set."""
+    """Vertices (M, 3) and triangles (F, 3) int of the convex hull of ``Q`` (N, 3); RuntimeError for a
+    flat or collinear set."""
     import open3d as o3d
 
-    mesh, _ = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(Q, np.float64))).compute_convex_hull()
+    Q = np.asarray(Q, np.float64)
+    if len(Q) < 4 or np.linalg.svd(Q - Q.mean(axis=0), compute_uv=False)[2] < 1e-9:
+        raise RuntimeError(f"convex hull of {len(Q)} points: the set is flat or collinear")
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(Q))
+    try:
+        mesh, _ = cloud.compute_convex_hull()
+    except RuntimeError:
+        # Many coplanar points (a cloud dropped onto its base) can fail qhull's precision checks; joggling
+        # the input by ~1e-11 m gets a hull that is the same to well under any tolerance here.
+        mesh, _ = cloud.compute_convex_hull(joggle_inputs=True)
     return np.asarray(mesh.vertices), np.asarray(mesh.triangles)
 
 

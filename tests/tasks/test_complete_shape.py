@@ -1,5 +1,6 @@
 """Shape completion by revolution: a round object seen from one side gets its unseen half about its true
-axis; a box does not; a ring the object view contradicts is left out; place_object uses the completion."""
+axis (a hollow one's inner wall, a lid or a handle do not pull it); a box does not; a ring the object view
+contradicts is left out; place_object uses the completion."""
 
 import dataclasses
 
@@ -73,6 +74,53 @@ def test_a_ring_the_object_view_contradicts_is_left_out():
     assert no_mask[:, 2].min() < 0.012  # by depth alone the plate's ring stands
 
 
+def _tape_roll_cloud(cam_xy, r_out=0.047, r_in=0.033, h=0.05, noise=0.0005):
+    """A tape roll's cloud as a camera at ``cam_xy`` (and above it) sees it: the outer wall where it faces
+    the camera and, through the hole, the inner wall's far side, in 5 mm rings up its height."""
+    rng = np.random.default_rng(3)
+    a = np.radians(np.arange(0.0, 360.0, 4.0))
+    u = np.c_[np.cos(a), np.sin(a)]
+    to_cam = np.asarray(cam_xy, float) - u * r_out
+    outer = u[np.einsum("ij,ij->i", u, to_cam) > 0] * r_out
+    inner = u[np.einsum("ij,ij->i", -u, np.asarray(cam_xy, float) - u * r_in) > 0] * r_in
+    ring = np.concatenate([outer, inner])
+    P = np.concatenate([np.c_[ring, np.full(len(ring), z)] for z in np.arange(0.0025, h, 0.005)])
+    return P + rng.normal(0.0, noise, P.shape)
+
+
+def test_a_hollow_object_is_fitted_on_the_wall_that_faces_the_camera():
+    """Seen from above, a tape roll shows its outer wall's near half and its inner wall's far half. One
+    circle through both is 4.0 cm across a 4.7 cm roll, 0.7 cm nearer the camera; fitted to the points whose
+    normal faces the camera, it is the outer wall."""
+    cam_xy = np.array([0.6, 0.0])
+    P = _tape_roll_cloud(cam_xy)
+    both = fit_revolution(P, slice_m=0.01)
+    assert both.axis_xy[0] > 0.005 and np.median(both.radii) < 0.042  # pulled towards the camera, shrunk
+    rev = fit_revolution(P, slice_m=0.01, cam_xy=cam_xy)
+    np.testing.assert_allclose(rev.axis_xy, [0, 0], atol=0.001)
+    np.testing.assert_allclose(rev.radii, 0.047, atol=0.001)
+    assert rev.span_deg == 360  # the far inner wall and the near outer wall: the whole turn
+
+
+def test_a_lidded_can_and_a_mug_are_fitted_on_their_walls():
+    """A can seen from above: its lid's slice holds points at every radius up to the wall's. A mug: its
+    handle stands off the wall. Neither may pull the shared axis or the other slices' radii."""
+    can = (0.0, 0.0, 0.033, 0.0, 0.12)
+    handle = (0.03, 0.05, -0.006, 0.006, 0.03, 0.09)
+    for name, boxes in (("can", []), ("mug", [handle])):
+        depth, mask = render(CAM, cylinders=[can], boxes=boxes)
+        P = lift_masked(depth, K, CAM, mask)
+        rev = fit_revolution(P, slice_m=0.01, cam_xy=CAM[:2, 3])
+        np.testing.assert_allclose(rev.axis_xy, [0, 0], atol=0.001, err_msg=name)
+        assert np.median(rev.radii) == pytest.approx(0.033, abs=0.001), name
+    rings, _ = revolution_rings(P, K, CAM, depth, mask)  # the mug (this handle fails the roundness test)
+    assert len(rings) == 0
+    depth, mask = render(CAM, cylinders=[can])
+    rings, _ = revolution_rings(lift_masked(depth, K, CAM, mask), K, CAM, depth, mask)
+    r = np.linalg.norm(rings[:, :2], axis=1)
+    assert np.median(r) == pytest.approx(0.033, abs=0.001) and r.max() < 0.035
+
+
 def test_fit_revolution_needs_two_slices():
     P = np.random.default_rng(0).normal(size=(50, 3)) * [0.03, 0.03, 0.001]
     assert fit_revolution(P, slice_m=0.01) is None
@@ -136,18 +184,25 @@ def test_a_completed_bowl_keeps_its_narrow_base_in_the_silhouette_model():
     assert iou[False] > 0.82 and iou[True] < iou[False] - 0.08, iou
 
 
-def test_place_object_drops_only_an_uncompleted_cloud_onto_its_base(monkeypatch):
+def test_place_object_drops_and_inflates_only_an_uncompleted_cloud(monkeypatch):
     import tasks.place_object as po
 
     task, clouds, fp, masks = _round_object_task()
     masks = dataclasses.replace(masks, goal_mask=np.pad(np.ones((40, 40), bool), ((200, 240), (300, 300))))
     drops = []
     real = po.hull_outline
-    monkeypatch.setattr(po, "hull_outline", lambda *a, drop=True, **k: drops.append(drop) or real(*a, drop=drop, **k))
+
+    def spy(P, n, inflate_m=0.0, drop=True):
+        drops.append((drop, inflate_m))
+        return real(P, n, inflate_m, drop=drop)
+
+    monkeypatch.setattr(po, "hull_outline", spy)
     for complete in ("revolve", "none"):
         drops.clear()
         out = place_object(fp, clouds, task, masks, PlaceObjectConfig(refine="silhouette", complete=complete))
-        assert drops and set(drops) == {complete == "none"} and (out.n_completed > 0) == (complete == "revolve")
+        # The completed outline is its rings, on the fitted wall: not inflated by the observed voxels' half.
+        expected = (False, 0.0) if complete == "revolve" else (True, 0.5 * clouds.voxel_m)
+        assert drops and set(drops) == {expected} and (out.n_completed > 0) == (complete == "revolve")
 
 
 def test_place_object_draws_the_visible_surface_from_the_hull_of_what_is_not_a_box(monkeypatch):

@@ -128,3 +128,39 @@ def test_fit_with_the_hull_outline_matches_a_cylinder_better_than_its_box():
     # the distance (why place_object weights the fit's along component 0).
     assert abs(err[0]) < 0.003 and abs(err[1]) < 0.01, err
     assert fit_h.iou > 0.9 and fit_h.iou > fit_b.iou + 0.05, (fit_h.iou, fit_b.iou)
+
+
+def test_convex_hull_joggles_a_set_qhull_refuses_for_precision_but_not_a_flat_one(monkeypatch):
+    """A cloud dropped onto its base has many coplanar points, and qhull can refuse it for precision
+    (seen on the hard benchmark); the hull is then taken of the joggled input. A flat set still raises."""
+    import open3d as o3d
+    import pytest
+
+    from tasks.silhouette import convex_hull
+
+    real, calls = o3d.geometry.PointCloud, []
+
+    class Fussy:  # qhull refusing the plain input, as it did there
+        def __init__(self, points):
+            self.cloud = real(points)
+
+        def compute_convex_hull(self, joggle_inputs=False):
+            calls.append(joggle_inputs)
+            if not joggle_inputs:
+                raise RuntimeError("QH7087 Qhull precision warning")
+            return self.cloud.compute_convex_hull(joggle_inputs=True)
+
+    monkeypatch.setattr(o3d.geometry, "PointCloud", Fussy)
+    corners = np.array([[x, y, z] for x in (0, 0.1) for y in (0, 0.06) for z in (0, 0.04)], float)
+    inner = np.random.default_rng(0).uniform([0.01, 0.01, 0.0], [0.09, 0.05, 0.0], (200, 3))  # on the base
+    V, F = convex_hull(np.concatenate([corners, inner]))
+    assert calls == [False, True]
+    # Joggled, base points become vertices a hair off the base: the same solid to 1e-9 m.
+    np.testing.assert_allclose([V.min(axis=0), V.max(axis=0)], [corners.min(axis=0), corners.max(axis=0)], atol=1e-9)
+    T = V[F] - V.mean(axis=0)
+    volume = abs(np.einsum("ij,ij->i", T[:, 0], np.cross(T[:, 1], T[:, 2])).sum()) / 6
+    assert volume == pytest.approx(0.1 * 0.06 * 0.04, rel=1e-6)
+    calls.clear()
+    with pytest.raises(RuntimeError, match="flat or collinear"):
+        convex_hull(inner)
+    assert calls == []
