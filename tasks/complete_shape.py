@@ -17,8 +17,10 @@ unseen one: each horizontal slice of the side wall is an arc of a circle about o
    each point robustly. The rest are an inner wall seen through an opening or a lid, and they pull the
    axis towards the camera and shrink the radii (realistic seed 0: the tape roll's axis 0.7 cm off and
    its 4.7 cm radius fitted 4.0, the yellow can's 0.3-0.5 cm off and 3.3 fitted 2.9-3.1; after the refit
-   both within 0.05 cm and 0.05 cm). The refit is kept only where it fits its points at least twice as
-   well as the first fit did all of them (a box's faces do not; a bottle's first fit is already right).
+   the axes of the tape rolls, cans, jars and mugs lie within 0.05 cm of the true ones and their wall
+   slices' radii within 0.1 cm). The refit is kept only where it fits its points ``min_refit_gain`` (2)
+   times better than the first fit did all of them (a box's faces do not; a bottle's first fit is
+   already right).
 2. **Is it round?** The fit must explain the points (median |distance to its slice's circle| at most
    ``max_residual`` of the median radius) and the points must surround the axis (``min_span_deg`` of
    the 360 degrees around it, in 10 degree bins; a side wall seen level spans a little under half a turn,
@@ -127,8 +129,8 @@ def _ratio(Q: np.ndarray, kk: np.ndarray, c: np.ndarray, r: np.ndarray) -> float
 
 
 def fit_revolution(P: np.ndarray, slice_m: float = 0.01, min_slice_points: int = 12,
-                   cam_xy: np.ndarray | None = None, facing_tol_m: float = 0.005, rounds: int = 4
-                   ) -> Revolution | None:
+                   cam_xy: np.ndarray | None = None, facing_tol_m: float = 0.005, rounds: int = 4,
+                   min_refit_gain: float = 2.0) -> Revolution | None:
     """Fit circles with one shared centre and a radius per horizontal slice to points ``P`` (N, 3);
     None when fewer than two slices hold ``min_slice_points`` points.
 
@@ -137,7 +139,9 @@ def fit_revolution(P: np.ndarray, slice_m: float = 0.01, min_slice_points: int =
     ``facing_tol_m``): the outer wall's far half faces away, so a point there is an inner wall seen
     through an opening (a tape roll, a mug) or a top face (a can's lid). Fitted with the rest, those
     pull the axis towards the camera and shrink the radii: a tape roll's outer front arc (4.7 cm) and
-    inner back arc (3.3 cm) make a 4.0 cm circle 0.7 cm nearer the camera."""
+    inner back arc (3.3 cm) make a 4.0 cm circle 0.7 cm nearer the camera. The refit is kept where its
+    residual ratio is ``min_refit_gain`` times smaller than the first fit's; ``residual_ratio`` and
+    ``span_deg`` are the first fit's (the roundness test)."""
     z = P[:, 2]
     k = np.floor((z - z.min()) / slice_m).astype(int)
     counts = np.bincount(k)
@@ -155,12 +159,13 @@ def fit_revolution(P: np.ndarray, slice_m: float = 0.01, min_slice_points: int =
     use, c0, r0 = np.ones(len(Q), bool), c, r
     for _ in range(rounds if cam_xy is not None else 0):
         to_cam = np.asarray(cam_xy, float) - Q
-        facing = np.einsum("ij,ij->i", Q - c, to_cam) / np.linalg.norm(to_cam, axis=1) >= -facing_tol_m
+        dist = np.maximum(np.linalg.norm(to_cam, axis=1), 1e-9)  # a point right under the camera: not facing
+        facing = np.einsum("ij,ij->i", Q - c, to_cam) / dist >= -facing_tol_m
         if np.array_equal(facing, use) or np.bincount(kk[facing], minlength=m).min() < 3:
             break
         use = facing
         c, r = _fit_circles(Q[use], kk[use], m, c, robust=True)
-    if use.all() or _ratio(Q[use], kk[use], c, r) > 0.5 * residual_ratio:
+    if use.all() or min_refit_gain * _ratio(Q[use], kk[use], c, r) > residual_ratio:
         c, r = c0, r0  # not a wall that fits a circle much better than all the points did: a box's faces
     heights = np.bincount(kk, weights=P[sel, 2], minlength=m) / np.bincount(kk, minlength=m)
     return Revolution(axis_xy=c, heights=heights, radii=np.abs(r), residual_ratio=residual_ratio,
