@@ -71,7 +71,8 @@ __all__ = ["Revolution", "fit_revolution", "revolution_rings"]
 
 @dataclass(frozen=True)
 class Revolution:
-    """A shared-axis circle fit to the horizontal slices of an object cloud (world, z up)."""
+    """A shared-axis circle fit to the horizontal slices of an object cloud (world, z up): the axis and radii
+    of the refit on the facing wall where it was kept, the roundness figures of the plain fit to all points."""
 
     axis_xy: np.ndarray
     """(2,) the vertical axis' x and y, metres."""
@@ -80,9 +81,9 @@ class Revolution:
     radii: np.ndarray
     """(K,) each slice's circle radius, metres."""
     residual_ratio: float
-    """Median |point distance to its slice's circle| over the median radius."""
+    """Median |point distance to its slice's circle| over the median radius, of the plain fit."""
     span_deg: float
-    """How much of the turn about the axis the points cover (10 degree bins), degrees."""
+    """How much of the turn about the plain fit's axis the points cover (10 degree bins), degrees."""
 
 
 def _fit_circles(Q: np.ndarray, kk: np.ndarray, m: int, c0: np.ndarray | None = None, robust: bool = False,
