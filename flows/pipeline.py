@@ -29,7 +29,7 @@ DEFAULT = register_pipeline(Pipeline("default", (
     Stage("align_depth", align_depth, inputs=("estimate_depth", "segment", "load_task"), config=("align_depth",),
           version="2"),
     Stage("lift_clouds", lift_clouds, inputs=("align_depth", "segment", "load_task"), config=("lift_clouds",),
-          version="7"),
+          version="8"),
     Stage("footprint", footprint, inputs=("lift_clouds", "load_task"), config=("footprint",), version="10"),
     Stage("place_object", place_object, inputs=("footprint", "lift_clouds", "load_task", "segment"),
           config=("place_object", "grounding"), version="17"),

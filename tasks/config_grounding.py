@@ -22,6 +22,18 @@ class LiftCloudsConfig(Section):
     """Voxel size of P_world, metres."""
     obj_erode_px: int = Field(0, ge=0)
     """Object-view mask erosion, pixels (edge pixels mix object and background depth)."""
+    obj_fill_px: int = Field(3, ge=0)
+    """Object-view depth holes under the object mask (the sensor's dropout along a depth edge) are filled
+    from the object's own valid depth within this many pixels, as the plane through it
+    (``lift_clouds.fill_mask_edge``): else the cloud's far edge, from the object camera, falls short of the
+    object's, and so do its rectangle, hull and box. Mean over the realistic seed-0 object views, the
+    cleaned cloud's far edge against the true one: blue box -10.3 -> -6.1 mm, cereal box -15.2 -> -6.8
+    (-2.4 and -4.6 with ``readmit_factor``). Grounding error mean, re-run on stored inputs, 0 -> 3: seed 0
+    0.7366 -> 0.7376 cm, seed 1 0.6960 -> 0.7320 (boxes better, round objects worse); with
+    ``readmit_factor`` 1.2: 0.7282 and 0.6873. 0 disables."""
+    obj_fill_max_residual_m: float = Field(0.002, gt=0)
+    """... only where that depth lies within this of its plane, RMS metres (not across a depth edge inside
+    the mask). Without it, seed-0 t073's grey tray was placed 1.58 cm off instead of 0.31."""
     gen_erode_px: int = Field(0, ge=0)
     """Goal mask erosion for P_obj_gen, pixels (0: the footprint needs the outline: the lowest points, the
     tops of thin parts such as an L-bracket's upright seen edge-on)."""
@@ -91,6 +103,13 @@ class LiftCloudsConfig(Section):
     """Radius outlier removal: neighbours needed within the radius."""
     dbscan_factor: float = Field(3.0, gt=0)
     """DBSCAN eps = this times the point spacing; the largest cluster of each object cloud is kept."""
+    readmit_factor: float = Field(1.2, ge=0)
+    """After the filters, ``P_obj`` takes back the points they dropped within this times the point spacing of
+    what they kept: the statistical filter also takes a surface's boundary, the edges and corners of a box
+    (realistic seed 0: 2-6 mm off its far edge). Not the goal clouds: the monocular depth at their outline
+    is blurred (see ``gen_core_erode_px``). Re-run on stored inputs with ``obj_fill_px`` 3, 0 -> 1.2:
+    grounding error mean seed 0 0.7376 -> 0.7282 cm (in the region 82 -> 83 of 85), seed 1 0.7320 ->
+    0.6873. 0 disables."""
     normal_radius_factor: float = Field(3.0, gt=0)
     """Normals of P_world from neighbours within this times the world voxel size."""
     min_points: int = Field(20, ge=1)

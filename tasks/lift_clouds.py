@@ -1,6 +1,8 @@
 """``lift_clouds``: the paper's three point clouds, in the world frame (section III-C).
 
-- ``P_obj``: object-view depth inside the (eroded) object mask, lifted with ``object_view.T_world_cam``;
+- ``P_obj``: object-view depth inside the (eroded) object mask, its holes there filled from the object's own
+  depth (``fill_mask_edge``: the sensor drops the band along the object's outline), lifted with
+  ``object_view.T_world_cam``;
 - ``P_obj_gen``: aligned goal depth inside the (eroded) goal mask, lifted with ``scene_view.T_world_cam``
   (the goal image is registered onto the scene camera's grid); the mask first loses the thick parts at
   its outline where the goal depth is not in front of the scene depth (``drop_unchanged``: a recoloured
@@ -31,7 +33,7 @@ from tasks.errors import SegmentationFailed
 from tasks.segment_goal import drop_outline_parts
 
 __all__ = ["lift_clouds", "goal_clouds", "drop_unchanged", "grow_in_front", "fill_depth_holes", "lift_masked",
-           "next_to_occluder", "clean_object_cloud", "clean_world_cloud"]
+           "next_to_occluder", "clean_object_cloud", "clean_world_cloud", "fill_mask_edge"]
 
 
 def _erode(mask: np.ndarray, px: int) -> np.ndarray:
@@ -58,11 +60,12 @@ def _pcd(P: np.ndarray):
     return pcd
 
 
-def clean_object_cloud(P: np.ndarray, voxel_m: float, cfg: LiftCloudsConfig) -> np.ndarray:
-    """Downsample and de-outlier an object cloud (N, 3) world metres; returns (M, 3), possibly empty."""
+def clean_object_cloud(P: np.ndarray, voxel_m: float, cfg: LiftCloudsConfig, readmit: bool = False) -> np.ndarray:
+    """Downsample and de-outlier an object cloud (N, 3) world metres; returns (M, 3), possibly empty.
+    ``readmit``: take back the boundary the filters cut (``readmit_factor``; the object view's sensor depth)."""
     if len(P) == 0:
         return np.zeros((0, 3))
-    pcd = _pcd(P).voxel_down_sample(voxel_m)
+    pcd = voxels = _pcd(P).voxel_down_sample(voxel_m)
     if len(pcd.points) > cfg.sor_neighbors:
         pcd, _ = pcd.remove_statistical_outlier(nb_neighbors=cfg.sor_neighbors, std_ratio=cfg.sor_std_ratio)
     if len(pcd.points) < 2:
@@ -79,6 +82,14 @@ def clean_object_cloud(P: np.ndarray, voxel_m: float, cfg: LiftCloudsConfig) -> 
     if (labels >= 0).any():
         largest = np.bincount(labels[labels >= 0]).argmax()
         P_out = P_out[labels == largest]
+    if readmit and cfg.readmit_factor > 0 and len(P_out):
+        # The statistical filter also takes a surface's boundary (half its neighbourhood is missing there):
+        # on the realistic seed-0 object views it cut 2-6 mm off a box's far edge. A dropped point within
+        # about one spacing of the kept cloud is that boundary, not a detached flying pixel: taken back.
+        kept = _pcd(P_out)
+        d = np.asarray(voxels.compute_point_cloud_distance(kept))
+        back = (d > 0) & (d <= cfg.readmit_factor * spacing)
+        P_out = np.concatenate([P_out, np.asarray(voxels.points)[back]])
     return P_out.copy()
 
 
@@ -115,6 +126,50 @@ def fill_depth_holes(depth: np.ndarray, radius_px: int, where: np.ndarray) -> np
     windows = sliding_window_view(padded, (2 * radius_px + 1,) * 2)[ys, xs].reshape(len(ys), -1)
     seen = np.isfinite(windows).any(axis=1)
     out[ys[seen], xs[seen]] = np.nanmedian(windows[seen], axis=1)
+    return out
+
+
+def fill_mask_edge(depth: np.ndarray, mask: np.ndarray, radius_px: int, max_residual_m: float = 0.002,
+                   min_neighbours: int = 6) -> np.ndarray:
+    """``depth`` (H, W) metres with its holes (0 or not finite) under ``mask`` (H, W) bool filled from the
+    valid depth under ``mask`` within ``radius_px``: the plane through them, extended to the hole.
+
+    A depth sensor drops the pixels along a depth edge (the band where the object's outline meets the far
+    background), so an object cloud lifted from it lacks its outline on that side: on the realistic seed-0
+    object views the cloud's far edge fell 5-8 mm short of the object's (the box's top face, seen from
+    above), and every model built from it (its rectangle, its hull, its box) with it. The mask, from colour,
+    holds that band. Only the object's own depth is used (the window's pixels under ``mask``), and it is
+    fitted as a plane, 1/z linear in the pixel (exact for a plane under a pinhole camera). A hole stays 0
+    where fewer than ``min_neighbours`` such pixels are around, the fit is degenerate, or the pixels lie off
+    their plane by more than ``max_residual_m`` RMS: a depth edge inside the mask (a tray's rim over its
+    floor: which side the hole belongs to is unknown). The filled points lie as near the true surface as
+    the sensor's own (realistic seed 0: median 3.5 mm against 3.5 mm for the blue box's, to the surface
+    samples of its model)."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    valid = np.isfinite(depth) & (depth > 0)
+    out = np.where(valid, depth, 0.0).astype(np.float32)
+    ys, xs = np.nonzero(mask & ~valid)
+    if radius_px <= 0 or len(ys) == 0:
+        return out
+    k = 2 * radius_px + 1
+    inv = np.pad(np.where(valid & mask, 1.0 / np.where(valid, depth, 1.0), np.nan), radius_px, constant_values=np.nan)
+    w = sliding_window_view(inv, (k, k))[ys, xs].reshape(len(ys), -1)  # (M, k*k) 1/z, nan where not usable
+    du, dv = np.meshgrid(np.arange(-radius_px, radius_px + 1), np.arange(-radius_px, radius_px + 1))
+    A = np.stack([np.ones(k * k), du.ravel(), dv.ravel()], axis=1)  # (k*k, 3): 1/z = a + b du + c dv
+    use = np.isfinite(w)
+    W = use.astype(np.float64)
+    AtA = np.einsum("mj,ja,jb->mab", W, A, A)
+    Aty = np.einsum("mj,ja,mj->ma", W, A, np.where(use, w, 0.0))
+    ok = (use.sum(axis=1) >= min_neighbours) & (np.linalg.det(AtA) > 1e-6 * (k * k) ** 3)
+    coef = np.zeros((len(ys), 3))
+    coef[ok] = np.linalg.solve(AtA[ok], Aty[ok][..., None])[..., 0]
+    ok &= coef[:, 0] > 0  # 1/z at the hole itself (du = dv = 0)
+    z = 1.0 / np.where(use, w, 1.0)
+    z_fit = 1.0 / np.maximum(coef @ A.T, 1e-9)  # (M, k*k) the plane's depth at each window pixel
+    rms = np.sqrt((W * (z - z_fit) ** 2).sum(axis=1) / np.maximum(W.sum(axis=1), 1))
+    ok &= rms <= max_residual_m
+    out[ys[ok], xs[ok]] = 1.0 / coef[ok, 0]
     return out
 
 
@@ -215,8 +270,10 @@ def goal_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: Lift
 def lift_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: LiftCloudsConfig) -> Clouds:
     """The three world clouds; raise ``SegmentationFailed`` when an object mask holds too few valid points."""
     ov, sv = task.object_view, task.scene_view
-    P_obj = clean_object_cloud(lift_masked(ov.depth, task.K, ov.T_world_cam, _erode(masks.obj_mask, cfg.obj_erode_px)),
-                               cfg.obj_voxel_m, cfg)
+    obj_mask = _erode(masks.obj_mask, cfg.obj_erode_px)
+    obj_depth = fill_mask_edge(ov.depth, obj_mask, cfg.obj_fill_px, cfg.obj_fill_max_residual_m)
+    P_obj = clean_object_cloud(lift_masked(obj_depth, task.K, ov.T_world_cam, obj_mask), cfg.obj_voxel_m, cfg,
+                               readmit=True)
     if len(P_obj) < cfg.min_points:
         raise SegmentationFailed(f"the object mask holds {len(P_obj)} clean depth points in the object view "
                                  f"(need {cfg.min_points})")

@@ -255,3 +255,85 @@ def test_a_long_missed_part_is_grown_into_round_by_round():
     three = lift_clouds(aligned, masks, task, LiftCloudsConfig(grow_front_rounds=3)).goal_mask
     assert one[20:35, 50:70].all() and not one[36:62].any()
     assert three[body].all() and not (three & ~(cap | body)).any()
+
+
+def _tilted_plane_depth(K, shape, n_cam, d):
+    """(H, W) depth of the plane n_cam . X = d seen by a pinhole camera ``K`` (camera frame)."""
+    v, u = np.mgrid[0:shape[0], 0:shape[1]].astype(np.float64)
+    rays = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], axis=-1)
+    return (d / (rays @ n_cam)).astype(np.float32)
+
+
+def test_the_sensors_band_along_the_objects_outline_is_filled_from_its_own_plane():
+    from tasks.lift_clouds import fill_mask_edge
+
+    K = np.array([[100.0, 0, W / 2], [0, 100.0, H / 2], [0, 0, 1]])
+    top = _tilted_plane_depth(K, (H, W), np.array([0.0, 0.5, 1.0]) / np.hypot(0.5, 1.0), 0.8)
+    mask = np.zeros((H, W), bool)
+    mask[30:60, 40:80] = True
+    depth = np.where(mask, top, 2.0).astype(np.float32)  # the object's top face over a far floor
+    depth[30:32, 40:80] = 0  # the sensor drops the band where the object's outline meets the floor
+    depth[62:66, 40:80] = 0  # a hole outside the mask: not the object's
+    filled = fill_mask_edge(depth, mask, 3)
+    assert np.allclose(filled[30:32, 40:80], top[30:32, 40:80], rtol=1e-5)  # exact for a plane
+    assert (filled[62:66, 40:80] == 0).all()
+    assert np.array_equal(filled[~mask & (depth > 0)], depth[~mask & (depth > 0)])
+    # The floor's depth right beside the band is never used: with it, the band would be pulled to 2 m.
+    assert filled[30:32, 40:80].max() < 1.0
+
+
+def test_a_hole_on_a_depth_edge_inside_the_mask_is_left_open():
+    from tasks.lift_clouds import fill_mask_edge
+
+    mask = np.zeros((H, W), bool)
+    mask[20:70, 30:90] = True
+    depth = np.where(mask, 0.8, 2.0).astype(np.float32)
+    depth[20:70, 60:90] = 0.9  # a tray's rim (0.8 m) over its floor (0.9 m), both inside the mask
+    depth[20:70, 59:61] = 0  # the sensor's band on that edge: which side it belongs to is unknown
+    filled = fill_mask_edge(depth, mask, 3)
+    assert (filled[20:70, 59:61] == 0).all()
+    assert fill_mask_edge(depth, mask, 3, max_residual_m=0.1)[40, 59] > 0  # only the residual test holds it
+
+
+def test_object_cloud_reaches_the_outline_the_sensor_dropped():
+    rng = np.random.default_rng(5)
+    aligned, masks, task = _inputs(rng)
+    depth = task.object_view.depth.copy()
+    depth[30:32, 45:75] = 0  # the band along the box's top edge
+    task = dataclasses.replace(task, object_view=dataclasses.replace(task.object_view, depth=depth))
+    y_edge = transform_points(task.object_view.T_world_cam, np.array([[0.0, (30 - H / 2) / 100.0 * 0.9, 0.9]]))[0, 1]
+    for fill_px, reaches in ((0, False), (3, True)):
+        P = lift_clouds(aligned, masks, task, LiftCloudsConfig(obj_fill_px=fill_px)).P_obj
+        # The voxel grid keeps its points within half a voxel (2.5 mm) of the outline.
+        assert (abs(P[:, 1].max() - y_edge) < 0.004) == reaches, fill_px
+
+
+def test_the_boundary_the_outlier_filter_cut_is_taken_back_but_not_the_flying_pixels():
+    """A blue box's object cloud from the realistic seed-0 benchmark (t010), voxelised, in the box's frame
+    (10 x 7 x 6 cm, base at z = 0): the statistical filter takes its corners with the flying pixels."""
+    import itertools
+    from pathlib import Path
+
+    from tasks.lift_clouds import clean_object_cloud
+
+    V = np.loadtxt(Path(__file__).parent / "data" / "blue_box_voxels.txt")
+    rng = np.random.default_rng(2)
+    fly = np.c_[rng.uniform(-0.05, 0.05, 30), np.full(30, 0.035) + rng.uniform(0.02, 0.1, 30),
+                rng.uniform(0.0, 0.06, 30)]  # trailing off the far face towards the background
+    half = np.array([0.05, 0.035, 0.03])
+    corners = np.array([[sx, sy, 1 + sz] for sx, sy, sz in itertools.product((-1, 1), repeat=3)]) * half
+
+    def off_box(P):  # distance to the box's surface, metres
+        q = np.abs(P - [0, 0, 0.03]) - half
+        return np.abs(np.linalg.norm(np.maximum(q, 0), axis=1) + np.minimum(q.max(axis=1), 0))
+
+    gap = {}
+    for readmit in (False, True):
+        C = clean_object_cloud(V, 0.005, LiftCloudsConfig(), readmit=readmit)
+        assert off_box(C).max() < 0.002, readmit
+        d = np.linalg.norm(C[:, None] - corners[None], axis=2).min(axis=0)
+        gap[readmit] = d[d < 0.03]  # the corners the camera saw (one is hidden)
+    assert gap[True].sum() < gap[False].sum() - 0.01  # 38.5 -> 21.1 mm over the seven seen corners
+    assert (gap[True] <= gap[False]).all()
+    C = clean_object_cloud(np.concatenate([V, fly]), 0.005, LiftCloudsConfig(), readmit=True)
+    assert off_box(C).max() < 0.002 and len(C) >= len(V) - 40  # the flying pixels stay out, the box stays in
