@@ -131,7 +131,7 @@ def _ratio(Q: np.ndarray, kk: np.ndarray, c: np.ndarray, r: np.ndarray) -> float
 
 def fit_revolution(P: np.ndarray, slice_m: float = 0.01, min_slice_points: int = 12,
                    cam_xy: np.ndarray | None = None, facing_tol_m: float = 0.005, rounds: int = 4,
-                   min_refit_gain: float = 2.0) -> Revolution | None:
+                   min_refit_gain: float = 2.0, max_radius_growth: float = 1.5) -> Revolution | None:
     """Fit circles with one shared centre and a radius per horizontal slice to points ``P`` (N, 3);
     None when fewer than two slices hold ``min_slice_points`` points.
 
@@ -141,7 +141,8 @@ def fit_revolution(P: np.ndarray, slice_m: float = 0.01, min_slice_points: int =
     through an opening (a tape roll, a mug) or a top face (a can's lid). Fitted with the rest, those
     pull the axis towards the camera and shrink the radii: a tape roll's outer front arc (4.7 cm) and
     inner back arc (3.3 cm) make a 4.0 cm circle 0.7 cm nearer the camera. The refit is kept where its
-    residual ratio is ``min_refit_gain`` times smaller than the first fit's; ``residual_ratio`` and
+    residual ratio is ``min_refit_gain`` times smaller than the first fit's and its radii at most
+    ``max_radius_growth`` times the first fit's largest; ``residual_ratio`` and
     ``span_deg`` are the first fit's (the roundness test)."""
     z = P[:, 2]
     k = np.floor((z - z.min()) / slice_m).astype(int)
@@ -166,8 +167,12 @@ def fit_revolution(P: np.ndarray, slice_m: float = 0.01, min_slice_points: int =
             break
         use = facing
         c, r = _fit_circles(Q[use], kk[use], m, c, robust=True)
-    if use.all() or min_refit_gain * _ratio(Q[use], kk[use], c, r) > residual_ratio:
-        c, r = c0, r0  # not a wall that fits a circle much better than all the points did: a box's faces
+    # Kept only where the refit's wall fits its circle much better than all the points fitted theirs, and
+    # that circle is the same object's: a box's near face is almost straight, and a huge circle fits a
+    # straight line with a tiny residual ratio (seed-1 t006's wooden block: radii of kilometres).
+    if (use.all() or min_refit_gain * _ratio(Q[use], kk[use], c, r) > residual_ratio
+            or np.abs(r).max() > max_radius_growth * np.abs(r0).max()):
+        c, r = c0, r0
     heights = np.bincount(kk, weights=P[sel, 2], minlength=m) / np.bincount(kk, minlength=m)
     return Revolution(axis_xy=c, heights=heights, radii=np.abs(r), residual_ratio=residual_ratio,
                       span_deg=span)
@@ -213,6 +218,8 @@ def revolution_rings(P: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, dept
     rev = fit_revolution(P, slice_m, cam_xy=np.asarray(T_world_cam, float)[:2, 3])
     none = np.zeros((0, 3))
     if rev is None or rev.residual_ratio > max_residual or rev.span_deg < min_span_deg:
+        return none, rev
+    if rev.radii.max() > np.ptp(P[:, :2], axis=0).max():  # wider than the whole cloud: no wall of this object
         return none, rev
     if mask is not None and mask_grow_px > 0:
         import cv2

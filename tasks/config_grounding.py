@@ -211,7 +211,8 @@ class PlaceObjectConfig(Section):
     median), and the visible refit draws the box at the turn found, so the search spans +-90 degrees, all
     turns of an outline symmetric under a half turn. Grounding error against +-10 degrees: realistic seed
     0 1.147 -> 1.068 cm, held-out seed 1 1.314 -> 1.236, hard 2.163 -> 2.158; +-180 degrees (for
-    asymmetric outlines) measured worse on seed 0 (1.078)."""
+    asymmetric outlines) measured worse on seed 0 (1.078). A completed (round) object is fitted unturned:
+    re-run on stored inputs, seed 0 0.7282 -> 0.7127 cm, seed 1 0.6873 -> 0.6827."""
     visible_model: Literal["box", "hull", "auto"] = "auto"
     """The surface the visible alignment (and its refit) draws: the object's bounding box
     (``box_surface``), the convex hull ``silhouette_model: hull`` projects (``hull_surface``), or

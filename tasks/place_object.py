@@ -31,7 +31,8 @@ so the footprint's bias towards the camera (up to half the object's depth in a l
 With ``refine: silhouette`` the object is slid over the plane until its projected outline matches the
 goal mask best (tasks/silhouette.py); the outline is that of the convex hull of the object's cloud and
 its base (``silhouette_model: hull``) or of its box (``box``). The fit also finds the size and turn the
-editor drew the object at (``drawn_scale``, ``drawn_yaw_rad``; never applied to the real object).
+editor drew the object at (``drawn_scale``, ``drawn_yaw_rad``; never applied to the real object); a
+completed (round) object is not turned.
 ``refine: visible+silhouette`` (default) runs that fit from the visible alignment's answer. The visible
 alignment draws the object's box, or its hull where the object is not box-like (``visible_model``). The
 fit turns the drawn object about ``fit_pivot``: the rectangle's centre, or for an object whose mass lies
@@ -293,9 +294,11 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     drawn_scale = drawn_yaw = disagree = float("nan")
     if cfg.refine in ("silhouette", "visible+silhouette") and has_mask:
         base = fit_pivot(P_goal, n, cfg) + fp.height_m * n
+        # A completed object is round: turned about its axis its outline changes only by what is not round
+        # (a mug's handle, the noise), so a turn search would fit those (seed 0 0.7282 -> 0.7127 cm without).
         fit = fit_silhouette(outline(P_goal), base, n, goal_mask, task.K, view.T_world_cam,
                              view.depth, search_m=cfg.silhouette_search_m, scales=cfg.silhouette_scales,
-                             yaws_deg=cfg.silhouette_yaws_deg)
+                             yaws_deg=(0.0,) if len(P_added) else cfg.silhouette_yaws_deg)
         iou0 = fit.iou_start
         if fit.iou >= cfg.min_silhouette_iou:
             drawn_scale, drawn_yaw = fit.scale, fit.yaw_rad

@@ -3,6 +3,7 @@ axis (a hollow one's inner wall, a lid or a handle do not pull it); a box does n
 contradicts is left out; place_object uses the completion."""
 
 import dataclasses
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -205,6 +206,22 @@ def test_place_object_drops_and_inflates_only_an_uncompleted_cloud(monkeypatch):
         assert drops and set(drops) == {expected} and (out.n_completed > 0) == (complete == "revolve")
 
 
+def test_a_completed_object_is_fitted_to_the_goal_mask_unturned(monkeypatch):
+    """Turned about its axis, a round object's outline changes only by what is not round (the noise)."""
+    import tasks.place_object as po
+
+    task, clouds, fp, masks = _round_object_task()
+    masks = dataclasses.replace(masks, goal_mask=np.pad(np.ones((40, 40), bool), ((200, 240), (300, 300))))
+    yaws = []
+    real = po.fit_silhouette
+    monkeypatch.setattr(po, "fit_silhouette", lambda *a, **k: yaws.append(k["yaws_deg"]) or real(*a, **k))
+    cfg = PlaceObjectConfig(refine="silhouette", silhouette_yaws_deg=(-10.0, 0.0, 10.0))
+    for complete, expected in (("revolve", (0.0,)), ("none", (-10.0, 0.0, 10.0))):
+        yaws.clear()
+        out = place_object(fp, clouds, task, masks, cfg.model_copy(update={"complete": complete}))
+        assert yaws == [expected] and (out.n_completed > 0) == (complete == "revolve"), complete
+
+
 def test_place_object_draws_the_visible_surface_from_the_hull_of_what_is_not_a_box(monkeypatch):
     """``visible_model: auto``: the completed cylinder fills about pi/4 of its box, so its hull is drawn;
     a box fills all of its own."""
@@ -228,3 +245,33 @@ def test_place_object_draws_the_visible_surface_from_the_hull_of_what_is_not_a_b
     P = lift_masked(depth, K, CAM_LEVEL, mask)
     Q = np.concatenate([P, revolution_rings(P, K, CAM_LEVEL, depth, mask)[0]])
     assert abs(po._fill(hull_outline(Q, n, drop=False), box_outline(Q, n), n) - np.pi / 4) < 0.02
+
+
+def _wooden_block():
+    """A wooden block's object cloud from the seed-1 benchmark (t006), whose near face is almost straight,
+    and the object camera's xy."""
+    f = Path(__file__).parent / "data" / "wooden_block_cloud.txt"
+    with open(f) as fh:
+        cam_xy = np.array([float(v) for v in fh.readline().split("camera_xy")[1].split()])
+    return np.loadtxt(f), cam_xy
+
+
+def test_a_refit_circle_far_larger_than_the_object_is_not_kept():
+    """The block's near face is almost straight: a circle kilometres across fits it with a tiny residual
+    ratio. Its rings would have been billions of points (seed-1 t006 ran out of memory)."""
+    P, cam_xy = _wooden_block()
+    assert fit_revolution(P, 0.01, cam_xy=cam_xy, max_radius_growth=np.inf).radii.max() > 100.0
+    rev = fit_revolution(P, 0.01, cam_xy=cam_xy)
+    assert rev.radii.max() < 0.06
+    np.testing.assert_allclose(rev.radii, fit_revolution(P, 0.01).radii)  # the plain fit's
+
+
+def test_a_circle_wider_than_the_cloud_is_no_wall_of_it(monkeypatch):
+    import tasks.complete_shape as cs
+
+    P, cam_xy = _wooden_block()
+    huge = cs.Revolution(axis_xy=np.array([0.0, 0.0]), heights=np.array([0.01, 0.02]), radii=np.array([50.0, 50.0]),
+                         residual_ratio=0.01, span_deg=360.0)
+    monkeypatch.setattr(cs, "fit_revolution", lambda *a, **k: huge)
+    rings, rev = cs.revolution_rings(P, K, CAM, np.ones((480, 640), np.float32))
+    assert len(rings) == 0 and rev is huge

@@ -287,7 +287,7 @@ def test_place_object_reports_the_two_along_estimates_and_fuses_them(tmp_path):
     assert fused.silhouette_applied and np.isfinite(fused.along_disagreement_m)
     assert fused.along_disagreement_m == pytest.approx(plain.along_disagreement_m)
     d = fused.T_world_obj_goal[:3, 3] - plain.T_world_obj_goal[:3, 3]
-    ray = plain.P_obj_goal.mean(axis=0) - task.scene_view.T_world_cam[:3, 3]
+    ray = (plain.P_obj_goal - plain.silhouette_shift).mean(axis=0) - task.scene_view.T_world_cam[:3, 3]
     r = np.r_[ray[:2], 0.0] / np.linalg.norm(ray[:2])
     expected = float(np.clip(0.5 * plain.along_disagreement_m, -delta, delta))
     np.testing.assert_allclose(d, expected * r, atol=1e-5)  # the ray there: before the fit's shift
