@@ -34,9 +34,9 @@ DEFAULT = register_pipeline(Pipeline("default", (
     Stage("place_object", place_object, inputs=("footprint", "lift_clouds", "load_task", "segment"),
           config=("place_object", "grounding"), version="18"),
     Stage("seed_path", seed_path, inputs=("place_object", "lift_clouds", "load_task"), config=("seed_path",),
-          version="11"),
+          version="12"),
     Stage("refine_flow", refine_flow, inputs=("seed_path", "place_object", "lift_clouds", "load_task"),
-          config=("refine_flow",), version="12"),
+          config=("refine_flow",), version="13"),
     # The simulator is "reality": it reads the task folder's true world (sim/world.json), never the truth
     # the scorers read, so it takes the folder itself as an input.
     Stage("execute", execute, inputs=("refine_flow", "load_task", SOURCE), config=("execute",), version="4"),

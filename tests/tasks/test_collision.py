@@ -152,3 +152,24 @@ def test_support_patch_follows_the_supports_own_depth_noise_but_keeps_an_obstacl
     m = support_patch_mask(noisy, goal, up, 0.0, 0.03, N_world=N_wall)
     assert not m[wall].any()
     assert not support_patch_mask(noisy, goal, up, 0.0, 0.03)[wall].any()  # without normals: the fixed tolerance
+
+
+def test_box_object_model_points_lie_on_the_box_faces():
+    """A cell of the collision grid keeps its first point: the box's, on the object's outside, wherever the
+    box passes through the cell. Kept from the cloud first, a cell took a cloud point, which lies up to a few
+    millimetres inside (noise, voxel centroids) or a cell away on another face, so a wall beside the object
+    read further than it was (seed-0 t056: the block then touched the tray wall)."""
+    from tasks.silhouette import box_outline
+    from tasks.visible_fit import box_surface as faces
+
+    rng = np.random.default_rng(1)
+    P, N = box_surface((-0.05, -0.025, 0.0), (0.05, 0.025, 0.04), 0.0025, rng)
+    seen = (P[:, 2] > 0.04 - 1e-9) | (P[:, 1] < -0.025 + 1e-9)  # the top and the -y face
+    P = P[seen] - N[seen] * rng.uniform(0.0, 0.003, (seen.sum(), 1))  # inside the faces by up to 3 mm
+    body = carried_body(P, np.eye(4), np.eye(4), load_robot("tarot650"), 0.015, 256, 0.02, "none", 0.03,
+                        object_model="box")
+    up = np.array([0.0, 0.0, 1.0])
+    S, _ = faces(box_outline(P, up), up, step_m=0.015)
+    cells = {tuple(c) for c in np.floor(S / 0.015).astype(int)}  # voxel_downsample's grid
+    d = np.linalg.norm(body.P_obj[:, None] - S[None], axis=2).min(axis=1)
+    assert np.count_nonzero(d < 1e-9) == len(cells)  # one box sample per cell the box passes through
