@@ -147,9 +147,9 @@ def carried_body(P_obj_grip: np.ndarray, T_world_obj_grip: np.ndarray, T_world_e
         up = np.array([0.0, 0.0, 1.0])
         P_box, _ = box_surface(box_outline(P_src, up), up, step_m=voxel_m)
         # The box first: a cell keeps its first point, and the box's lies on the object's outside. With the
-        # cloud first, a cell at a face often kept a top-face point a centimetre inside the side face
-        # (seed-0 t056: the block's collision points 4 mm inside the face next to a tray wall, which the
-        # real block then touched).
+        # cloud first, a cell at a side face often kept a cloud point up to a cell inside it (seed-0 t056:
+        # the block's nearest collision points 4 mm inside the face beside a tray wall, which the real
+        # block then touched).
         P_src = np.concatenate([P_box, P_src])
     P_o = transform_points(T_obj_world, voxel_downsample(P_src, voxel_m, max_points))
     parts, marg, kind = [P_o], [np.full(len(P_o), clearance_m)], [np.zeros(len(P_o), np.int8)]

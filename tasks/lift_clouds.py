@@ -135,16 +135,16 @@ def fill_mask_edge(depth: np.ndarray, mask: np.ndarray, radius_px: int, max_resi
     valid depth under ``mask`` within ``radius_px``: the plane through them, extended to the hole.
 
     A depth sensor drops the pixels along a depth edge (the band where the object's outline meets the far
-    background), so an object cloud lifted from it lacks its outline on that side: on the realistic seed-0
-    object views the cloud's far edge fell 5-8 mm short of the object's (the box's top face, seen from
-    above), and every model built from it (its rectangle, its hull, its box) with it. The mask, from colour,
-    holds that band. Only the object's own depth is used (the window's pixels under ``mask``), and it is
-    fitted as a plane, 1/z linear in the pixel (exact for a plane under a pinhole camera). A hole stays 0
-    where fewer than ``min_neighbours`` such pixels are around, the fit is degenerate, or the pixels lie off
-    their plane by more than ``max_residual_m`` RMS: a depth edge inside the mask (a tray's rim over its
-    floor: which side the hole belongs to is unknown). The filled points lie as near the true surface as
-    the sensor's own (realistic seed 0: median 3.5 mm against 3.5 mm for the blue box's, to the surface
-    samples of its model)."""
+    background), so an object cloud lifted from it lacks its outline on that side: on realistic seed-0
+    object views (t010, t043, t084, t095) the lifted cloud's far edge fell 5-8 mm short of the object's (a
+    box's top face, seen from above), and so does every model built from it (its rectangle, hull and box).
+    The mask, from colour, holds that band. Only the object's own depth is used (the window's pixels under
+    ``mask``), fitted as a plane, 1/z linear in the pixel (exact for a plane under a pinhole camera). A hole
+    stays 0 where fewer than ``min_neighbours`` such pixels are around, the fit is degenerate, or the pixels
+    lie off their plane by more than ``max_residual_m`` RMS: a depth edge inside the mask (a tray's rim over
+    its floor: which side the hole belongs to is unknown). Against samples of the true surface (realistic seed
+    0), the filled points lie as near as the sensor's own: median 3.50 against 3.53 mm for the blue box,
+    both set by the samples' spacing."""
     from numpy.lib.stride_tricks import sliding_window_view
 
     valid = np.isfinite(depth) & (depth > 0)
@@ -161,6 +161,7 @@ def fill_mask_edge(depth: np.ndarray, mask: np.ndarray, radius_px: int, max_resi
     W = use.astype(np.float64)
     AtA = np.einsum("mj,ja,jb->mab", W, A, A)
     Aty = np.einsum("mj,ja,mj->ma", W, A, np.where(use, w, 0.0))
+    # Usable pixels on one line (a single row along the outline) fix no plane: their normal matrix is singular.
     ok = (use.sum(axis=1) >= min_neighbours) & (np.linalg.det(AtA) > 1e-6 * (k * k) ** 3)
     coef = np.zeros((len(ys), 3))
     coef[ok] = np.linalg.solve(AtA[ok], Aty[ok][..., None])[..., 0]
