@@ -333,7 +333,7 @@ def test_the_boundary_the_outlier_filter_cut_is_taken_back_but_not_the_flying_pi
         assert off_box(C).max() < 0.002, readmit
         d = np.linalg.norm(C[:, None] - corners[None], axis=2).min(axis=0)
         gap[readmit] = d[d < 0.03]  # the corners the camera saw (one is hidden)
-    assert gap[True].sum() < gap[False].sum() - 0.01  # 38.5 -> 21.1 mm over the seven seen corners
+    assert gap[True].sum() < gap[False].sum() - 0.01  # 40.4 -> 22.9 mm over the seven seen corners
     assert (gap[True] <= gap[False]).all()
     C = clean_object_cloud(np.concatenate([V, fly]), 0.005, LiftCloudsConfig(), readmit=True)
     assert off_box(C).max() < 0.002 and len(C) >= len(V) - 40  # the flying pixels stay out, the box stays in
