@@ -238,10 +238,12 @@ class PlaceObjectConfig(Section):
     visible_refit: bool = True
     """``visible+silhouette``: redo the visible alignment along the line of sight with the box at the size
     and turn the silhouette fit found (False: the version 6 placement)."""
-    complete: Literal["revolve", "none"] = "revolve"
+    complete: Literal["revolve+mirror", "revolve", "none"] = "revolve+mirror"
     """``revolve``: when the object cloud is that of a round object, add the unseen half of its side wall,
     as rings about the axis a shared-centre circle fit finds (tasks/complete_shape.py); every model of the
     object downstream (outlines, visible surface, anchor, the planner's object) then sees its whole width.
+    ``revolve+mirror``: and when it is not round, add its mirror images about the vertical symmetry planes
+    the seen parts fix (tasks/complete_mirror.py: a toy car's far side, hidden behind its cabin).
     ``none``: the observed cloud only (the version 11 placement)."""
     revolve_slice_m: float = Field(0.01, gt=0, le=0.1)
     """Height of the horizontal slices the circles are fitted to, metres."""

@@ -5,9 +5,12 @@
 object frame is ``T_world_obj_grip``: origin at the centroid of ``P_obj_grip``, rotation that of
 ``T_world_ee @ inv(T_world_ee_grasp)``, i.e. the object frame was world-aligned in the object view.
 
-With ``complete: revolve`` (default) a round object's cloud first gets the unseen half of its side wall
-(tasks/complete_shape.py): ``P_obj_grip`` is then the moved observation followed by those points, and
-the silhouette model is their plain hull (not dropped onto the base: the completion holds the base).
+With ``complete: revolve+mirror`` (default) a round object's cloud first gets the unseen half of its side
+wall (tasks/complete_shape.py): ``P_obj_grip`` is then the moved observation followed by those points, and
+the silhouette model is their plain hull (not dropped onto the base: the completion holds the base). A
+cloud that is not round gets instead its mirror image about the vertical symmetry planes its seen parts fix,
+where that adds what the drop onto the base does not (tasks/complete_mirror.py: a toy car's far side,
+hidden behind its cabin); it is still dropped and searched over turns like any prism.
 
 The goal keeps the gripper's orientation (the prompt asks the editor for the same orientation; the
 flow then needs no re-grasp), levelled (``level``: the object's up axis as held, tilted by the arm's
@@ -58,6 +61,7 @@ import numpy as np
 from artifacts.geometry import inv_T, make_T, plane_basis, rotation_about_axis, rotation_angle, transform_points
 from artifacts.grounding import Clouds, ContactFootprint, Masks, Placement
 from artifacts.inputs import TaskInputs
+from tasks.complete_mirror import mirror_completion
 from tasks.complete_shape import revolution_rings
 from tasks.config_grounding import PlaceObjectConfig
 from tasks.robot import T_world_ee_from_joints, load_robot
@@ -213,14 +217,16 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         raise ValueError(f"grounding must be 'contact' or 'centroid', got {grounding!r}")
     T_world_ee, T_move = grip_transform(task)
     P_added = np.zeros((0, 3))
-    if cfg.complete == "revolve":
-        ov = task.object_view
-        P_added, _ = revolution_rings(clouds.P_obj, task.K, ov.T_world_cam, ov.depth,
-                                      None if masks is None else masks.obj_mask, slice_m=cfg.revolve_slice_m,
-                                      max_residual=cfg.revolve_max_residual, min_span_deg=cfg.revolve_min_span_deg,
-                                      free_space_m=cfg.revolve_free_space_m,
+    ov, obj_mask = task.object_view, None if masks is None else masks.obj_mask
+    if cfg.complete != "none":
+        P_added, _ = revolution_rings(clouds.P_obj, task.K, ov.T_world_cam, ov.depth, obj_mask,
+                                      slice_m=cfg.revolve_slice_m, max_residual=cfg.revolve_max_residual,
+                                      min_span_deg=cfg.revolve_min_span_deg, free_space_m=cfg.revolve_free_space_m,
                                       max_contradicted=cfg.revolve_max_contradicted,
                                       spacing_m=0.5 * clouds.voxel_m)
+    is_round = len(P_added) > 0
+    if not is_round and cfg.complete == "revolve+mirror":
+        P_added = mirror_completion(clouds.P_obj, task.K, ov.T_world_cam, ov.depth, obj_mask)
     P_grip = transform_points(T_move, np.concatenate([clouds.P_obj, P_added]))
     c_grip = P_grip.mean(axis=0)
     T_world_obj_grip = make_T(T_move[:3, :3], c_grip)
@@ -250,7 +256,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     # to its rim. Its outline is then mostly its rings, on the wall the fit found (radii measured within
     # 0.1 cm of the true ones: tape roll, cans, jar, mug), so it is not inflated by the half voxel the
     # observed points may lie inside the surface.
-    drop = not len(P_added)
+    drop = not is_round
     inflate_m = 0.5 * clouds.voxel_m if drop else 0.0
 
     def outline(P: np.ndarray) -> np.ndarray:
@@ -298,7 +304,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         # (a mug's handle, the noise), so a turn search would fit those (seed 0 0.7282 -> 0.7127 cm without).
         fit = fit_silhouette(outline(P_goal), base, n, goal_mask, task.K, view.T_world_cam,
                              view.depth, search_m=cfg.silhouette_search_m, scales=cfg.silhouette_scales,
-                             yaws_deg=(0.0,) if len(P_added) else cfg.silhouette_yaws_deg)
+                             yaws_deg=(0.0,) if is_round else cfg.silhouette_yaws_deg)
         iou0 = fit.iou_start
         if fit.iou >= cfg.min_silhouette_iou:
             drawn_scale, drawn_yaw = fit.scale, fit.yaw_rad
