@@ -53,7 +53,8 @@ segment:
   merge_max_area: 1.5
 estimate_depth: {backend: auto}
 align_depth: {space: auto, mask_dilate_px: 15, max_fit_pixels: 20000, min_fit_pixels: 200, ransac_iterations: 300, inlier_m: 0.02, inlier_rel: 0.02, irls_iterations: 10, huber_k: 1.345, max_depth_m: 30.0, seed: 0, local_ring_px: 20, min_local_pixels: 50}
-lift_clouds: {obj_voxel_m: 0.005, world_voxel_m: 0.01, obj_erode_px: 0, gen_erode_px: 0, gen_core_erode_px: 2,
+lift_clouds: {obj_voxel_m: 0.005, world_voxel_m: 0.01, obj_erode_px: 0, obj_fill_px: 3, obj_fill_max_residual_m: 0.002,
+  gen_erode_px: 0, gen_core_erode_px: 2, readmit_factor: 1.2,
   unchanged_depth_m: 0.015, unchanged_min_radius_px: 4.5, unchanged_min_kept: 0.6, unchanged_max_residual_m: 0.035,
   sor_neighbors: 20, sor_std_ratio: 2.0, radius_factor: 3.0, radius_min_points: 3, dbscan_factor: 3.0, normal_radius_factor: 3.0, min_points: 20,
   unchanged_fill_px: 3, grow_front_m: 0.05, grow_front_px: 15, grow_front_rounds: 3,
@@ -62,7 +63,7 @@ footprint: {contact_band_m: 0.015, low_percentile: 1.0, search_xy_m: 0.04, searc
   max_depth_rescale: 1.25, rescale_keep_fraction: 0.5, grazing_view_deg: 10.0, occlusion_probe_m: 0.03,
   occlusion_margin_m: 0.03, occluded_search_xy_m: 0.15, occluded_drop_m: 0.2, occluder_min_kept: 0.25,
   low_top_tol_m: 0.01, low_top_min_share: 0.8, low_top_cell_m: 0.01, height_ratio_range: [0.3, 1.6]}
-place_object: {yaw: keep, anchor: rect_centre, refine: visible+silhouette, silhouette_model: hull, complete: revolve,
+place_object: {yaw: keep, anchor: rect_centre, refine: visible+silhouette, silhouette_model: hull, complete: revolve+mirror,
   revolve_slice_m: 0.01, revolve_max_residual: 0.1, revolve_min_span_deg: 120.0, revolve_free_space_m: 0.01,
   revolve_max_contradicted: 0.1, fit_pivot: mass, fit_pivot_min_offset_m: 0.012, visible_model: auto,
   visible_hull_max_fill: 0.8,
