@@ -243,7 +243,7 @@ class Placement:
     """(4, 4) float64 current end-effector pose from the AM pose, joints and forward kinematics."""
     P_obj_grip: np.ndarray
     """(N, 3) float64 world metres: object points as held in the gripper now: the observed cloud, then the
-    ``n_completed`` points the shape completion added (a round object's unseen side)."""
+    ``n_completed`` points the shape completion added (a round object's unseen side, or a mirror image)."""
     T_world_obj_grip: np.ndarray
     """(4, 4) float64 pipeline object frame in the gripper: origin at the centroid of P_obj_grip, rotation
     that of ``T_world_ee @ inv(T_world_ee_grasp)`` (so the object frame is world-aligned in the object view)."""
