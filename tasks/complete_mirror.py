@@ -2,10 +2,10 @@
 
 The object view sees the object from one side and above. Dropping the cloud onto its base completes a
 prism (a box's far faces lie under its seen top), but not an object whose far part the near part hides:
-a toy car's cabin hides the far strip of its body and its far wheels (realistic seed 0: the car's cloud
-ends 9-11 mm short of its far side, so the centre of its rectangle lies about 4 mm towards the object
-camera, and once the editor draws the car turned by a right angle, those 4 mm lie across the goal
-image's line of sight).
+a toy car's cabin hides the far strip of its body and its far wheels (realistic seed 0, after lift_clouds'
+fill: the car's cloud ends 4.6-18.8 mm short of its far side, and the centre of its rectangle lies 3.8 mm
+towards the object camera on average; once the editor draws the car turned by a right angle, that offset
+lies across the goal image's line of sight).
 
 Most made objects are mirror-symmetric about a vertical plane along one of their axes, and the parts seen
 whole (a car's cabin top, a box's top) fix where that plane is. So, for each axis of the cloud's

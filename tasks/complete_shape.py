@@ -50,10 +50,11 @@ completed outline not inflated (sweeps, place_object v17): seed 0 0.7750 -> 0.73
 1.7846 (worse on average, but one more placement in its region).
 
 Which clouds are completed (the 237 object clouds of the realistic seed-0 and seed-1 and the hard seed-0
-sets): every black marker, cyan bottle, lime jar, spray can, tape roll, white bowl and yellow can; 11 of 12
-red mugs, 7 of 11 purple rings, 5 of 12 traffic cones (the others' square base contradicts the rings), 1
-of 12 green cubes; no blue box, cereal box, tissue box, wooden block, book, tray, L-bracket, multimeter or
-toy car. The refit on the facing wall changes none of these counts.
+sets, with lift_clouds v8's fuller clouds): every black marker, cyan bottle, lime jar, spray can, tape
+roll, white bowl, yellow can and red mug; 7 of 11 purple rings, 7 of 12 traffic cones (the others' square
+base contradicts the rings), 2 of 12 green cubes (wrongly); no blue box, cereal box, tissue box, wooden
+block, book, tray, L-bracket, multimeter or toy car. With lift_clouds v7's clouds: 11 of 12 red mugs, 5 of
+12 cones, 1 of 12 green cubes. The refit on the facing wall changes none of these counts.
 
 Frames: world metres, in the object view (before the grasp), z up.
 """
