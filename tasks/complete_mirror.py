@@ -33,7 +33,7 @@ import numpy as np
 
 from artifacts.geometry import inv_T
 from tasks.complete_shape import _contradicted, _nearest_depth
-from tasks.silhouette import convex_hull, with_base
+from tasks.silhouette import convex_hull, hull_normals, with_base
 
 __all__ = ["mirror_completion"]
 
@@ -50,10 +50,7 @@ def _outside(Q: np.ndarray, hull: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     """(M,) how far each point of ``Q`` (M, 3) lies outside the convex hull (vertices, triangles), metres
     (<= 0 inside): the largest signed distance to the planes of its faces."""
     V, F = hull
-    A, B, C = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    N = np.cross(B - A, C - A)
-    N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-15)
-    N = np.where(np.einsum("ij,ij->i", N, A - V.mean(axis=0))[:, None] < 0, -N, N)  # outward
+    N, A = hull_normals(V, F), V[F[:, 0]]
     return (Q @ N.T - np.einsum("ij,ij->i", N, A)[None]).max(axis=1)
 
 

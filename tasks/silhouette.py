@@ -21,7 +21,7 @@ import numpy as np
 
 from artifacts.geometry import inv_T, pixels_from_points, plane_basis, rotation_about_axis, transform_points
 
-__all__ = ["SilhouetteFit", "box_outline", "with_base", "convex_hull", "hull_outline", "fit_silhouette",
+__all__ = ["SilhouetteFit", "box_outline", "with_base", "convex_hull", "hull_normals", "hull_outline", "fit_silhouette",
            "silhouette_iou"]
 
 
@@ -114,6 +114,15 @@ def convex_hull(Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # the input by ~1e-11 m gets a hull that is the same to well under any tolerance here.
         mesh, _ = cloud.compute_convex_hull(joggle_inputs=True)
     return np.asarray(mesh.vertices), np.asarray(mesh.triangles)
+
+
+def hull_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """(F, 3) outward unit normals of the triangles ``F`` (F, 3) int of the convex hull with vertices ``V``
+    (M, 3) (``convex_hull``'s answer; its triangles' winding is not relied on)."""
+    T = V[F]
+    N = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+    N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-15)
+    return np.where(np.einsum("ij,ij->i", N, T.mean(axis=1) - V.mean(axis=0))[:, None] < 0, -N, N)
 
 
 def hull_outline(P: np.ndarray, n: np.ndarray, inflate_m: float = 0.0, drop: bool = True) -> np.ndarray:

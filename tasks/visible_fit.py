@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from artifacts.geometry import depth_at_points, pixels_from_points, plane_basis, transform_points
-from tasks.silhouette import convex_hull
+from tasks.silhouette import convex_hull, hull_normals
 
 __all__ = ["box_surface", "hull_surface", "visible_samples", "visible_shift", "open_top", "nearest_first"]
 
@@ -73,10 +73,7 @@ def hull_surface(V: np.ndarray, n: np.ndarray, step_m: float = 0.005) -> tuple[n
     faces by cumulative area and within a face by a low-discrepancy (R2) sequence, so that the density
     is the same on a hull's many small faces as on its large ones."""
     Vh, F = convex_hull(V)
-    T = Vh[F]  # (F, 3, 3)
-    N = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
-    N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-15)
-    N = np.where(np.einsum("ij,ij->i", N, T.mean(axis=1) - V.mean(axis=0))[:, None] < 0, -N, N)
+    T, N = Vh[F], hull_normals(Vh, F)  # (F, 3, 3), (F, 3)
     up = N @ n >= -0.9
     T, N = T[up], N[up]
     area = 0.5 * np.linalg.norm(np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]), axis=1)
