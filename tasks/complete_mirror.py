@@ -16,8 +16,8 @@ minimum-area rectangle in the horizontal plane:
    distances truncated at ``tol_m``, averaged): the parts seen whole overlap themselves only about the
    true plane.
 2. **Symmetric?** That share must reach ``min_overlap``, and the mirrored points must not lie where the
-   object view saw something else (``complete_shape._contradicted``: the camera sees past them, or they
-   fall off the object's mask with nothing nearer): at most ``max_contradicted`` of those it checks. An
+   object view saw something else (``complete_shape.count_contradicted``: the camera sees past them, or
+   they fall off the object's mask with nothing nearer): at most ``max_contradicted`` of those it checks. An
    object that is not symmetric about that plane (a mug's handle side, an L-bracket across its upright)
    fails one test or the other.
 3. The mirrored points more than ``min_gain_m`` outside the hull of the cloud and of the cloud dropped onto
@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from artifacts.geometry import inv_T
-from tasks.complete_shape import _contradicted, _nearest_depth
+from tasks.complete_shape import count_contradicted, nearest_depth
 from tasks.silhouette import convex_hull, hull_normals, with_base
 
 __all__ = ["mirror_completion"]
@@ -75,7 +75,7 @@ def mirror_completion(P: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, dep
     if mask is not None and mask_grow_px > 0:
         k = np.ones((2 * mask_grow_px + 1, 2 * mask_grow_px + 1), np.uint8)
         mask = cv2.dilate(mask.astype(np.uint8), k) > 0
-    near, T_cam_world = _nearest_depth(depth), inv_T(np.asarray(T_world_cam, np.float64))
+    near, T_cam_world = nearest_depth(depth), inv_T(np.asarray(T_world_cam, np.float64))
     try:
         hull = convex_hull(with_base(P, np.array([0.0, 0.0, 1.0])))
     except RuntimeError:  # a flat cloud (a sheet lying on the support): nothing to mirror
@@ -99,7 +99,7 @@ def mirror_completion(P: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, dep
         new = Q[_outside(Q, hull) > min_gain_m]
         if len(new) < min_new_points:  # nothing the seen side and the drop onto the base do not hold already
             continue
-        checked, bad = _contradicted(new, K, T_cam_world, near, mask, free_space_m)
+        checked, bad = count_contradicted(new, K, T_cam_world, near, mask, free_space_m)
         if bad <= max_contradicted * checked:
             added.append(new)
     return np.concatenate(added) if added else none

@@ -179,7 +179,7 @@ def fit_revolution(P: np.ndarray, slice_m: float = 0.01, min_slice_points: int =
                       span_deg=span)
 
 
-def _nearest_depth(depth: np.ndarray) -> np.ndarray:
+def nearest_depth(depth: np.ndarray) -> np.ndarray:
     """(H, W) the nearest valid depth within one pixel of each pixel (inf where none): a ring point on the
     object's silhouette rounds onto the background's pixel as often as onto the object's."""
     import cv2
@@ -188,10 +188,10 @@ def _nearest_depth(depth: np.ndarray) -> np.ndarray:
     return cv2.erode(D, np.ones((3, 3), np.uint8))
 
 
-def _contradicted(R: np.ndarray, K: np.ndarray, T_cam_world: np.ndarray, near: np.ndarray, mask: np.ndarray | None,
-                  free_space_m: float) -> tuple[int, int]:
+def count_contradicted(R: np.ndarray, K: np.ndarray, T_cam_world: np.ndarray, near: np.ndarray,
+                       mask: np.ndarray | None, free_space_m: float) -> tuple[int, int]:
     """How many of the points ``R`` (M, 3, world) the object view checks, and how many of those it
-    contradicts: the nearest depth around the point's pixel (``near``, from ``_nearest_depth``) lies more
+    contradicts: the nearest depth around the point's pixel (``near``, from ``nearest_depth``) lies more
     than ``free_space_m`` beyond the point, or the point falls off the object's ``mask`` (H, W; None: not
     used) where nothing nearer hides it (the support under the object is at the point's own depth, so
     only the mask tells a ring on it from the real base)."""
@@ -227,12 +227,12 @@ def revolution_rings(P: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, dept
 
         k = np.ones((2 * mask_grow_px + 1, 2 * mask_grow_px + 1), np.uint8)
         mask = cv2.dilate(mask.astype(np.uint8), k) > 0
-    near, T_cam_world = _nearest_depth(depth), inv_T(np.asarray(T_world_cam, np.float64))
+    near, T_cam_world = nearest_depth(depth), inv_T(np.asarray(T_world_cam, np.float64))
     rings, kept = [], []
     for i, (h, r) in enumerate(zip(rev.heights, rev.radii)):
         a = np.linspace(0.0, 2 * np.pi, max(12, int(np.ceil(2 * np.pi * r / spacing_m))), endpoint=False)
         R = np.c_[rev.axis_xy[0] + r * np.cos(a), rev.axis_xy[1] + r * np.sin(a), np.full(len(a), h)]
-        checked, bad = _contradicted(R, K, T_cam_world, near, mask, free_space_m)
+        checked, bad = count_contradicted(R, K, T_cam_world, near, mask, free_space_m)
         if bad <= max_contradicted * checked:
             rings.append(R)
             kept.append(i)
