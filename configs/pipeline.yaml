@@ -64,9 +64,9 @@ footprint: {contact_band_m: 0.015, low_percentile: 1.0, search_xy_m: 0.04, searc
   occlusion_margin_m: 0.03, occluded_search_xy_m: 0.15, occluded_drop_m: 0.2, occluder_min_kept: 0.25,
   low_top_tol_m: 0.01, low_top_min_share: 0.8, low_top_cell_m: 0.01, height_ratio_range: [0.3, 1.6]}
 place_object: {yaw: keep, anchor: rect_centre, refine: visible+silhouette, silhouette_model: hull, complete: revolve+mirror,
-  revolve_slice_m: 0.01, revolve_max_residual: 0.1, revolve_min_span_deg: 120.0, revolve_free_space_m: 0.01,
-  revolve_max_contradicted: 0.1, fit_pivot: mass, fit_pivot_min_offset_m: 0.012, visible_model: auto,
-  visible_hull_max_fill: 0.8,
+  revolve_slice_m: 0.01, revolve_max_residual: 0.1, revolve_min_span_deg: 120.0, revolve_min_box_over_circle: 1.0,
+  revolve_free_space_m: 0.01, revolve_max_contradicted: 0.1, fit_pivot: mass, fit_pivot_min_offset_m: 0.012,
+  visible_model: auto, visible_hull_max_fill: 0.8,
   silhouette_weight_across: 0.9, silhouette_weight_along: 0.0, silhouette_search_m: 0.08, min_silhouette_iou: 0.25,
   silhouette_scales: [0.8, 0.85, 0.9, 0.95, 1.0, 1.05, 1.1, 1.15, 1.2, 1.25],
   silhouette_yaws_deg: [-90.0, -80.0, -70.0, -60.0, -50.0, -40.0, -30.0, -20.0, -10.0, 0.0, 10.0, 20.0, 30.0, 40.0,

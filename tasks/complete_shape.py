@@ -25,7 +25,11 @@ unseen one: each horizontal slice of the side wall is an arc of a circle about o
    ``max_residual`` of the median radius) and the points must surround the axis (``min_span_deg`` of
    the 360 degrees around it, in 10 degree bins; a side wall seen level spans a little under half a turn,
    one seen from above the whole turn, through the top). A box's corners miss a circle by about a tenth
-   to a fifth of its radius.
+   to a fifth of its radius; a cube's by less, so a circle must also explain the points better than
+   the rectangle around them does (``min_box_over_circle``: the rectangle's residual ratio at least
+   that many times the circle's). Over the 237 object clouds named below, that ratio (rectangle over
+   circle) is 0.20-0.75 for the green cubes, which the residual test alone let through twice, and
+   1.59-21.90 for every round object (the red mugs' handles make the 1.59).
 3. **Carve**: the ring a slice implies must not lie where the object view saw something else. A ring
    point is contradicted where the camera sees past it (valid depth more than ``free_space_m`` beyond
    it), or where it falls off the object's mask and nothing nearer hides it (a ring on the support, at
@@ -51,10 +55,11 @@ completed outline not inflated (sweeps, place_object v17): seed 0 0.7750 -> 0.73
 
 Which clouds are completed (the 237 object clouds of the realistic seed-0 and seed-1 and the hard seed-0
 sets, with lift_clouds v8's fuller clouds): every black marker, cyan bottle, lime jar, spray can, tape
-roll, white bowl, yellow can and red mug; 7 of 11 purple rings, 7 of 12 traffic cones (the others' square
-base contradicts the rings), 2 of 12 green cubes (wrongly); no blue box, cereal box, tissue box, wooden
-block, book, tray, L-bracket, multimeter or toy car. With lift_clouds v7's clouds: 11 of 12 red mugs, 5 of
-12 cones, 1 of 12 green cubes. The refit on the facing wall changes none of these counts.
+roll, white bowl, yellow can and red mug; 7 of 11 purple rings and 7 of 12 traffic cones (the others' square
+base contradicts the rings); no green cube (2 of 12 before the rectangle test), blue box, cereal box,
+tissue box, wooden block, book, tray, L-bracket, multimeter or toy car. With lift_clouds v7's clouds: 11
+of 12 red mugs, 5 of 12 cones, 1 of 12 green cubes. The refit on the facing wall changes none of these
+counts.
 
 Frames: world metres, in the object view (before the grasp), z up.
 """
@@ -85,6 +90,9 @@ class Revolution:
     """Median |point distance to its slice's circle| over the median radius, of the plain fit."""
     span_deg: float
     """How much of the turn about the plain fit's axis the points cover (10 degree bins), degrees."""
+    box_ratio: float
+    """Median |point distance to the nearest side of their minimum-area rectangle| over the median radius:
+    the same figure for a box's model (``box_residual_ratio``)."""
 
 
 def _fit_circles(Q: np.ndarray, kk: np.ndarray, m: int, c0: np.ndarray | None = None, robust: bool = False,
@@ -128,6 +136,19 @@ def _fit_circles(Q: np.ndarray, kk: np.ndarray, m: int, c0: np.ndarray | None = 
 def _ratio(Q: np.ndarray, kk: np.ndarray, c: np.ndarray, r: np.ndarray) -> float:
     """Median |distance of ``Q`` (N, 2) to its slice's circle| over the median radius."""
     return float(np.median(np.abs(np.linalg.norm(Q - c, axis=1) - r[kk])) / max(np.median(np.abs(r)), 1e-9))
+
+
+def box_residual_ratio(Q: np.ndarray, r: np.ndarray) -> float:
+    """Median |distance of the xy points ``Q`` (N, 2) to the nearest side of their minimum-area rectangle|
+    over the median of the radii ``r``: how well a vertical prism on a rectangle explains them, on the
+    scale of the circle fit's ``_ratio``."""
+    import cv2
+
+    (cx, cy), (w, h), deg = cv2.minAreaRect(Q.astype(np.float32))
+    a = np.radians(deg)
+    L = (Q - [cx, cy]) @ np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    d = np.minimum(np.abs(0.5 * w - np.abs(L[:, 0])), np.abs(0.5 * h - np.abs(L[:, 1])))
+    return float(np.median(d) / max(np.median(np.abs(r)), 1e-9))
 
 
 def fit_revolution(P: np.ndarray, slice_m: float = 0.01, min_slice_points: int = 12,
@@ -176,7 +197,7 @@ def fit_revolution(P: np.ndarray, slice_m: float = 0.01, min_slice_points: int =
         c, r = c0, r0
     heights = np.bincount(kk, weights=P[sel, 2], minlength=m) / np.bincount(kk, minlength=m)
     return Revolution(axis_xy=c, heights=heights, radii=np.abs(r), residual_ratio=residual_ratio,
-                      span_deg=span)
+                      span_deg=span, box_ratio=box_residual_ratio(Q, r0))
 
 
 def nearest_depth(depth: np.ndarray) -> np.ndarray:
@@ -210,7 +231,8 @@ def count_contradicted(R: np.ndarray, K: np.ndarray, T_cam_world: np.ndarray, ne
 def revolution_rings(P: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, depth: np.ndarray,
                      mask: np.ndarray | None = None, *, slice_m: float = 0.01, max_residual: float = 0.1,
                      min_span_deg: float = 120.0, free_space_m: float = 0.01, max_contradicted: float = 0.1,
-                     mask_grow_px: int = 2, spacing_m: float = 0.005) -> tuple[np.ndarray, Revolution | None]:
+                     min_box_over_circle: float = 1.0, mask_grow_px: int = 2,
+                     spacing_m: float = 0.005) -> tuple[np.ndarray, Revolution | None]:
     """The completion of the object cloud ``P`` (N, 3, world, object view) as a round object: ring points
     (R, 3) for the slices whose ring the object view (camera ``K``, ``T_world_cam``; ``depth`` (H, W) and
     the object's ``mask`` (H, W), grown by ``mask_grow_px`` for its blurred edge) does not contradict, and
@@ -219,6 +241,8 @@ def revolution_rings(P: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, dept
     rev = fit_revolution(P, slice_m, cam_xy=np.asarray(T_world_cam, float)[:2, 3])
     none = np.zeros((0, 3))
     if rev is None or rev.residual_ratio > max_residual or rev.span_deg < min_span_deg:
+        return none, rev
+    if rev.box_ratio < min_box_over_circle * rev.residual_ratio:  # a rectangle explains the points better
         return none, rev
     if rev.radii.max() > np.ptp(P[:, :2], axis=0).max():  # wider than the whole cloud: no wall of this object
         return none, rev

@@ -252,6 +252,10 @@ class PlaceObjectConfig(Section):
     radius (seed 0: round objects 0.007-0.074, boxes 0.13-0.23)."""
     revolve_min_span_deg: float = Field(120.0, ge=0, le=360)
     """... and the points cover at least this much of the turn about the axis."""
+    revolve_min_box_over_circle: float = Field(1.0, ge=0)
+    """... and the points miss the sides of their minimum-area rectangle at least this many times as much
+    as their circles (a cube's corners miss a circle by less than a box's: green cubes 0.20-0.75, round
+    objects 1.59 and over, on the three benchmark sets). 0 disables the test."""
     revolve_free_space_m: float = Field(0.01, gt=0)
     """A ring point is contradicted where the object view's depth sees more than this beyond it."""
     revolve_max_contradicted: float = Field(0.1, ge=0, le=1)

@@ -221,7 +221,9 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     if cfg.complete != "none":
         P_added, _ = revolution_rings(clouds.P_obj, task.K, ov.T_world_cam, ov.depth, obj_mask,
                                       slice_m=cfg.revolve_slice_m, max_residual=cfg.revolve_max_residual,
-                                      min_span_deg=cfg.revolve_min_span_deg, free_space_m=cfg.revolve_free_space_m,
+                                      min_span_deg=cfg.revolve_min_span_deg,
+                                      min_box_over_circle=cfg.revolve_min_box_over_circle,
+                                      free_space_m=cfg.revolve_free_space_m,
                                       max_contradicted=cfg.revolve_max_contradicted,
                                       spacing_m=0.5 * clouds.voxel_m)
     is_round = len(P_added) > 0

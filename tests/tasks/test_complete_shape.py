@@ -56,8 +56,10 @@ def test_a_box_is_not_taken_for_a_round_object():
     rings, rev = revolution_rings(P, K, CAM, depth, mask)
     assert rings.shape == (0, 3)
     assert rev is not None and rev.residual_ratio > 0.05  # the corners miss the circle, but not by enough:
-    loose, _ = revolution_rings(P, K, CAM, depth, None, free_space_m=0.5)
-    assert len(loose)  # without the object view's word the rings would stand
+    loose, _ = revolution_rings(P, K, CAM, depth, None, free_space_m=0.5, min_box_over_circle=0.0)
+    assert len(loose)  # without the object view's word, nor the rectangle's, the rings would stand
+    assert rev.box_ratio < rev.residual_ratio  # the rectangle test alone refuses it as well
+    assert revolution_rings(P, K, CAM, depth, None, free_space_m=0.5)[0].shape == (0, 3)
 
 
 def test_a_ring_the_object_view_contradicts_is_left_out():
@@ -271,7 +273,30 @@ def test_a_circle_wider_than_the_cloud_is_no_wall_of_it(monkeypatch):
 
     P, cam_xy = _wooden_block()
     huge = cs.Revolution(axis_xy=np.array([0.0, 0.0]), heights=np.array([0.01, 0.02]), radii=np.array([50.0, 50.0]),
-                         residual_ratio=0.01, span_deg=360.0)
+                         residual_ratio=0.01, span_deg=360.0, box_ratio=1.0)
     monkeypatch.setattr(cs, "fit_revolution", lambda *a, **k: huge)
     rings, rev = cs.revolution_rings(P, K, CAM, np.ones((480, 640), np.float32))
     assert len(rings) == 0 and rev is huge
+
+
+def _benchmark_cloud(name):
+    """An object cloud from a benchmark run (tests/tasks/data) and its object view's T_world_cam (4, 4)."""
+    f = Path(__file__).parent / "data" / name
+    with open(f) as fh:
+        T = np.array([float(v) for v in fh.readline().split("T_world_cam")[1].split()]).reshape(4, 4)
+    return np.loadtxt(f), T
+
+
+def test_a_cube_a_circle_nearly_fits_is_not_round_but_a_mug_is():
+    """Seen from above, a cube's corners miss its circles by less than a box's: the seed-0 t064 green
+    cube passed the residual and span tests and got rings. The rectangle around its points explains them
+    about twice as well; a red mug's (the least round of the round objects, by its handle) do not."""
+    no_view = np.zeros((480, 640), np.float32)  # no valid depth: the carve contradicts no ring
+    P, T = _benchmark_cloud("green_cube_cloud.txt")
+    rings, rev = revolution_rings(P, K, T, no_view, min_box_over_circle=0.0)
+    assert rev.residual_ratio < 0.1 and rev.span_deg >= 120 and len(rings)  # round by the other tests
+    assert rev.box_ratio < 0.5 * rev.residual_ratio
+    assert revolution_rings(P, K, T, no_view)[0].shape == (0, 3)
+    P, T = _benchmark_cloud("red_mug_cloud.txt")
+    rings, rev = revolution_rings(P, K, T, no_view)
+    assert len(rings) and rev.box_ratio > 1.5 * rev.residual_ratio
