@@ -16,8 +16,8 @@ minimum-area rectangle in the horizontal plane:
    distances truncated at ``tol_m``, averaged): the parts seen whole overlap themselves only about the
    true plane.
 2. **Symmetric?** That share must reach ``min_overlap``, and the mirrored points must not lie where the
-   object view saw something else (``complete_shape.count_contradicted``: the camera sees past them, or
-   they fall off the object's mask with nothing nearer): at most ``max_contradicted`` of those it checks. An
+   object view saw something else (``complete_shape.view_allows``: the camera sees past them, or they
+   fall off the object's mask with nothing nearer): at most ``max_contradicted`` of those it checks. An
    object that is not symmetric about that plane (a mug's handle side, an L-bracket across its upright)
    fails one test or the other.
 3. The mirrored points more than ``min_gain_m`` outside the hull of the cloud and of the cloud dropped onto
@@ -31,9 +31,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from artifacts.geometry import inv_T
-from tasks.complete_shape import count_contradicted, nearest_depth
-from tasks.silhouette import convex_hull, hull_normals, with_base
+from tasks.complete_shape import view_allows
+from tasks.silhouette import convex_hull, hull_normals, min_area_rect, with_base
 
 __all__ = ["mirror_completion"]
 
@@ -64,25 +63,19 @@ def mirror_completion(P: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, dep
     camera ``K``, ``T_world_cam``, ``depth`` (H, W) metres, the object's ``mask`` (H, W) bool or None, grown
     by ``mask_grow_px`` for its blurred edge. Offsets are searched over ``search_frac`` of the rectangle's
     side each way."""
-    import cv2
-
     P = np.asarray(P, np.float64)
     none = np.zeros((0, 3))
     if len(P) < 20:
         return none
-    (cx, cy), (w, h), ang = cv2.minAreaRect(P[:, :2].astype(np.float32))
-    a = np.radians(ang)
-    if mask is not None and mask_grow_px > 0:
-        k = np.ones((2 * mask_grow_px + 1, 2 * mask_grow_px + 1), np.uint8)
-        mask = cv2.dilate(mask.astype(np.uint8), k) > 0
-    near, T_cam_world = nearest_depth(depth), inv_T(np.asarray(T_world_cam, np.float64))
+    c, axes, sides = min_area_rect(P[:, :2])
     try:
         hull = convex_hull(with_base(P, np.array([0.0, 0.0, 1.0])))
     except RuntimeError:  # a flat cloud (a sheet lying on the support): nothing to mirror
         return none
+    allows = view_allows(K, T_world_cam, depth, mask, free_space_m, max_contradicted, mask_grow_px)
     added = []
-    for axis, side in ((np.array([np.cos(a), np.sin(a)]), w), (np.array([-np.sin(a), np.cos(a)]), h)):
-        proj = (P[:, :2] - [cx, cy]) @ axis
+    for axis, side in zip(axes, sides):
+        proj = (P[:, :2] - c) @ axis
         best = (np.inf, None, 0.0)
         for s in np.arange(-search_frac * side, search_frac * side + 1e-9, step_m):
             Q = P.copy()
@@ -99,7 +92,6 @@ def mirror_completion(P: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, dep
         new = Q[_outside(Q, hull) > min_gain_m]
         if len(new) < min_new_points:  # nothing the seen side and the drop onto the base do not hold already
             continue
-        checked, bad = count_contradicted(new, K, T_cam_world, near, mask, free_space_m)
-        if bad <= max_contradicted * checked:
+        if allows(new):
             added.append(new)
     return np.concatenate(added) if added else none

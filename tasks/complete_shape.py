@@ -66,13 +66,15 @@ Frames: world metres, in the object view (before the grasp), z up.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from artifacts.geometry import inv_T, pixels_from_points, transform_points
+from tasks.silhouette import min_area_rect
 
-__all__ = ["Revolution", "fit_revolution", "revolution_rings"]
+__all__ = ["Revolution", "box_residual_ratio", "fit_revolution", "revolution_rings", "view_allows"]
 
 
 @dataclass(frozen=True)
@@ -142,12 +144,8 @@ def box_residual_ratio(Q: np.ndarray, r: np.ndarray) -> float:
     """Median |distance of the xy points ``Q`` (N, 2) to the nearest side of their minimum-area rectangle|
     over the median of the radii ``r``: how well a vertical prism on a rectangle explains them, on the
     scale of the circle fit's ``_ratio``."""
-    import cv2
-
-    (cx, cy), (w, h), deg = cv2.minAreaRect(Q.astype(np.float32))
-    a = np.radians(deg)
-    L = (Q - [cx, cy]) @ np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
-    d = np.minimum(np.abs(0.5 * w - np.abs(L[:, 0])), np.abs(0.5 * h - np.abs(L[:, 1])))
+    c, U, sides = min_area_rect(Q)
+    d = np.abs(0.5 * sides - np.abs((Q - c) @ U.T)).min(axis=1)
     return float(np.median(d) / max(np.median(np.abs(r)), 1e-9))
 
 
@@ -200,7 +198,7 @@ def fit_revolution(P: np.ndarray, slice_m: float = 0.01, min_slice_points: int =
                       span_deg=span, box_ratio=box_residual_ratio(Q, r0))
 
 
-def nearest_depth(depth: np.ndarray) -> np.ndarray:
+def _nearest_depth(depth: np.ndarray) -> np.ndarray:
     """(H, W) the nearest valid depth within one pixel of each pixel (inf where none): a ring point on the
     object's silhouette rounds onto the background's pixel as often as onto the object's."""
     import cv2
@@ -209,23 +207,36 @@ def nearest_depth(depth: np.ndarray) -> np.ndarray:
     return cv2.erode(D, np.ones((3, 3), np.uint8))
 
 
-def count_contradicted(R: np.ndarray, K: np.ndarray, T_cam_world: np.ndarray, near: np.ndarray,
-                       mask: np.ndarray | None, free_space_m: float) -> tuple[int, int]:
-    """How many of the points ``R`` (M, 3, world) the object view checks, and how many of those it
-    contradicts: the nearest depth around the point's pixel (``near``, from ``nearest_depth``) lies more
-    than ``free_space_m`` beyond the point, or the point falls off the object's ``mask`` (H, W; None: not
-    used) where nothing nearer hides it (the support under the object is at the point's own depth, so
-    only the mask tells a ring on it from the real base)."""
-    uv, z = pixels_from_points(transform_points(T_cam_world, R), K)
+def view_allows(K: np.ndarray, T_world_cam: np.ndarray, depth: np.ndarray, mask: np.ndarray | None,
+                free_space_m: float, max_contradicted: float, mask_grow_px: int) -> Callable[[np.ndarray], bool]:
+    """The object view's test of points that a completion would add: ``allows(R)`` for points ``R`` (M, 3,
+    world) is False when more than ``max_contradicted`` of the points the view checks are contradicted.
+
+    A point is contradicted where the nearest depth around its pixel (``depth`` (H, W) metres, camera
+    ``K``, ``T_world_cam``) lies more than ``free_space_m`` beyond it, or where it falls off the object's
+    ``mask`` (H, W; None: not used; grown by ``mask_grow_px`` for its blurred edge) and nothing nearer
+    hides it (the support under the object is at the point's own depth, so only the mask tells a ring on
+    it from the real base). Points off the image or over no valid depth are not checked."""
+    if mask is not None and mask_grow_px > 0:
+        import cv2
+
+        k = np.ones((2 * mask_grow_px + 1, 2 * mask_grow_px + 1), np.uint8)
+        mask = cv2.dilate(mask.astype(np.uint8), k) > 0
+    near, T_cam_world = _nearest_depth(depth), inv_T(np.asarray(T_world_cam, np.float64))
     H, W = near.shape
-    inside = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < W - 0.5) & (uv[:, 1] >= 0) & (uv[:, 1] < H - 0.5)
-    ij = np.round(uv[inside][:, ::-1]).astype(int)
-    d, z = near[ij[:, 0], ij[:, 1]], z[inside]
-    ok = np.isfinite(d)
-    bad = d > z + free_space_m
-    if mask is not None:
-        bad |= ~mask[ij[:, 0], ij[:, 1]] & (d > z - free_space_m)
-    return int(ok.sum()), int((ok & bad).sum())
+
+    def allows(R: np.ndarray) -> bool:
+        uv, z = pixels_from_points(transform_points(T_cam_world, R), K)
+        inside = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < W - 0.5) & (uv[:, 1] >= 0) & (uv[:, 1] < H - 0.5)
+        ij = np.round(uv[inside][:, ::-1]).astype(int)
+        d, z = near[ij[:, 0], ij[:, 1]], z[inside]
+        ok = np.isfinite(d)
+        bad = d > z + free_space_m
+        if mask is not None:
+            bad |= ~mask[ij[:, 0], ij[:, 1]] & (d > z - free_space_m)
+        return int((ok & bad).sum()) <= max_contradicted * int(ok.sum())
+
+    return allows
 
 
 def revolution_rings(P: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, depth: np.ndarray,
@@ -246,18 +257,12 @@ def revolution_rings(P: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, dept
         return none, rev
     if rev.radii.max() > np.ptp(P[:, :2], axis=0).max():  # wider than the whole cloud: no wall of this object
         return none, rev
-    if mask is not None and mask_grow_px > 0:
-        import cv2
-
-        k = np.ones((2 * mask_grow_px + 1, 2 * mask_grow_px + 1), np.uint8)
-        mask = cv2.dilate(mask.astype(np.uint8), k) > 0
-    near, T_cam_world = nearest_depth(depth), inv_T(np.asarray(T_world_cam, np.float64))
+    allows = view_allows(K, T_world_cam, depth, mask, free_space_m, max_contradicted, mask_grow_px)
     rings, kept = [], []
     for i, (h, r) in enumerate(zip(rev.heights, rev.radii)):
         a = np.linspace(0.0, 2 * np.pi, max(12, int(np.ceil(2 * np.pi * r / spacing_m))), endpoint=False)
         R = np.c_[rev.axis_xy[0] + r * np.cos(a), rev.axis_xy[1] + r * np.sin(a), np.full(len(a), h)]
-        checked, bad = count_contradicted(R, K, T_cam_world, near, mask, free_space_m)
-        if bad <= max_contradicted * checked:
+        if allows(R):
             rings.append(R)
             kept.append(i)
     # Round or not is the object's property: most slices must agree (a box's base ring may pass alone).

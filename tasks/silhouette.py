@@ -21,8 +21,8 @@ import numpy as np
 
 from artifacts.geometry import inv_T, pixels_from_points, plane_basis, rotation_about_axis, transform_points
 
-__all__ = ["SilhouetteFit", "box_outline", "with_base", "convex_hull", "hull_normals", "hull_outline", "fit_silhouette",
-           "silhouette_iou"]
+__all__ = ["SilhouetteFit", "box_outline", "with_base", "convex_hull", "hull_normals", "hull_outline", "min_area_rect",
+           "fit_silhouette", "silhouette_iou"]
 
 
 @dataclass(frozen=True)
@@ -73,6 +73,16 @@ class _Scorer:
         pred &= ~hidden
         union = np.count_nonzero(pred | m)
         return float(np.count_nonzero(pred & m) / union) if union else 0.0
+
+
+def min_area_rect(Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The minimum-area rectangle around the points ``Q`` (N, 2): its centre (2,), its axes as the rows of
+    a (2, 2) rotation, and its sides (2,) along them."""
+    import cv2
+
+    (cx, cy), (w, h), deg = cv2.minAreaRect(np.asarray(Q).astype(np.float32))
+    a = np.radians(deg)
+    return np.array([cx, cy]), np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]]), np.array([w, h])
 
 
 def box_outline(P: np.ndarray, n: np.ndarray) -> np.ndarray:
