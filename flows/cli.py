@@ -194,6 +194,12 @@ def cmd_bench_perf(args) -> int:
         print(f"{name:<15} {plain:>9.3f} {first:>10.3f} {second:>9.3f} {first - plain:>11.3f}")
     print(f"flow wall: first {r['prefect_first_run']['wall_s']:.2f} s, second (cached) "
           f"{r['prefect_second_run']['wall_s']:.2f} s")
+    from tasks.bench.perf_sim import real_time_factor
+
+    for video in (False, True):
+        f = real_time_factor(video=video)
+        print(f"MuJoCo AM flight {'with' if video else 'without'} the chase video: {f['sim_s']:.2f} s simulated in "
+              f"{f['wall_s']:.2f} s, real-time factor {f['rtf']:.2f}x")
     return 0
 
 

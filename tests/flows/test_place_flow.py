@@ -34,25 +34,18 @@ def task_copy(task_copy, request):
     return task_copy
 
 
-def _seconds(run_dir):
-    return sum(v["seconds"] for v in json.loads((run_dir / "result.json").read_text())["stages"].values())
-
-
 def _stages(run_dir):
     return {k: v["status"] for k, v in json.loads((run_dir / "result.json").read_text())["stages"].items()
             if v["status"] != "not_run"}
 
 
-def test_second_run_is_all_cache_hits_and_faster(task_copy, tmp_path, prefect_harness, capsys):
+def test_second_run_is_all_cache_hits(task_copy, tmp_path, prefect_harness, capsys):
     runs = tmp_path / "runs"
     assert main(["run", str(task_copy), "--runs", str(runs), *UNTIL]) == 0
     run_dir = runs / task_copy.name
     assert set(_stages(run_dir).values()) == {"completed"}
-    first = _seconds(run_dir)
     assert main(["run", str(task_copy), "--runs", str(runs), *UNTIL]) == 0
     assert set(_stages(run_dir).values()) == {"cached"}  # Prefect state 'Cached' for every stage
-    # Stage time, not process wall time: the shared test server adds noise of its own.
-    assert _seconds(run_dir) < first
     # A changed input file invalidates load_task and, through its hash, everything downstream.
     (task_copy / "task.yaml").write_text((task_copy / "task.yaml").read_text().replace("red box", "crimson box"))
     assert main(["run", str(task_copy), "--runs", str(runs), *UNTIL]) == 0

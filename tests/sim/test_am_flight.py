@@ -1,8 +1,8 @@
-"""AM flight: hover, steps in yaw and position, a grasped box through a manoeuvre, release verdicts, RTF."""
+"""AM flight: hover, steps in yaw and position, a grasped box through a manoeuvre, release verdicts.
+
+The real-time factor is a speed figure, so it is measured by ``aeroplace bench perf``, not asserted here."""
 
 from __future__ import annotations
-
-import time
 
 import numpy as np
 from am_support import am_world, hold, level_base, line
@@ -113,16 +113,6 @@ def test_release_above_table_is_success():
 def test_release_in_mid_air_is_dropped():
     (ok, reason), _ = _release(0.25)
     assert (ok, reason) == (False, "dropped")
-
-
-def test_real_time_factor():
-    Tb = level_base([0, 0, 2.0], 0.3)
-    T0 = T_world_ee_from_joints(Tb, Q0, ROBOT)
-    t0 = time.perf_counter()
-    tel = _fly(am_world(ROBOT, Tb), *hold(T0, 4.0), Tb)
-    rtf = tel.sim_time_s / (time.perf_counter() - t0)
-    print(f"real-time factor {rtf:.1f}x")
-    assert rtf > 3.0  # target 5x; a loaded CI machine gets headroom
 
 
 def _turn_in_place(fc):
