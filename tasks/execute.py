@@ -25,6 +25,7 @@ from pydantic import Field
 from artifacts.execution import ExecutionReport
 from artifacts.flow import ObjectFlow
 from artifacts.geometry import inv_T, matrix_from_quat_wxyz
+from artifacts.grounding import Clouds, GoalImage
 from artifacts.inputs import TaskInputs
 from tasks.config_io import Section
 from tasks.sim.am_model import AMModelConfig
@@ -95,8 +96,12 @@ def simulate_flow(model, robot, t_ref, Ts_world_ee, T_world_base0, q0, cfg: Exec
             renderer.close()
 
 
-def report_from_telemetry(tel: Telemetry, goal: Goal, cfg: ExecuteConfig, target: str = "sim") -> ExecutionReport:
-    """Pack telemetry into an ``ExecutionReport``, judged against ``goal``, with MCAP and video bytes."""
+def report_from_telemetry(tel: Telemetry, goal: Goal, cfg: ExecuteConfig, target: str = "sim",
+                          scene: dict | None = None, metadata: dict | None = None) -> ExecutionReport:
+    """Pack telemetry into an ``ExecutionReport``, judged against ``goal``, with MCAP and video bytes.
+
+    ``scene``: ``FlightRecorder.scene`` keyword arguments (images, clouds, the flow) for the MCAP's 3-D
+    panel; ``metadata``: str -> str for its ``flight`` record."""
     A = tel.arrays()
     ee_err = np.linalg.norm(A["ee_pose"][:, :3] - A["ee_target"][:, :3], axis=1)
     track = (A["phase"] >= 1) & (A["phase"] <= 2)
@@ -130,16 +135,19 @@ def report_from_telemetry(tel: Telemetry, goal: Goal, cfg: ExecuteConfig, target
     if cfg.mcap:
         from artifacts.mcap_log import flight_mcap_bytes
 
-        rep = replace(rep, mcap=np.frombuffer(flight_mcap_bytes(rep, events), np.uint8).copy())
+        rep = replace(rep, mcap=np.frombuffer(flight_mcap_bytes(rep, events, scene=scene, metadata=metadata),
+                                              np.uint8).copy())
     return rep
 
 
-def execute(flow: ObjectFlow, task: TaskInputs, task_dir, cfg: ExecuteConfig = ExecuteConfig()) -> ExecutionReport:
+def execute(flow: ObjectFlow, task: TaskInputs, task_dir, clouds: Clouds | None = None,
+            goal_image: GoalImage | None = None, cfg: ExecuteConfig = ExecuteConfig()) -> ExecutionReport:
     """Execute ``flow`` for ``task`` in the true world of ``task_dir`` (``sim/world.json``); the report.
 
     The AM starts at the task's gripper state (base pose, joint angles) with the object gripped, hovers
     until settled, tracks ``flow.Ts_world_ee`` on ``flow.t``, holds, opens the gripper, retreats and
-    lets ``cfg.flight.after_release_s`` pass.
+    lets ``cfg.flight.after_release_s`` pass. ``clouds`` and ``goal_image`` (optional) go into the flight
+    record with the scene image and the flow, so its 3-D panel shows what the flight was planned on.
     """
     import mujoco
 
@@ -165,4 +173,24 @@ def execute(flow: ObjectFlow, task: TaskInputs, task_dir, cfg: ExecuteConfig = E
     Ts_obj = np.asarray(flow.Ts_world_obj, float)
     T_motion = Ts_obj[-1] @ inv_T(Ts_obj[0])
     goal = Goal(T_motion @ T_obj0, get_object(spec["object"]["id"]).true_centroid_obj())
-    return report_from_telemetry(tel, goal, cfg)
+    return report_from_telemetry(tel, goal, cfg, scene=flight_scene(flow, task, clouds, goal_image),
+                                 metadata=flight_metadata(flow, task, clouds, goal_image))
+
+
+def flight_scene(flow: ObjectFlow, task: TaskInputs, clouds: Clouds | None, goal_image: GoalImage | None) -> dict:
+    """``FlightRecorder.scene`` arguments: scene and goal images, scene and object clouds, the flow's centroid path."""
+    return {"scene_rgb": task.scene_view.rgb, "goal_rgb": None if goal_image is None else goal_image.rgb,
+            "P_world": None if clouds is None else clouds.P_world, "P_obj": None if clouds is None else clouds.P_obj,
+            "Ps_flow": np.asarray(flow.P, float)}
+
+
+def flight_metadata(flow: ObjectFlow, task: TaskInputs, clouds, goal_image) -> dict[str, str]:
+    """The record's ``flight`` metadata: task, target and the content hashes of the artifacts it flew."""
+    import json
+
+    from artifacts.store import artifact_hash
+
+    hashes = {name: artifact_hash(a) for name, a in (("load_task", task), ("refine_flow", flow),
+                                                       ("lift_clouds", clouds), ("foresight", goal_image))
+              if a is not None}
+    return {"task_id": task.task_id, "input_hashes": json.dumps(hashes, sort_keys=True)}

@@ -75,7 +75,7 @@ def test_execute_places_with_hand_flow(relative_task, tmp_path):
     gt = load_ground_truth(relative_task)
     task = load_task(relative_task)
     cfg = ExecuteConfig(flight=FlightConfig(video_size=(160, 120), video_fps=5.0))
-    rep = execute(hand_flow(gt, frame_offset=(0.03, -0.02, 0.05)), task, relative_task, cfg)
+    rep = execute(hand_flow(gt, frame_offset=(0.03, -0.02, 0.05)), task, relative_task, cfg=cfg)
     print(f"execute: {rep.reason}, EE rms {1e3 * rep.ee_error_rms_m:.1f} mm, "
           f"release error {100 * rep.release_error_m:.1f} cm")
     assert rep.target == "sim" and np.isfinite(rep.t_release)
@@ -89,7 +89,12 @@ def test_execute_places_with_hand_flow(relative_task, tmp_path):
     assert rep.base_pose.shape == (K, 7) and rep.joints.shape == (K, 3) and rep.obj_pose.shape == (K, 7)
     files = rep.files()
     summary = summarize_mcap(files["flight.mcap"])
-    assert summary["messages"]["/am/base"] == K and any(e["event"] == "verdict:ok" for e in summary["events"])
+    assert summary["messages"]["/vehicle/pose"] == summary["messages"]["/tracking"] == K
+    assert summary["outcome"] == "ok" and not summary["truncated"] and summary["safety_events"] == 0
+    # The record carries what the flight was planned on (scene image, the flow) and what it flew.
+    assert summary["messages"]["/camera/scene"] == summary["messages"]["/flow"] == 1
+    assert summary["metadata"]["task_id"] == task.task_id and "refine_flow" in summary["metadata"]["input_hashes"]
+    assert summary["tracking_max_m"] >= rep.ee_error_max_m - 1e-9  # /tracking has every sample, not only tracking
     assert files["flight.mp4"][4:8] == b"ftyp" and rep.keyframes.shape[0] == 3
     ref = save_artifact(rep, tmp_path / "execute", "execute")  # round trip through the store
     back = load_artifact(tmp_path / "execute")
