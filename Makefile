@@ -3,11 +3,17 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# The ground station of tests/vehicle/test_mavproxy.py lives in a venv of its own: MAVProxy's full
+# requirements pull opencv-python, which breaks our opencv-python-headless. It is installed without its
+# dependencies, plus only what its text console loads (numpy: its modules; Pillow: the adsb module).
+GCS_VENV := .venv-gcs
+GCS_STAMP := $(GCS_VENV)/.installed
+GCS_PACKAGES := MAVProxy==1.8.75 pymavlink==2.4.50 pyserial==3.5 numpy==2.4.6 Pillow==11.3.0
 DEB_PACKAGES := libusb-1.0-0 libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri
 export MUJOCO_GL ?= egl
 export PREFECT_SERVER_ANALYTICS_ENABLED ?= false
 
-.PHONY: install demo test lint clean system-deps
+.PHONY: install demo test lint clean system-deps gcs
 
 install: system-deps $(STAMP)
 
@@ -29,14 +35,21 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e ".[dev]"
 	touch $(STAMP)
 
+gcs: $(GCS_STAMP)
+
+$(GCS_STAMP): Makefile
+	test -x $(GCS_VENV)/bin/python || $(PY) -m venv $(GCS_VENV)
+	$(GCS_VENV)/bin/pip install -q --no-deps $(GCS_PACKAGES)
+	touch $(GCS_STAMP)
+
 demo: install
 	$(BIN)/aeroplace demo
 
-test: install
+test: install gcs
 	d=$$(mktemp -d); PREFECT_HOME=$$d $(BIN)/python -m pytest -q; s=$$?; rm -rf $$d; exit $$s
 
 lint: install
 	$(BIN)/ruff check artifacts tasks flows tests
 
 clean:
-	rm -rf $(VENV) .prefect demo_out runs .pytest_cache
+	rm -rf $(VENV) $(GCS_VENV) .prefect demo_out runs .pytest_cache

@@ -131,3 +131,31 @@ execute:
     video_size: [320, 240]
   mcap: true
   release_tol_m: 0.05
+vehicle:
+  local_frame: {origin_world_m: [0.0, 0.0, 0.0], north_heading_rad: 0.0}
+  system_id: 245
+  component_id: 191
+  heartbeat_hz: 1.0
+  connect_timeout_s: 10.0
+  setpoint_hz: 30.0
+  arm_hz: 15.0
+  pre_offboard_s: 1.5
+  command_timeout_s: 1.0
+  command_retries: 4
+  mode_confirm_s: 2.0
+  speed_factor: 1.0
+  safety:
+    geofence_min_m: [-20.0, -20.0, 0.2]
+    geofence_max_m: [20.0, 20.0, 6.0]
+    max_speed_mps: 1.0
+    max_accel_mps2: 2.0
+    max_yaw_rate_radps: 1.2
+    min_clearance_m: 0.0
+    max_start_offset_m: 0.15
+    min_battery_frac: 0.3
+    max_tracking_error_m: 0.25
+    link_timeout_s: 0.5
+    heartbeat_timeout_s: 5.0
+    min_setpoint_hz: 20.0
+    rate_window_s: 1.0
+    on_violation: hold

@@ -63,9 +63,19 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--until", metavar="STAGE")
     s.add_argument("--retry-failed", action="store_true", help="rerun only tasks whose last run failed")
 
-    ex = sub.add_parser("execute", help="execute a run's object flow (MuJoCo)")
+    ex = sub.add_parser("execute", help="execute a run's object flow: MuJoCo, or a PX4 vehicle over MAVLink")
     ex.add_argument("run_dir", type=Path)
-    ex.add_argument("--target", default="sim", help="sim (MuJoCo); mavlink://HOST:PORT is not available yet")
+    ex.add_argument("--target", default="sim", help="sim (MuJoCo), or a MAVLink vehicle: mavlink://HOST:PORT (UDP), "
+                    "udpin:/udpout:/tcp: HOST:PORT, or a serial DEVICE:BAUD")
+    ex.add_argument("--config", type=Path, help="partial YAML merged over the run's config (e.g. vehicle: safety:)")
+    ex.add_argument("--dry-run", action="store_true", help="MAVLink: connect, print the checks and the first "
+                    "setpoints, send nothing that moves the vehicle")
+
+    from flows.sitl_cmd import add_sitl_parser
+
+    add_sitl_parser(sub)
+    au = sub.add_parser("audit", help="summary of one recorded flight (MCAP); exit 1 if truncated or unsafe")
+    au.add_argument("mcap", type=Path)
 
     rr = sub.add_parser("rerun", help="recompute one stage of a run and everything downstream")
     rr.add_argument("run_dir", type=Path)
@@ -142,9 +152,26 @@ def cmd_rerun(args) -> int:
 def cmd_execute(args) -> int:
     from flows.place import place_flow
 
-    if args.target != "sim":
-        raise UsageError(f"--target {args.target}: only 'sim' is available (the MAVLink vehicle side is not built yet)")
     prev, config = _load_run(args.run_dir)
+    if args.config is not None:
+        from pydantic import ValidationError
+
+        from tasks.config import PipelineConfig, deep_merge, read_yaml
+
+        try:
+            config = PipelineConfig.model_validate(deep_merge(config, read_yaml(args.config))).model_dump(mode="json")
+        except ValidationError as e:
+            err = e.errors()[0]
+            raise UsageError(f"{args.config}: field '{'.'.join(map(str, err['loc']))}': {err['msg']}") from None
+    if args.target != "sim":
+        from flows.vehicle_cmd import cmd_execute_mavlink
+        from tasks.vehicle.link import connection_args
+
+        try:
+            connection_args(args.target)
+        except ValueError as e:
+            raise UsageError(f"--target {e}") from None
+        return cmd_execute_mavlink(args, args.run_dir.resolve(), config)
     result = place_flow(prev["task_dir"], str(args.run_dir.resolve()), config, until="execute",
                         refresh_from="execute")
     code = _print_result(result, args.run_dir)
@@ -169,6 +196,18 @@ def cmd_sweep(args) -> int:
     print(f"{summary['n_tasks']} tasks, failures by stage: {o['failures'] or 'none'}; "
           f"wall {summary['timing_s']['wall']:.1f} s; summary: {args.summary}")
     return 0
+
+
+def cmd_sitl(args) -> int:
+    from flows.sitl_cmd import sitl_main
+
+    return sitl_main(args)
+
+
+def cmd_audit(args) -> int:
+    from flows.audit import audit_main
+
+    return audit_main(args.mcap)
 
 
 def cmd_bench_generate(args) -> int:
@@ -257,7 +296,8 @@ def main(argv: list[str] | None = None) -> int:
     # MuJoCo's offscreen rendering (videos, the benchmark's images) needs a headless GL unless told otherwise.
     os.environ.setdefault("MUJOCO_GL", "egl")
     configure_prefect(debug=args.debug)
-    handlers = {"run": cmd_run, "rerun": cmd_rerun, "sweep": cmd_sweep, "demo": cmd_demo, "execute": cmd_execute}
+    handlers = {"run": cmd_run, "rerun": cmd_rerun, "sweep": cmd_sweep, "demo": cmd_demo, "execute": cmd_execute,
+                "sitl": cmd_sitl, "audit": cmd_audit}
     if args.command == "bench":
         handler = cmd_bench_generate if args.bench_command == "generate" else cmd_bench_perf
     else:

@@ -16,6 +16,7 @@ from pydantic import Field, ValidationError
 from tasks.config_grounding import FootprintConfig, LiftCloudsConfig, PlaceObjectConfig
 from tasks.config_io import CONFIG_DIR, Section, deep_merge, read_yaml
 from tasks.errors import ConfigError
+from tasks.vehicle.config import VehicleConfig
 
 __all__ = ["CONFIG_DIR", "PipelineConfig", "load_config", "deep_merge", "read_yaml"]
 
@@ -228,6 +229,9 @@ class PipelineConfig(Section):
     """Sequential convex refinement of the object flow."""
     execute: ExecuteConfig = ExecuteConfig()
     """Execution in MuJoCo (the AM, its controllers, realism knobs)."""
+    vehicle: VehicleConfig = VehicleConfig()
+    """Flying a MAVLink vehicle (``aeroplace execute --target mavlink://...``): link, setpoint stream, safety
+    gate. No stage reads it, so it is in no cache key."""
 
 
 def _validate(data: dict, source: str) -> PipelineConfig:

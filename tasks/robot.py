@@ -76,6 +76,26 @@ class LimitParams(Section):
     """Largest yaw rate, rad/s."""
 
 
+class ActuatorParams(Section):
+    joint: str
+    """Arm joint name (``arm.joints[].name``)."""
+    index: int = Field(ge=1, le=6)
+    """Actuator of ``MAV_CMD_DO_SET_ACTUATOR`` (its param 1..6) that drives the joint's servo."""
+    angle_at_minus1_rad: float
+    """Joint angle at the normalised actuator value -1, radians."""
+    angle_at_plus1_rad: float
+    """Joint angle at the normalised actuator value +1, radians."""
+
+
+class VehicleParams(Section):
+    actuator_set: int = Field(0, ge=0)
+    """Actuator set of ``MAV_CMD_DO_SET_ACTUATOR`` (its param 7)."""
+    arm_actuators: list[ActuatorParams]
+    """One per arm joint: how the flight controller drives its servo."""
+    gripper_instance: int = Field(1, ge=1)
+    """Gripper instance of ``MAV_CMD_DO_GRIPPER`` (its param 1)."""
+
+
 class RobotConfig(Section):
     name: str
     """Config name (the file's stem)."""
@@ -89,6 +109,8 @@ class RobotConfig(Section):
     """Gripper geometry."""
     limits: LimitParams
     """Motion limits of the end effector."""
+    vehicle: VehicleParams | None = None
+    """MAVLink actuator mapping of the arm and the gripper (needed to fly a real vehicle)."""
 
 
 def list_robots(config_dir: Path = CONFIG_DIR) -> list[str]:
@@ -114,6 +136,12 @@ def load_robot(name: str, config_dir: Path = CONFIG_DIR) -> RobotConfig:
         raise ConfigError(f"{path}: field '{'.'.join(map(str, err['loc']))}': {err['msg']}") from None
     if len(robot.arm.nominal_joint_angles) != len(robot.arm.joints):
         raise ConfigError(f"{path}: field 'arm.nominal_joint_angles': needs {len(robot.arm.joints)} values")
+    if robot.vehicle is not None:
+        names = [j.name for j in robot.arm.joints]
+        got = [a.joint for a in robot.vehicle.arm_actuators]
+        if sorted(got) != sorted(names) or len({a.index for a in robot.vehicle.arm_actuators}) != len(got):
+            raise ConfigError(f"{path}: field 'vehicle.arm_actuators': needs one distinct actuator index for each "
+                              f"of the joints {names} (got {got})")
     return robot
 
 

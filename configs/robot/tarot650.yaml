@@ -28,3 +28,12 @@ limits:
   max_speed_mps: 0.4
   max_accel_mps2: 0.6
   max_yaw_rate_radps: 1.0
+vehicle:
+  # MAV_CMD_DO_SET_ACTUATOR drives the arm servos (actuators 1-3 of set 0; the value -1..1 spans each
+  # joint's limits) and MAV_CMD_DO_GRIPPER the gripper (instance 1).
+  actuator_set: 0
+  arm_actuators:
+    - {joint: shoulder_pitch, index: 1, angle_at_minus1_rad: -0.6, angle_at_plus1_rad: 2.4}
+    - {joint: elbow_pitch, index: 2, angle_at_minus1_rad: -2.4, angle_at_plus1_rad: 2.4}
+    - {joint: wrist_pitch, index: 3, angle_at_minus1_rad: -2.2, angle_at_plus1_rad: 2.2}
+  gripper_instance: 1

@@ -19,7 +19,7 @@ from tasks.config_io import Section
 from tasks.sim.am_model import AM_BASE, AM_EE, ARM_JOINTS, FINGER_COUPLING, FINGER_JOINTS, allocation_matrix
 from tasks.sim.controllers import ControllerConfig, ReferenceTrajectory, SE3Controller, arm_ik, base_target_from_ee
 
-__all__ = ["RealismConfig", "FlightConfig", "AMSim", "Telemetry", "fly_placement", "PHASES"]
+__all__ = ["RealismConfig", "FlightConfig", "AMSim", "Telemetry", "fly_placement", "obj_rel", "PHASES"]
 
 PHASES = ("settle", "track", "hold", "release", "retreat")
 
@@ -121,6 +121,39 @@ class Telemetry:
                 ("t", "base_pose", "joints", "ee_pose", "ee_target", "obj_pose", "thrust_cmd", "joint_cmd",
                  "gripper_opening", "contact_t")} | {"phase": np.asarray(self.phase, dtype=np.int8)}
 
+    def sample(self, sim: AMSim, t: float, T_world_ee_d: np.ndarray, thrust_cmd: np.ndarray, q_cmd: np.ndarray,
+               phase: int) -> None:
+        """Append one sample of the true state at time ``t`` with the commands (EE target (4, 4), rotor
+        thrusts (4,), joint commands (J,)) and the phase."""
+        d = sim.d
+        xt, _, Rt, _ = sim.true_state()
+        T_ee = sim.T_world_ee()
+        self.t.append(float(t))
+        self.base_pose.append(_pose7(xt, Rt))
+        self.joints.append(d.qpos[sim.qadr_arm].copy())
+        self.ee_pose.append(_pose7(T_ee[:3, 3], T_ee[:3, :3]))
+        self.ee_target.append(_pose7(T_world_ee_d[:3, 3], T_world_ee_d[:3, :3]))
+        self.obj_pose.append(np.r_[d.xpos[sim.obj], d.xquat[sim.obj]] if sim.obj >= 0
+                             else np.r_[np.zeros(3), 1, 0, 0, 0])
+        self.thrust_cmd.append(thrust_cmd.copy())
+        self.joint_cmd.append(q_cmd.copy())
+        self.gripper_opening.append(float(d.qpos[sim.qadr_fing].sum()))
+        self.phase.append(phase)
+
+    def log_contacts(self, sim: AMSim, t: float, pairs: set, active_pairs: set) -> None:
+        """Log the start (time ``t``) of each pair of ``pairs`` (``AMSim.scene_contact_pairs``) not yet active."""
+        for pr in pairs - active_pairs:
+            self.contact_t.append(float(t))
+            self.contact_pairs.append(f"{sim.geom_names[pr[0]]}|{sim.geom_names[pr[1]]}")
+
+    def finish(self, sim: AMSim) -> None:
+        """Record the end of the flight: sim time, the object's speed and the scene geoms it rests on."""
+        d = sim.d
+        self.sim_time_s = float(d.time)
+        if sim.obj >= 0 and sim.vadr_obj >= 0:
+            self.obj_speed_final_mps = float(np.linalg.norm(d.qvel[sim.vadr_obj:sim.vadr_obj + 3]))
+            self.final_contacts = sim.object_scene_contacts()
+
 
 def _pose7(p, R) -> np.ndarray:
     return np.r_[p, quat_wxyz_from_matrix(R)]
@@ -191,7 +224,10 @@ class AMSim:
             self.m.eq_data[self.weld, 3:6] = R_e.T @ (p_o - p_e)
             self.m.eq_data[self.weld, 6:10] = quat_wxyz_from_matrix(R_e.T @ R_o)
             self.d.eq_active[self.weld] = 1
-        # Hover thrust already spun up (the rotors' filter state).
+        self.spin_rotors_to_hover()
+
+    def spin_rotors_to_hover(self) -> None:
+        """Hover thrust (the AM with the object) already spun up: the rotors' filter state and command."""
         hover = self.m.body_subtreemass[self.base] * 9.81 / 4 + (self._obj_mass() * 9.81 / 4)
         if self.m.na:
             self.d.act[:] = 0.0
@@ -251,6 +287,52 @@ class AMSim:
     def T_world_ee(self) -> np.ndarray:
         return make_T(self.d.xmat[self.ee].reshape(3, 3), self.d.xpos[self.ee])
 
+    def arm_gravity_moment(self, R: np.ndarray) -> np.ndarray:
+        """Body-frame moment (3,) of the arm's own gravity about the base origin, N m, for the base
+        attitude ``R`` (3, 3): the controller knows its AM and reads its joint encoders; the unknown
+        object is left to the integrators."""
+        c_arm = self.d.subtree_com[self.arm_root] - self.d.xpos[self.base]
+        return R.T @ np.cross(c_arm, np.array([0, 0, self.arm_mass * 9.81]))
+
+    def scene_contact_pairs(self) -> set[tuple[int, int]]:
+        """Current contacts of the AM or the object with the scene: {(mover geom, scene geom)}."""
+        d = self.d
+        pairs = set()
+        if d.ncon:
+            g1, g2 = d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]
+            k1, k2 = self.geom_kind[g1], self.geom_kind[g2]
+            for a_, b_, ka, kb in zip(g1, g2, k1, k2):
+                if (ka == 0) != (kb == 0):  # exactly one side is the scene
+                    mover, scene = (b_, a_) if ka == 0 else (a_, b_)
+                    pairs.add((int(mover), int(scene)))
+        return pairs
+
+    def object_scene_contacts(self) -> list[str]:
+        """Sorted names of the scene geoms the object touches now."""
+        d = self.d
+        out = []
+        for i in range(d.ncon):
+            c = d.contact[i]
+            for a_, b_ in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
+                if self.geom_kind[a_] == 2 and self.geom_kind[b_] == 0:
+                    out.append(self.geom_names[b_])
+        return sorted(set(out))
+
+    def open_for_release(self, open_m: float) -> None:
+        """Open the fingers ``open_m`` wider than they hold the object now (up to the gripper's largest
+        opening), and switch the idealised weld off."""
+        gmax = self.robot.gripper.max_opening_m / 2
+        self.d.ctrl[self.act_fing] = np.minimum(self.d.qpos[self.qadr_fing] + open_m / 2, gmax)
+        if self.weld >= 0:
+            self.d.eq_active[self.weld] = 0
+
+    def diverged(self, p_d: np.ndarray, fc: FlightConfig) -> bool:
+        """True if the true state is non-finite, tilted past ``fc.max_tilt_rad`` or farther than
+        ``fc.max_error_m`` from the base reference ``p_d`` (3,)."""
+        xt, _, Rt, _ = self.true_state()
+        return bool(not np.all(np.isfinite(self.d.qpos)) or np.arccos(np.clip(Rt[2, 2], -1, 1)) > fc.max_tilt_rad
+                    or np.linalg.norm(xt - p_d) > fc.max_error_m)
+
     # -- actuation ----------------------------------------------------------------------------------
     def apply(self, f: float, M: np.ndarray, dt: float) -> np.ndarray:
         # Saturation priority: thrust and roll/pitch first; the yaw moment is scaled down until the
@@ -275,7 +357,8 @@ class AMSim:
         return cmd
 
 
-def _obj_rel(sim: AMSim) -> np.ndarray:
+def obj_rel(sim: AMSim) -> np.ndarray:
+    """The object's origin in the EE frame (3,), metres: its drift from the grasp is the slip."""
     T_ee = sim.T_world_ee()
     p_obj = sim.d.xpos[sim.obj]
     return T_ee[:3, :3].T @ (p_obj - T_ee[:3, 3])
@@ -289,7 +372,6 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
     m, d, robot = sim.m, sim.d, sim.robot
     wall0 = time.perf_counter()
     sim.set_state(T_world_base0, q0)
-    gmax = robot.gripper.max_opening_m / 2
     if sim.obj >= 0 and sim.grip == "contact":
         sim.close_fingers_on_object()
     d.ctrl[sim.act_fing] = -0.05 if sim.obj >= 0 else 0.0
@@ -311,7 +393,7 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
     q_cmd = np.asarray(q0, float).copy()
     q_int = np.zeros_like(q_cmd)
     q_prev = q_new = q_cmd.copy()
-    rel0 = _obj_rel(sim) if sim.obj >= 0 else None
+    rel0 = obj_rel(sim) if sim.obj >= 0 else None
     phase, t_phase = 0, 0.0
     T_ee_d, p_d, v_d, a_d, yaw_d = T_ee_start, p_b0, np.zeros(3), np.zeros(3), yaw0
     T_end = None
@@ -351,9 +433,7 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
                     phase, t_phase = 3, t
                     tel.t_release = float(t)
                     # Open only a little wider than the object: a wall or a neighbour may stand beside it.
-                    d.ctrl[sim.act_fing] = np.minimum(d.qpos[sim.qadr_fing] + fc.release_open_m / 2, gmax)
-                    if sim.weld >= 0:
-                        d.eq_active[sim.weld] = 0
+                    sim.open_for_release(fc.release_open_m)
             elif phase == 3 and t - t_phase >= fc.open_s:
                 phase, t_phase = 4, t
             if phase == 4:
@@ -364,10 +444,8 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
                 p_d, yaw_d = base_target_from_ee(T_ee_d, T_base_ee_nom)
                 v_d = a_d = np.zeros(3)
             # -- base control --
-            # Feed-forward of the arm's own gravity moment about the base origin (the controller knows
-            # its AM and reads its joint encoders; the unknown object is left to the integrators).
-            c_arm = d.subtree_com[sim.arm_root] - d.xpos[sim.base]
-            M_ff = R.T @ np.cross(c_arm, np.array([0, 0, sim.arm_mass * 9.81]))
+            # Feed-forward of the arm's own gravity moment about the base origin.
+            M_ff = sim.arm_gravity_moment(R)
             # Integrators freeze once the object meets its support (contact would wind them up).
             sim.ctrl.freeze = phase >= 2
             if phase != 1:
@@ -385,39 +463,16 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
             s_arm = ((step % n_arm) + n_ctrl) / n_arm if fc.arm_ramp else 1.0
             d.ctrl[sim.act_arm] = q_prev + s_arm * (q_new - q_prev)
             # -- divergence --
-            xt, _, Rt, _ = sim.true_state()
-            if (not np.all(np.isfinite(d.qpos)) or np.arccos(np.clip(Rt[2, 2], -1, 1)) > fc.max_tilt_rad
-                    or np.linalg.norm(xt - p_d) > fc.max_error_m):
+            if sim.diverged(p_d, fc):
                 tel.diverged = True
             # -- contacts with the scene (pair start events) --
-            pairs = set()
-            if d.ncon:
-                g1, g2 = d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]
-                k1, k2 = sim.geom_kind[g1], sim.geom_kind[g2]
-                for a_, b_, ka, kb in zip(g1, g2, k1, k2):
-                    if (ka == 0) != (kb == 0):  # exactly one side is the scene
-                        mover, scene = (b_, a_) if ka == 0 else (a_, b_)
-                        pairs.add((int(mover), int(scene)))
-            for pr in pairs - active_pairs:
-                tel.contact_t.append(float(t))
-                tel.contact_pairs.append(f"{sim.geom_names[pr[0]]}|{sim.geom_names[pr[1]]}")
+            pairs = sim.scene_contact_pairs()
+            tel.log_contacts(sim, t, pairs, active_pairs)
             active_pairs = pairs
         if step % n_tel == 0 or tel.diverged:
-            xt, _, Rt, _ = sim.true_state()
-            T_ee = sim.T_world_ee()
-            tel.t.append(float(t))
-            tel.base_pose.append(_pose7(xt, Rt))
-            tel.joints.append(d.qpos[sim.qadr_arm].copy())
-            tel.ee_pose.append(_pose7(T_ee[:3, 3], T_ee[:3, :3]))
-            tel.ee_target.append(_pose7(T_ee_d[:3, 3], T_ee_d[:3, :3]))
-            tel.obj_pose.append(np.r_[d.xpos[sim.obj], d.xquat[sim.obj]] if sim.obj >= 0
-                                else np.r_[np.zeros(3), 1, 0, 0, 0])
-            tel.thrust_cmd.append(thr.copy())
-            tel.joint_cmd.append(q_cmd.copy())
-            tel.gripper_opening.append(float(d.qpos[sim.qadr_fing].sum()))
-            tel.phase.append(phase)
+            tel.sample(sim, t, T_ee_d, thr, q_cmd, phase)
             if rel0 is not None and phase < 3:
-                tel.max_slip_m = max(tel.max_slip_m, float(np.linalg.norm(_obj_rel(sim) - rel0)))
+                tel.max_slip_m = max(tel.max_slip_m, float(np.linalg.norm(obj_rel(sim) - rel0)))
         if renderer is not None and step % n_vid == 0:
             renderer.update_scene(d, camera="chase")
             tel.frames.append(renderer.render().copy())
@@ -427,15 +482,7 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
             break
         sim.mj.mj_step(m, d)
         step += 1
-    tel.sim_time_s = float(d.time)
-    if sim.obj >= 0 and sim.vadr_obj >= 0:
-        tel.obj_speed_final_mps = float(np.linalg.norm(d.qvel[sim.vadr_obj:sim.vadr_obj + 3]))
-        for i in range(d.ncon):
-            c = d.contact[i]
-            for a_, b_ in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
-                if sim.geom_kind[a_] == 2 and sim.geom_kind[b_] == 0:
-                    tel.final_contacts.append(sim.geom_names[b_])
-        tel.final_contacts = sorted(set(tel.final_contacts))
+    tel.finish(sim)
     if tel.frames:
         tr = tel.t_release
         i_rel = len(tel.frames) - 1 if not np.isfinite(tr) else min(len(tel.frames) - 1, int(tr / (n_vid * dt)))

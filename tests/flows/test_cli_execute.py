@@ -1,5 +1,5 @@
 """The command line through execution: ``run --execute sim`` then ``execute RUN_DIR --target sim`` on a
-benchmark task (it has a true world to fly in), and a target that is not built refused with exit 2."""
+benchmark task (it has a true world to fly in), and a target that is no MAVLink connection refused with exit 2."""
 
 import json
 
@@ -26,4 +26,6 @@ def test_run_with_execution_then_execute_again(small_bench, tmp_path, prefect_ha
     assert again["placement_reason"] == result["placement_reason"]
     assert again["stages"]["execute"]["status"] == "completed"
     assert {again["stages"][s]["status"] for s in ("segment", "seed_path", "refine_flow")} == {"cached"}
-    assert main(["execute", str(run_dir), "--target", "mavlink://127.0.0.1:14540"]) == 2
+    # A target that is no MAVLink connection is bad input (exit 2) before anything is sent.
+    assert main(["execute", str(run_dir), "--target", "warp://127.0.0.1:14540"]) == 2
+    assert "not a MAVLink connection" in capsys.readouterr().err
