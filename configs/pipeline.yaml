@@ -140,7 +140,7 @@ vehicle:
   setpoint_hz: 30.0
   arm_hz: 15.0
   pre_offboard_s: 1.5
-  command_timeout_s: 1.0
+  command_timeout_s: 0.5
   command_retries: 4
   mode_confirm_s: 2.0
   speed_factor: 1.0

@@ -227,7 +227,7 @@ class VehicleClient:
                 self._acks.pop(command, None)
             self.link.send(self.link.mav.command_long_encode(self.target_system, self.target_component, command,
                                                              min(confirmation, 255), *p))
-            end = time.monotonic() + self.cfg.command_timeout_s
+            end = time.monotonic() + self.cfg.command_timeout_s / self.cfg.speed_factor
             with self._lock:
                 while command not in self._acks and time.monotonic() < end:
                     self._ack_cv.wait(timeout=max(end - time.monotonic(), 0.001))

@@ -66,8 +66,8 @@ class VehicleConfig(Section):
     the MuJoCo execution's, median) at three times the command traffic."""
     pre_offboard_s: float = Field(1.5, gt=1.0)
     """Setpoints stream this long before OFFBOARD is requested (PX4 needs more than 1 s), seconds."""
-    command_timeout_s: float = Field(1.0, gt=0)
-    """Wall seconds to wait for each COMMAND_ACK before sending the command again."""
+    command_timeout_s: float = Field(0.5, gt=0)
+    """Vehicle seconds to wait for each COMMAND_ACK before sending the command again."""
     command_retries: int = Field(4, ge=0)
     """Resends of a command whose ACK did not come."""
     mode_confirm_s: float = Field(2.0, gt=0)

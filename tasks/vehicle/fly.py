@@ -153,8 +153,13 @@ def fly_plan(client: VehicleClient, plan: VehiclePlan, q0, robot, cfg: VehicleCo
             else:
                 tau = t - t_track0
                 if not released and tau >= plan.t_release:
+                    # The sequence waits at the release pose for the gripper (a lost command or ACK costs a
+                    # resend): going on to the retreat with the object still held would lift it off again.
+                    mode["sp_fn"] = lambda tv, sp=plan.sample(plan.t_release): sp
                     client.gripper(False, robot.vehicle.gripper_instance)
                     out.t_release_vehicle, released = client.vehicle_time(), True
+                    t_track0 += out.t_release_vehicle - t - (tau - plan.t_release)
+                    mode["sp_fn"] = lambda tv, t0=t_track0: plan.sample(tv - t0)
                 if tau >= plan.t_end:
                     break
             time.sleep(0.002)
