@@ -9,11 +9,10 @@ import numpy as np
 import pytest
 
 from artifacts.flow import ObjectFlow
-from artifacts.geometry import inv_T, make_T, rotation_about_axis
+from artifacts.geometry import inv_T, make_T
 from tasks.bench.scoring import load_ground_truth
 from tasks.execute import ExecuteConfig, execute
 from tasks.load_task import load_task
-from tasks.sim.controllers import rot_log
 from tasks.sim.flight import FlightConfig
 from tasks.sim.verdict import judge_placement
 
@@ -26,36 +25,16 @@ def _flow(**kw) -> ObjectFlow:
     return ObjectFlow(**kw)
 
 
-def _rot(w):
-    th = np.linalg.norm(w)
-    return np.eye(3) if th < 1e-12 else rotation_about_axis(w / th, th)
-
-
 def hand_flow(gt, up=0.12, speed=0.4, n=40, frame_offset=(0.0, 0.0, 0.0)) -> ObjectFlow:
     """Up to a safe height, over the goal, straight down: EE poses that put the true object on the goal.
 
     ``frame_offset`` (object frame, metres) moves the flow's object frame off the true one, as the pipeline's
     is (its origin is the centroid of the observed cloud): the motion, and so the placement, is the same."""
+    from tests_support import hand_ee_path
+
+    ts, Ts = hand_ee_path(gt, up, speed, n)
     Te0 = gt.T_world_ee_start
     To0 = Te0 @ inv_T(gt.T_world_ee_grasp) @ gt.T_world_obj_view
-    Teg = gt.T_world_obj_goal @ inv_T(To0) @ Te0
-    z = max(Te0[2, 3], Teg[2, 3] + up)
-    pts = [Te0[:3, 3], [*Te0[:2, 3], z], [*Teg[:2, 3], z], Teg[:3, 3]]
-    P, ts, t = [], [], 0.0
-    for a, b in zip(pts[:-1], pts[1:]):
-        a, b = np.asarray(a), np.asarray(b)
-        dur = max(1.0, 1.875 * np.linalg.norm(b - a) / speed)
-        for s in np.linspace(0, 1, n)[(1 if P else 0):]:
-            P.append(a + s ** 3 * (10 - 15 * s + 6 * s * s) * (b - a))
-            ts.append(t + s * dur)
-        t += dur
-    ts = np.array(ts)
-    w = rot_log(Te0[:3, :3].T @ Teg[:3, :3])
-    Ts = np.repeat(Teg[None], len(P), axis=0).copy()
-    for T, p, tt in zip(Ts, P, ts):
-        s = min(1.0, tt / (0.8 * ts[-1]))
-        T[:3, :3] = Te0[:3, :3] @ _rot(s ** 3 * (10 - 15 * s + 6 * s * s) * w)
-        T[:3, 3] = p
     Tobj = Ts @ inv_T(Te0) @ To0 @ make_T(t=frame_offset)
     return _flow(P=Tobj[:, None, :3, 3].copy(), Ts_world_obj=Tobj, Ts_world_ee=Ts, t=ts, min_clearance_m=0.1,
                  smoothness_cost=0.0, n_iterations=0, solver="hand", converged=True, flow_valid=True)
