@@ -198,11 +198,15 @@ class VehicleClient:
         return rate if rate > 0 else None
 
     def silence_s(self) -> tuple[float, float]:
-        """Vehicle seconds (wall time scaled by the speed factor) since its last message and its last HEARTBEAT."""
+        """Wall seconds since the vehicle's last message and since its last HEARTBEAT.
+
+        Wall time, not the vehicle's: a SITL N times faster streams N times more often, so its silences
+        are shorter still, and on a loaded machine it slows down with its own clock; a real vehicle runs
+        at 1x, where the two are the same."""
         with self._lock:
             last, hb = self.state.last_msg_wall, self.state.heartbeat_wall
         now = time.monotonic()
-        return tuple(float("inf") if w == 0 else (now - w) * self.cfg.speed_factor for w in (last, hb))
+        return tuple(float("inf") if w == 0 else now - w for w in (last, hb))
 
     def wait_connected(self) -> VehicleState:
         """Wait for a PX4 HEARTBEAT, a position estimate and the battery level; LinkLost after the timeout."""
@@ -227,7 +231,7 @@ class VehicleClient:
                 self._acks.pop(command, None)
             self.link.send(self.link.mav.command_long_encode(self.target_system, self.target_component, command,
                                                              min(confirmation, 255), *p))
-            end = time.monotonic() + self.cfg.command_timeout_s / self.cfg.speed_factor
+            end = time.monotonic() + self.cfg.command_timeout_s
             with self._lock:
                 while command not in self._acks and time.monotonic() < end:
                     self._ack_cv.wait(timeout=max(end - time.monotonic(), 0.001))

@@ -33,12 +33,12 @@ class SafetyConfig(Section):
     max_tracking_error_m: float = Field(0.25, gt=0)
     """In flight, a base farther than this from its setpoint aborts, metres."""
     link_timeout_s: float = Field(0.5, gt=0)
-    """In flight, no message at all from the vehicle for this long (vehicle seconds; it streams its position
+    """In flight, no message at all from the vehicle for this long (wall seconds; it streams its position
     at 50 Hz) is link loss: abort. A lossy link does not trip it: at 20 % loss a 0.5 s silence has a
     chance of about 0.2^25."""
     heartbeat_timeout_s: float = Field(5.0, gt=0)
-    """In flight, no vehicle HEARTBEAT (1 Hz) for this long is link loss: abort. PX4's own onboard-link
-    loss timeout (COM_OBC_LOSS_T) is 5 s; 2 s tripped on a link losing 20 % of its messages."""
+    """In flight, no vehicle HEARTBEAT (1 Hz) for this long (wall seconds) is link loss: abort. PX4's own
+    onboard-link loss timeout (COM_OBC_LOSS_T) is 5 s; 2 s tripped on a link losing 20 % of its messages."""
     min_setpoint_hz: float = Field(20.0, gt=0)
     """In flight, fewer setpoints than this per second (vehicle clock, over ``rate_window_s``) aborts."""
     rate_window_s: float = Field(1.0, gt=0)
@@ -67,7 +67,9 @@ class VehicleConfig(Section):
     pre_offboard_s: float = Field(1.5, gt=1.0)
     """Setpoints stream this long before OFFBOARD is requested (PX4 needs more than 1 s), seconds."""
     command_timeout_s: float = Field(0.5, gt=0)
-    """Vehicle seconds to wait for each COMMAND_ACK before sending the command again."""
+    """Wall seconds to wait for each COMMAND_ACK before sending the command again (the sequence holds
+    still meanwhile: the release waits at the release pose). Vehicle seconds at 3x (0.17 s of wall time)
+    ran out on a loaded machine with 20 % loss."""
     command_retries: int = Field(4, ge=0)
     """Resends of a command whose ACK did not come."""
     mode_confirm_s: float = Field(2.0, gt=0)
