@@ -113,17 +113,15 @@ def fly_run(rf: RunFlight, target: str, config: dict, out_dir: Path, *, dry_run:
 
     client = holder["client"] = VehicleClient(target, cfg.vehicle, tap=tap, on_event=on_event)
     try:
-        if rec is not None:
-            centroids = np.asarray(rf.flow.P, float).mean(axis=1)
+        if rec is not None:  # what the flight was planned on, as a MuJoCo flight's record has it
             rec.scene(0.0, scene_rgb=rf.task.scene_view.rgb, goal_rgb=rf.goal_rgb,
                       P_world=None if rf.clouds is None else rf.clouds.P_world,
-                      P_obj=None if rf.clouds is None else rf.clouds.P_obj, Ps_flow=centroids,
+                      P_obj=None if rf.clouds is None else rf.clouds.P_obj, Ps_flow=np.asarray(rf.flow.P, float),
                       p_base_path=plan.base_path()[1])
         client.start()
         client.wait_connected()
         return fly_plan(client, plan, q0, robot, cfg.vehicle, flow_valid=bool(rf.flow.flow_valid),
-                        min_clearance_m=float(rf.flow.min_clearance_m), abort=abort,
-                        recorder=rec,
+                        min_clearance_m=float(rf.flow.min_clearance_m), abort=abort, recorder=rec,
                         ctrl=cfg.execute.controller, dry_run=dry_run, say=say)
     finally:
         client.close()
