@@ -110,8 +110,13 @@ def test_mavproxy_flies_the_sitl(task_dir, tmp_path):
         m = gcs.expect(r"LOCAL_POSITION_NED \{.*x : ([-\d.e]+), y : ([-\d.e]+), z : ([-\d.e]+),", n)
         p_world = world_from_ned(np.array([float(v) for v in m.groups()]), sitl.cfg.local_frame)
         assert np.linalg.norm(p_world - sitl.fc.T_base0[:3, 3]) < 0.01
-        n = gcs.send("bat")
-        assert gcs.expect(r"Flight battery:\s+(\d+)%", n).group(1) == "100"
+        for _ in range(20):  # MAVProxy knows the battery once a SYS_STATUS has come (late on a busy machine)
+            n = gcs.send("bat")
+            m = gcs.expect(r"Flight battery:\s+(\d+)%|No battery information", n)
+            if m.group(1) is not None:
+                break
+            time.sleep(0.5)
+        assert m.group(1) == "100"
         n = gcs.send("status SYS_STATUS")
         assert 16.0 < int(gcs.expect(r"voltage_battery : (\d+)", n).group(1)) / 1000 <= 16.8
         n = gcs.send("arm throttle")
