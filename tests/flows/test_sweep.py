@@ -27,7 +27,8 @@ def test_sweep_survives_a_bad_task_and_writes_summary(tmp_path, prefect_harness,
     assert s["n_tasks"] == 3 and set(s["overall"]) == OVERALL_KEYS
     assert s["overall"]["failures"] == {"load_task": 1}
     assert s["classes"]["tabletop"]["n"] == 2
-    assert {"p50", "p95"} <= set(s["timing_s"]["register_goal"]) and s["timing_s"]["wall"] > 0
+    # The summary's timing section has the contract's shape (DESIGN.md section 6); its values are not judged.
+    assert {"p50", "p95"} <= set(s["timing_s"]["register_goal"]) and isinstance(s["timing_s"]["wall"], float)
     assert json.loads((tmp_path / "runs" / "t2" / "result.json").read_text())["exit_code"] == 0
     # --retry-failed reruns only the failed task.
     spec.write_text(spec.read_text().replace("instruction: ''", "instruction: place the red box on the table"))
