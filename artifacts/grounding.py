@@ -237,7 +237,7 @@ class ContactFootprint:
 class Placement:
     """``place_object``: the real object geometry in the gripper and set on the footprint."""
 
-    SCHEMA = "10"
+    SCHEMA = "11"
 
     T_world_ee: np.ndarray
     """(4, 4) float64 current end-effector pose from the AM pose, joints and forward kinematics."""
@@ -294,6 +294,17 @@ class Placement:
     """What the visible alignment drew of the object (place_object ``visible_model``): ``box``, or
     ``hull`` for an object that is not box-like, either with ``+open`` for a hollow one drawn as its open
     shell (``open_margin_m``); empty: the alignment did not run."""
+    checks: dict[str, float] = field(default_factory=dict)
+    """The self-checks' values (tasks/self_check.py): ``outline_iou``, ``mask_scale``, ``unexplained_part``,
+    ``mask_parts``, ``base_offset_m`` (NaN: the base is hidden); empty without a goal mask."""
+    confidence: float = float("nan")
+    """The checks' smallest margin to their refusal limits, in [0, 1] (1: the evidence agrees exactly, 0: at
+    a limit); NaN without a goal mask."""
+    estimates: dict[str, float] = field(default_factory=dict)
+    """Where each position estimate would put the object, from the placement, metres, along the scene camera's
+    line of sight projected on the support (+: farther) and across it: ``visible`` (the visible alignment),
+    ``silhouette`` (the fit's own answer), ``refit`` (the visible alignment redone at the drawn size, before
+    the robust mean), ``base_along_m`` (the goal mask's lowest point on the support). Empty without a fit."""
 
     def previews(self) -> dict[str, np.ndarray]:
         """The footprint (green), the held object (red) and the placed one (orange); added points in purple."""

@@ -68,6 +68,7 @@ place_object: {yaw: keep, anchor: rect_centre, refine: visible+silhouette, silho
   revolve_free_space_m: 0.01, revolve_max_contradicted: 0.1, fit_pivot: mass, fit_pivot_min_offset_m: 0.012,
   visible_model: auto, visible_hull_max_fill: 0.8,
   silhouette_weight_across: 0.9, silhouette_weight_along: 0.0, silhouette_search_m: 0.08, min_silhouette_iou: 0.25,
+  self_check: refuse, min_outline_iou: 0.15, max_mask_scale: 2.0, max_unexplained_part: 0.75, max_base_offset_m: 0.2,
   silhouette_scales: [0.8, 0.85, 0.9, 0.95, 1.0, 1.05, 1.1, 1.15, 1.2, 1.25],
   silhouette_yaws_deg: [-90.0, -80.0, -70.0, -60.0, -50.0, -40.0, -30.0, -20.0, -10.0, 0.0, 10.0, 20.0, 30.0, 40.0,
     50.0, 60.0, 70.0, 80.0, 90.0], visible_refit: true,

@@ -87,6 +87,9 @@ def score_run(task_dir: Path, store: RunStore, refs: dict[str, dict]) -> dict[st
     }
     if "load_task" in refs:
         out["task_id"] = _field(store, "load_task", "task_id")
+    if "place_object" in refs:  # the self-checks the placement passed (a refusal's figures are in its reason)
+        out["placement_confidence"] = _field(store, "place_object", "confidence")
+        out["self_checks"] = _field(store, "place_object", "checks")
     if gt is not None:
         out.update(_benchmark_scores(task_dir, store, refs))
     return out

@@ -291,3 +291,26 @@ class PlaceObjectConfig(Section):
     """Half-width of the in-plane square searched by the silhouette fit, metres."""
     min_silhouette_iou: float = Field(0.25, ge=0, le=1)
     """The fit is used only when its best IoU reaches this (a poor goal mask says nothing reliable)."""
+    self_check: Literal["refuse", "record"] = "refuse"
+    """After the placement, judge whether it explains the goal mask (tasks/self_check.py): ``refuse`` raises
+    ``GroundingInconsistent`` with the figures when a check is past its limit (the task exits 1 at
+    ``place_object``); ``record`` only stores them (``Placement.checks``, ``confidence``). The limits below
+    were set on the seed-0/1 sweeps (realistic and hard, 286 placements with a good goal image): there no
+    accepted placement erred more than 6.4 cm except two whose mask the checks explain (26.8 cm, a merged
+    look-alike behind a shelf's top edge, base hidden), and the refused ones were 40.4, 13.6, 3.9 and 1.8
+    cm off, all on ``hard``."""
+    min_outline_iou: float = Field(0.15, ge=0, le=1)
+    """Refuse when the placed outline's IoU with the goal mask is below this (seed 0/1: good placements
+    0.19 and up; the 13.6 cm one 0.07)."""
+    max_mask_scale: float = Field(2.0, gt=1)
+    """Refuse when the goal mask is more than this many times the placed object's projected size (sqrt of
+    the area ratio): editors draw the object at most ~1.4 times too large (seed 0/1: good ones up to 1.84,
+    a mask holding a merged neighbour 2.11)."""
+    max_unexplained_part: float = Field(0.75, gt=0)
+    """Refuse when a part of the goal mask the placed outline does not cover (less its rim) is larger than
+    this fraction of the outline's area: a second object-like blob, or a mask that is mostly something else
+    (seed 0/1: good ones 0.60 at most, 0 at the median; a recoloured box taken for the object 1.54)."""
+    max_base_offset_m: float = Field(0.2, gt=0)
+    """Refuse when the goal mask's lowest point and the placed object's, cast onto the support plane, lie
+    farther apart along the line of sight than this, metres (checked where the support is seen under the
+    mask; seed 0/1: |offset| median 1.7 cm, p95 6.6 cm, max 14.8 cm: a pixel there spans up to 1 cm)."""

@@ -64,7 +64,9 @@ from artifacts.inputs import TaskInputs
 from tasks.complete_mirror import mirror_completion
 from tasks.complete_shape import revolution_rings
 from tasks.config_grounding import PlaceObjectConfig
+from tasks.errors import GroundingInconsistent
 from tasks.robot import T_world_ee_from_joints, load_robot
+from tasks.self_check import judge, placement_checks
 from tasks.silhouette import (
     SilhouetteFit,
     box_outline,
@@ -207,6 +209,22 @@ def _huber_along(shift: np.ndarray, fit_shift: np.ndarray, ray: np.ndarray, n: n
     return shift if r is None else shift + float(np.clip(0.5 * d, -delta_m, delta_m)) * r
 
 
+def _estimates(est: dict[str, np.ndarray], final: np.ndarray, ray: np.ndarray, n: np.ndarray) -> dict[str, float]:
+    """``Placement.estimates``: each in-plane shift of ``est`` less the ``final`` one, split along the camera
+    ray's projection on the plane of ``n`` and across it (``<name>_along_m``, ``<name>_across_m``)."""
+    r = _along(np.zeros(3), ray, n)[1]
+    if r is None:
+        return {}
+    across = np.cross(n, r)
+    out = {}
+    for name, v in est.items():
+        d = v - final
+        out[f"{name}_along_m"] = float(d @ r)
+        if name != "base":  # the base row says nothing across the line of sight
+            out[f"{name}_across_m"] = float(d @ across)
+    return out
+
+
 def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: Masks | None,
                  cfg: PlaceObjectConfig, grounding: str = "contact") -> Placement:
     """Set the real object (P_obj, moved to the gripper) on the footprint; see the module docstring.
@@ -300,6 +318,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         goal_mask = masks.goal_mask
     has_mask = goal_mask is not None and goal_mask.any()
     drawn_scale = drawn_yaw = disagree = float("nan")
+    est: dict[str, np.ndarray] = {}  # the position estimates, as in-plane shifts from the visible alignment's
     if cfg.refine in ("silhouette", "visible+silhouette") and has_mask:
         base = fit_pivot(P_goal, n, cfg) + fp.height_m * n
         # A completed object is round: turned about its axis its outline changes only by what is not round
@@ -317,6 +336,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
                 shift = _refit_along(shift, fit, base, box_outline(P_goal, n), n, ray, P_vis, task.K,
                                      view.T_world_cam, view.depth, S, shell)
             disagree = _along(fit.shift - shift, ray, n)[0]
+            est = {"visible": np.zeros(3), "silhouette": fit.shift, "refit": shift}
             if cfg.silhouette_along_huber_m > 0:
                 shift = _huber_along(shift, fit.shift, ray, n, cfg.silhouette_along_huber_m)
             T_world_obj_goal = T_world_obj_goal.copy()
@@ -325,6 +345,20 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         iou = silhouette_iou(outline(P_goal), goal_mask, task.K, view.T_world_cam, view.depth)
     elif has_mask:  # no fit: the outline's agreement with the goal mask, as a check
         iou0 = iou = silhouette_iou(outline(P_goal), goal_mask, task.K, view.T_world_cam, view.depth)
+    checks, confidence, estimates = {}, float("nan"), {}
+    if has_mask:
+        checks = placement_checks(outline(P_goal), n, float(fp.height_m), goal_mask, task.K, view.T_world_cam,
+                                  view.depth, float(iou))
+        confidence, failed = judge(checks, cfg.min_outline_iou, cfg.max_mask_scale, cfg.max_unexplained_part,
+                                   cfg.max_base_offset_m)
+        ray = P_goal.mean(axis=0) - view.T_world_cam[:3, 3]
+        if est and np.isfinite(checks["base_offset_m"]):
+            r = _along(np.zeros(3), ray, n)[1]
+            if r is not None:
+                est["base"] = shift - checks["base_offset_m"] * r
+        estimates = _estimates(est, shift, ray, n)
+        if failed and cfg.self_check == "refuse":
+            raise GroundingInconsistent("the placement does not explain the goal image: " + "; ".join(failed))
     return Placement(T_world_ee=T_world_ee, P_obj_grip=P_grip, T_world_obj_grip=T_world_obj_grip,
                      T_world_obj_goal=T_world_obj_goal, P_obj_goal=P_goal, yaw_correction_rad=yaw,
                      level_correction_rad=rotation_angle(np.eye(3), R_level),
@@ -332,4 +366,5 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
                      silhouette_iou=float(iou), silhouette_iou_start=float(iou0), silhouette_applied=applied,
                      visible_shift=v_shift, support_normal=n, support_height_m=float(fp.height_m),
                      drawn_scale=float(drawn_scale), drawn_yaw_rad=float(drawn_yaw),
-                     along_disagreement_m=float(disagree), n_completed=len(P_added), visible_surface=drawn_surface)
+                     along_disagreement_m=float(disagree), n_completed=len(P_added), visible_surface=drawn_surface,
+                     checks=checks, confidence=confidence, estimates=estimates)

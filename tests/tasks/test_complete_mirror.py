@@ -71,7 +71,8 @@ def test_place_object_adds_the_mirror_completion_of_what_is_not_round_and_keeps_
     monkeypatch.setattr(po, "hull_outline", lambda P, n, inflate_m=0.0, drop=True: drops.append((drop, inflate_m))
                         or real_outline(P, n, inflate_m, drop=drop))
     monkeypatch.setattr(po, "fit_silhouette", lambda *a, **k: yaws.append(k["yaws_deg"]) or real_fit(*a, **k))
-    cfg = PlaceObjectConfig(refine="silhouette", silhouette_yaws_deg=(-10.0, 0.0, 10.0))
+    cfg = PlaceObjectConfig(refine="silhouette", silhouette_yaws_deg=(-10.0, 0.0, 10.0),
+                            self_check="record")  # about the completion; the mask is arbitrary
     for complete, added in (("revolve+mirror", 25), ("revolve", 0)):
         drops.clear()
         yaws.clear()

@@ -202,7 +202,8 @@ def test_place_object_drops_and_inflates_only_an_uncompleted_cloud(monkeypatch):
     monkeypatch.setattr(po, "hull_outline", spy)
     for complete in ("revolve", "none"):
         drops.clear()
-        out = place_object(fp, clouds, task, masks, PlaceObjectConfig(refine="silhouette", complete=complete))
+        cfg = PlaceObjectConfig(refine="silhouette", complete=complete, self_check="record")  # the mask is arbitrary
+        out = place_object(fp, clouds, task, masks, cfg)
         # The completed outline is its rings, on the fitted wall: not inflated by the observed voxels' half.
         expected = (False, 0.0) if complete == "revolve" else (True, 0.5 * clouds.voxel_m)
         assert drops and set(drops) == {expected} and (out.n_completed > 0) == (complete == "revolve")
@@ -217,7 +218,8 @@ def test_a_completed_object_is_fitted_to_the_goal_mask_unturned(monkeypatch):
     yaws = []
     real = po.fit_silhouette
     monkeypatch.setattr(po, "fit_silhouette", lambda *a, **k: yaws.append(k["yaws_deg"]) or real(*a, **k))
-    cfg = PlaceObjectConfig(refine="silhouette", silhouette_yaws_deg=(-10.0, 0.0, 10.0))
+    cfg = PlaceObjectConfig(refine="silhouette", silhouette_yaws_deg=(-10.0, 0.0, 10.0),
+                            self_check="record")  # about the completion; the mask is arbitrary
     for complete, expected in (("revolve", (0.0,)), ("none", (-10.0, 0.0, 10.0))):
         yaws.clear()
         out = place_object(fp, clouds, task, masks, cfg.model_copy(update={"complete": complete}))
