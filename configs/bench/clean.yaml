@@ -1,14 +1,26 @@
 # No injected failures, no sensor noise: the ceiling of the pipeline. Fields: tasks/bench/profiles.py.
 name: clean
 n_candidates: 1
-sensor:
+sensor:  # a perfect depth camera: every sensor effect off (tasks/sim/sensor.py)
   depth_noise_at_1m_m: 0.0
-  edge_invalid_px: 0
+  correlated_noise_at_1m_m: 0.0
+  correlated_noise_px: 0.0
   edge_jump_m: 0.05
+  flying_px: 0
+  flying_prob: 0.0
+  baseline_m: 0.0
+  grazing_start_deg: 90.0
+  grazing_full_deg: 90.0
+  grazing_prob: 0.0
   dark_invalid_below: 0.0
   dark_invalid_prob: 0.0
   specular_invalid_prob: 0.0
+  textureless_below: 0.0
+  textureless_prob: 0.0
   random_invalid_prob: 0.0
+  patch_sigma_px: 0.0
+  patch_morph_px: 0
+  misregistration_px: [0.0, 0.0]
   rgb_noise_std: 0.0
 editor_scene:
   object_scale_error: 0.0

@@ -24,10 +24,11 @@ import numpy as np
 from artifacts.geometry import make_T, rotation_about_axis
 from tasks.bench.profiles import NoiseProfile, load_profile
 from tasks.bench.regions import in_shape, sample_in_shape
-from tasks.bench.tasks_gen import FOVY_DEG, object_radius, plan_tasks, sample_task
+from tasks.bench.tasks_gen import FOVY_DEG, apply_scene_variant, draw_variant, object_radius, plan_tasks, sample_task
 from tasks.sim.objects import get_object, object_ids, sample_surface_points
 from tasks.sim.render import K_from_fovy, apply_sensor, depth_png_bytes, png_bytes, render_views
 from tasks.sim.scenes import N_SCENES, N_TABLE_SCENES, footprints_on, make_scene
+from tasks.sim.sensor import expose
 from tasks.sim.world import OBJECT_BODY, build_world
 
 __all__ = ["generate_benchmark", "write_task", "DEPTH_SCALE"]
@@ -144,10 +145,12 @@ def write_task(out_root: Path, seed: int, plan: dict, profile: NoiseProfile, wid
     from tasks.bench.mono_depth import simulate_mono_depth
 
     kind_lo, kind_hi = (N_TABLE_SCENES, N_SCENES) if plan["class"] == "shelf" else (0, N_TABLE_SCENES)
+    variant = draw_variant(seed, plan["index"], profile.variety)
     for attempt in range(kind_hi - kind_lo):  # an infeasible pairing moves on to the next scene of its kind
         p = dict(plan, scene=kind_lo + (plan["scene"] - kind_lo + attempt) % (kind_hi - kind_lo))
         sc = make_scene(seed, p["scene"])
-        tk = sample_task(seed, p, sc)
+        apply_scene_variant(seed, p, sc, variant)
+        tk = sample_task(seed, p, sc, look=variant, variety=profile.variety)
         if tk is not None:
             break
     else:
@@ -166,7 +169,7 @@ def write_task(out_root: Path, seed: int, plan: dict, profile: NoiseProfile, wid
     sensor_rec = {}
     for cam, stem in (("object_view", "obj"), ("scene_view", "scene")):
         v = views[cam]
-        rgb, depth, info = apply_sensor(v["rgb"], v["depth"], _specular_px(m, spec, v["geom"]), profile.sensor, rng)
+        rgb, depth, info = apply_sensor(v["rgb"], v["depth"], _specular_px(m, spec, v["geom"]), profile.sensor, rng, K)
         files[f"{stem}_rgb.png"], files[f"{stem}_depth.png"] = png_bytes(rgb), depth_png_bytes(depth, DEPTH_SCALE)
         sensor_rec[cam] = info
     files["sim/obj_mask.png"] = png_bytes(_object_mask(m, views["object_view"]["geom"]).astype(np.uint8) * 255)
@@ -179,7 +182,9 @@ def write_task(out_root: Path, seed: int, plan: dict, profile: NoiseProfile, wid
                          offscreen=(width, height), **kw)
         g = render_views(mk, ["scene_view"], width, height)["scene_view"]
         mask = _object_mask(mk, g["geom"])
-        img, H, iinfo = apply_image_errors(g["rgb"], mask, crng, profile.editor_image)
+        # The editor edits the photo the camera took: with its exposure.
+        img, H, iinfo = apply_image_errors(expose(g["rgb"], sensor_rec["scene_view"]["exposure_gain"]), mask, crng,
+                                           profile.editor_image)
         hg, wg = img.shape[:2]
         dep, dinfo = simulate_mono_depth(g["depth"], H, (wg, hg), crng, profile.mono_depth)
         gmask = cv2.warpPerspective(mask.astype(np.uint8) * 255, H, (wg, hg), flags=cv2.INTER_NEAREST)
@@ -212,7 +217,7 @@ def write_task(out_root: Path, seed: int, plan: dict, profile: NoiseProfile, wid
                          "T_world_obj_start": _L(tk["T_world_obj_start"]),
                          "T_world_ee_start": _L(tk["T_world_ee_start"]), "T_world_ee_grasp": _L(tk["T_world_ee_grasp"]),
                          "T_world_base_grasp": _L(tk["T_world_base_grasp"]), "q_grasp": _L(tk["q_grasp"]),
-                         "scene_index": p["scene"]}}
+                         "scene_index": p["scene"], "variant": tk["variant"]}}
     import yaml
 
     # JSON round trip: numpy scalars (np.str_ from rng.choice, np.float64) become plain Python types.
@@ -227,7 +232,8 @@ def write_task(out_root: Path, seed: int, plan: dict, profile: NoiseProfile, wid
     shutil.rmtree(final, ignore_errors=True)
     os.replace(tmp, final)
     return {"id": tk["id"], "class": tk["class"], "object": tk["object"], "object_name": tk["object_name"],
-            "scene": tk["scene"], "support": str(tk["support"]), "instruction": tk["instruction"]}
+            "scene": tk["scene"], "support": str(tk["support"]), "instruction": tk["instruction"],
+            "variant": tk["variant"]}
 
 
 def _scene_tile(args) -> bytes:

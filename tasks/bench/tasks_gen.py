@@ -1,7 +1,9 @@
 """Task sampling: class, object, scene, instruction, goal pose, goal region, views and gripper state.
 
 Everything is drawn from ``np.random.default_rng([seed, 1, task_index])`` so tasks are independent and
-reproducible. Poses: ``T_world_obj`` with the object frame of tasks.sim.objects (origin bottom-centre,
+reproducible; the task's look (``draw_variant``: lighting, plain surfaces, a far scene camera, a stand of
+the object's colour, a distractor of its colour) from ``[seed, 4, ...]`` streams, so it leaves every other
+draw as it was. Poses: ``T_world_obj`` with the object frame of tasks.sim.objects (origin bottom-centre,
 z up), so an upright rest on a support at height z is ``[Rz(yaw) | (x, y, z)]``; it is then verified
 collision-free in MuJoCo (``contacts_ok``) before it is accepted. Shelf goals must also be ones the AM
 can serve (``SHELF_REACH_CLEARANCE_M``, checked with its own model): a benchmark task the robot cannot
@@ -15,11 +17,13 @@ import numpy as np
 from artifacts.geometry import inv_T, look_at, make_T, rotation_about_axis
 from tasks.bench.regions import in_shape, make_region, relative_shape, sample_in_shape, tabletop_shape
 from tasks.robot import T_world_ee_from_joints, load_robot
+from tasks.sim import scenes as scn
 from tasks.sim.objects import get_object, object_ids
 from tasks.sim.scenes import N_SCENES, N_TABLE_SCENES, footprints_on
 from tasks.sim.world import OBJECT_BODY, build_world
 
-__all__ = ["CLASSES", "plan_tasks", "sample_task", "contacts_ok", "FOVY_DEG", "object_radius"]
+__all__ = ["CLASSES", "plan_tasks", "sample_task", "contacts_ok", "FOVY_DEG", "object_radius", "draw_variant",
+           "apply_scene_variant", "object_colour", "visible_fraction", "DEFAULT_VARIANT"]
 
 CLASSES = ("tabletop", "relative", "stacking", "shelf")
 FOVY_DEG = 55.0
@@ -223,8 +227,13 @@ def _scene_tops(sc) -> list[tuple[float, float, float, float, float]]:
     return out
 
 
-def sample_task(seed: int, plan: dict, sc: dict, robot_name: str = "tarot650") -> dict | None:
-    """Draw task ``plan`` in scene ``sc``: instruction, poses, region, cameras, gripper; None if infeasible."""
+def sample_task(seed: int, plan: dict, sc: dict, robot_name: str = "tarot650", look: dict | None = None,
+                variety=None) -> dict | None:
+    """Draw task ``plan`` in scene ``sc``: instruction, poses, region, cameras, gripper; None if infeasible.
+
+    ``look`` (``draw_variant``; its scene part already applied to ``sc``) with ``variety`` (the profile's
+    SceneVariety) also backs the scene camera off and adds the distractor to ``sc``; the returned task's
+    ``variant`` says which were realised."""
     rng = np.random.default_rng([int(seed), 1, int(plan["index"])])
     robot = load_robot(robot_name)
     obj = get_object(plan["object"])
@@ -288,10 +297,137 @@ def sample_task(seed: int, plan: dict, sc: dict, robot_name: str = "tarot650") -
             break
     else:
         return None
-    return {"plan": plan, "id": f"t{plan['index']:03d}_{plan['class']}", "instruction": instruction,
+    tk = {"plan": plan, "id": f"t{plan['index']:03d}_{plan['class']}", "instruction": instruction,
             "object": obj.id, "object_name": obj.name, "scene": sc["name"], "class": plan["class"],
             "support": support, "goal_region": region, "T_world_obj_goal": T_goal, "T_world_obj_view": T_view,
             "T_world_obj_start": T_obj_start, "T_world_cam_obj": T_cam_obj, "T_world_cam_scene": T_cam_scene,
             "T_world_ee_grasp": T_ee_grasp, "T_world_base_grasp": T_base_grasp, "q_grasp": q_grasp,
             "T_world_base_start": T_base_start, "q_start": q_start, "T_world_ee_start": T_ee_start,
-            "true_centroid_obj": c, "robot": robot_name}
+            "true_centroid_obj": c, "robot": robot_name, "variant": dict(look or DEFAULT_VARIANT)}
+    if look is not None:
+        _task_variant(np.random.default_rng([int(seed), 4, int(plan["index"]), 1]), tk, spec, obj, robot, variety)
+    return tk
+
+
+# -- the task's look ---------------------------------------------------------------------------------------
+
+DEFAULT_VARIANT = {"lighting": "default", "surface": "textured", "far": False, "pedestal_like": False,
+                   "colour_distractor": False}
+"""Today's look: what the ``clean`` profile (no ``variety`` section) draws for every task."""
+
+
+_WEYL = np.sqrt([2.0, 3.0, 5.0, 7.0, 11.0]) % 1.0
+"""Steps of the variant draws: task ``i``'s uniform for draw ``k`` is ``frac(o_k + i * _WEYL[k])`` (``o`` from
+the seed), rationally independent, so any run of n tasks meets each rate to within about 1-2 tasks."""
+
+
+def draw_variant(seed: int, index: int, variety) -> dict:
+    """The look of task ``index`` (keys of ``DEFAULT_VARIANT``) from the profile's ``SceneVariety``: lighting
+    by its weights, then each variety with its rate (stratified over task indices, see ``_WEYL``)."""
+    u = (np.random.default_rng([int(seed), 4]).random(5) + int(index) * _WEYL) % 1.0
+    w = np.array([variety.lighting_weights.get(k, 0.0) for k in scn.LIGHTINGS], float)
+    light = int(np.searchsorted(np.cumsum(w) / w.sum(), u[0], side="right"))
+    return {"lighting": scn.LIGHTINGS[min(light, len(w) - 1)],
+            "surface": "untextured" if u[1] < variety.untextured_rate else "textured",
+            "far": bool(u[2] < variety.far_rate),
+            "pedestal_like": bool(u[3] < variety.pedestal_like_colour_rate),
+            "colour_distractor": bool(u[4] < variety.colour_distractor_rate)}
+
+
+def object_colour(obj) -> np.ndarray:
+    """(3,) colour (0-1) of the object's largest geom (by volume): its rgba, or its material's mean colour."""
+    from tasks.sim.objects import geom_volume
+
+    g = max(obj.geoms, key=geom_volume)
+    mats = {m["name"]: m for m in obj.materials}
+    return np.asarray(scn.material_rgb(mats[g.material]) if g.material else g.rgba[:3], float)
+
+
+def apply_scene_variant(seed: int, plan: dict, sc: dict, variant: dict) -> None:
+    """Apply the scene part of ``variant`` to ``sc`` in place: lighting, plain surfaces, the stand's colour."""
+    rng = np.random.default_rng([int(seed), 4, int(plan["index"]), 0])
+    scn.set_lighting(rng, sc, variant["lighting"])
+    if variant["surface"] == "untextured":
+        scn.untexture_surfaces(sc)
+    if variant["pedestal_like"]:
+        scn.colour_stand(rng, sc, object_colour(get_object(plan["object"])))
+
+
+def visible_fraction(spec: dict, T_world_obj: np.ndarray, eye, n: int = 150) -> float:
+    """Share of rays from ``eye`` (3,) to points on the object at ``T_world_obj`` that hit it first (world m)."""
+    import mujoco
+
+    from tasks.sim.objects import sample_surface_points
+
+    m = build_world(spec, T_world_obj, free_object=False)
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    P = sample_surface_points(get_object(spec["object"]["id"]), n, np.random.default_rng(0))
+    P = P @ T_world_obj[:3, :3].T + T_world_obj[:3, 3]
+    body, gid, eye = m.body(OBJECT_BODY).id, np.zeros(1, np.int32), np.asarray(eye, float)
+    hits = 0
+    for p in P:
+        v = p - eye
+        if mujoco.mj_ray(m, d, eye, v / np.linalg.norm(v), None, 1, -1, gid) >= 0 and gid[0] >= 0:
+            hits += int(m.geom_bodyid[gid[0]] == body)
+    return hits / len(P)
+
+
+def _similar_kinds(sc: dict, rgb) -> set[str]:
+    """Kinds (box, can, jar, vase) of the named references and stack boxes coloured like ``rgb``: a
+    distractor of such a kind would make the instruction's reference ambiguous."""
+    mats = {m["name"]: m for m in sc["materials"]}
+    out = set()
+    for b in sc["bodies"]:
+        if b["kind"] in ("ref", "stack") and not b["name"].startswith(("clutter", "distractor")):
+            g = b["geoms"][0]
+            col = scn.material_rgb(mats[g["material"]]) if g.get("material") else g["rgba"][:3]
+            if np.linalg.norm(np.subtract(col, rgb)) < 0.35:
+                out.add("box" if b["kind"] == "stack" else b["label"].split()[-1])
+    return out
+
+
+FAR_MIN_GAIN_M = 0.3
+"""A far scene camera is at least this much farther from the goal than the default one, metres (shelf
+views, already 2.2-2.4 m from their goals, seldom can be within ``far_distance_m``)."""
+
+
+def _task_variant(rng, tk: dict, spec: dict, obj, robot, variety) -> None:
+    """Realise ``tk["variant"]``'s far camera and distractor (in ``spec["scene"]``); unrealisable parts become
+    False. Either must keep at least 80% of the goal object's visibility from the scene camera."""
+    from tasks.bench.feasibility import AMClearance
+
+    v, sc = tk["variant"], spec["scene"]
+    T_goal = tk["T_world_obj_goal"]
+    c = T_goal[:3, :3] @ obj.true_centroid_obj() + T_goal[:3, 3]
+    if v["far"]:
+        v["far"] = False
+        vis0 = visible_fraction(spec, T_goal, tk["T_world_cam_scene"][:3, 3])
+        T = tk["T_world_cam_scene"]
+        z, w = T[:3, 2], T[:3, 3] - c
+        lo, hi = max(variety.far_distance_m[0], float(np.linalg.norm(w)) + FAR_MIN_GAIN_M), variety.far_distance_m[1]
+        for _ in range(4 if lo < hi else 0):  # back off along the optical axis: the goal moves to the centre
+            dist = float(rng.uniform(lo, hi))
+            zw, disc = float(z @ w), float((z @ w) ** 2 - w @ w + dist ** 2)
+            s = zw + np.sqrt(max(disc, 0.0))
+            if s > 0 and visible_fraction(spec, T_goal, T[:3, 3] - s * z) >= 0.8 * vis0:
+                tk["T_world_cam_scene"] = make_T(T[:3, :3], T[:3, 3] - s * z)
+                v["far"] = True
+                break
+    if v["colour_distractor"]:
+        sup = tk["support"] if tk["support"] in ("table",) or tk["support"].startswith("shelf") else "table"
+        rgb = object_colour(obj)
+        kinds = [k for k in ("box", "jar", "can") if k not in _similar_kinds(sc, rgb)]
+        T_obj_ee, eye = inv_T(tk["T_world_obj_view"]) @ tk["T_world_ee_grasp"], tk["T_world_cam_scene"][:3, 3]
+        vis1 = visible_fraction(spec, T_goal, eye)
+
+        def reject(b) -> bool:  # b is in the scene: it must not block the AM, the goal, the start or the view
+            am = AMClearance(spec, robot, T_obj_ee, obj.true_centroid_obj(), frame_clearance_m=SHELF_REACH_CLEARANCE_M)
+            return (any("|distractor/" in p for p in am.blocked(T_goal)) or not contacts_ok(spec, T_goal)
+                    or not contacts_ok(spec, tk["T_world_obj_start"], allow_touch=False)
+                    or visible_fraction(spec, T_goal, eye) < 0.8 * vis1)
+
+        near = (*T_goal[:2, 3], object_radius(obj) + 0.06, object_radius(obj) + 0.35)
+        b = scn.add_distractor(rng, sc, sup, rgb, near, kinds, tries=40, reject=reject,
+                           max_h=sc["supports"][sup].get("clearance", 1.0) - 0.04) if kinds else None
+        v["colour_distractor"] = b is not None

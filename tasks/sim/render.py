@@ -1,5 +1,6 @@
 """Rendering with ``mujoco.Renderer`` (set ``MUJOCO_GL=egl``): RGB, metric z-depth, geom segmentation,
-pinhole intrinsics from ``fovy``, and the RGB-D sensor realism of ``profile.sensor``.
+pinhole intrinsics from ``fovy``; the RGB-D sensor realism of ``profile.sensor`` is ``apply_sensor``
+(tasks/sim/sensor.py, re-exported here).
 
 Pixel convention: OpenCV's, integer coordinates are pixel centres. OpenGL's image plane spans
 ``[0, W]`` with the optical axis at ``W / 2`` in edge coordinates, i.e. at ``W / 2 - 0.5`` in
@@ -11,7 +12,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from tasks.bench.profiles import SensorNoise
+from tasks.sim.sensor import apply_sensor  # noqa: F401  (re-exported; the model lives in sensor.py)
 
 __all__ = ["K_from_fovy", "render_views", "apply_sensor", "png_bytes", "depth_png_bytes",
            "ZFAR_M"]
@@ -61,45 +62,6 @@ def render_views(model, cameras: list[str], width: int, height: int, seg: bool =
     finally:
         r.close()
     return out
-
-
-def apply_sensor(rgb: np.ndarray, depth: np.ndarray, specular_px: np.ndarray, prof: SensorNoise,
-                 rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, dict]:
-    """Make a rendered RGB-D frame look like a stereo RGB-D sensor's.
-
-    Args:
-        rgb: (H, W, 3) uint8; depth: (H, W) float32 metres (0 = none); specular_px: (H, W) bool
-            pixels on surfaces marked specular.
-    Returns:
-        rgb (H, W, 3) uint8, depth (H, W) float32 metres with 0 where invalid, and a record of
-        the invalid fractions (JSON-able).
-    """
-    true = depth.astype(np.float32)
-    valid = true > 0
-    invalid = ~valid
-    # Stereo-like noise: std grows with the square of the distance.
-    depth = true + (prof.depth_noise_at_1m_m * true ** 2 * rng.standard_normal(true.shape)).astype(np.float32)
-    if prof.edge_invalid_px > 0:
-        jump = np.zeros_like(valid)
-        dz_x = np.abs(np.diff(true, axis=1)) > prof.edge_jump_m
-        dz_y = np.abs(np.diff(true, axis=0)) > prof.edge_jump_m
-        jump[:, 1:] |= dz_x
-        jump[:, :-1] |= dz_x
-        jump[1:, :] |= dz_y
-        jump[:-1, :] |= dz_y
-        k = 2 * prof.edge_invalid_px + 1
-        jump = cv2.dilate(jump.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
-        invalid |= jump
-    lum = rgb.astype(np.float32) @ np.array([0.299, 0.587, 0.114], np.float32) / 255.0
-    u = rng.random(depth.shape)
-    invalid |= (lum < prof.dark_invalid_below) & (u < prof.dark_invalid_prob)
-    invalid |= specular_px & (rng.random(depth.shape) < prof.specular_invalid_prob)
-    invalid |= rng.random(depth.shape) < prof.random_invalid_prob
-    depth = np.where(invalid, np.float32(0), np.maximum(depth, 0)).astype(np.float32)
-    if prof.rgb_noise_std > 0:
-        noisy = rgb.astype(np.float32) + prof.rgb_noise_std * rng.standard_normal(rgb.shape).astype(np.float32)
-        rgb = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
-    return rgb, depth, {"invalid_fraction": float(invalid.mean()), "no_geometry_fraction": float((~valid).mean())}
 
 
 def png_bytes(img: np.ndarray) -> bytes:

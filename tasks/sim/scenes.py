@@ -21,7 +21,8 @@ import numpy as np
 
 from tasks.sim.objects import Geom
 
-__all__ = ["N_SCENES", "N_TABLE_SCENES", "make_scene", "make_scenes", "footprints_on"]
+__all__ = ["N_SCENES", "N_TABLE_SCENES", "LIGHTINGS", "make_scene", "make_scenes", "footprints_on", "set_lighting",
+           "untexture_surfaces", "colour_stand", "add_distractor", "material_rgb"]
 
 N_SCENES = 20
 N_TABLE_SCENES = 12
@@ -282,3 +283,88 @@ def make_scene(seed: int, index: int) -> dict:
 def make_scenes(seed: int) -> list[dict]:
     """All 20 scenes of ``seed``."""
     return [make_scene(seed, i) for i in range(N_SCENES)]
+
+
+# -- per-task variety (tasks.bench.tasks_gen.draw_variant): each edits a scene dict in place -------------------
+
+LIGHTINGS = ("default", "warm", "dim", "hard_shadows")
+"""Lighting set-ups: today's sun and headlight; a warm spot key light over the furniture (the sun a warm
+fill); a dim room; a strong low sun with little ambient light (hard, dark shadows)."""
+
+
+def set_lighting(rng, sc: dict, kind: str) -> None:
+    """Replace the scene's lights by set-up ``kind`` (``LIGHTINGS``; world z up, metres; colours 0-1)."""
+    if kind not in LIGHTINGS:
+        raise ValueError(f"unknown lighting {kind!r} (choices: {', '.join(LIGHTINGS)})")
+    L = sc["light"]
+    grey = lambda v: [float(v)] * 3  # noqa: E731
+    if kind == "warm":
+        tint = np.array([1.0, 0.8, 0.55])
+        tgt = np.asarray(sc["camera"]["target"], float)
+        pos = tgt + [float(rng.choice([-1, 1]) * rng.uniform(0.6, 1.3)), -float(rng.uniform(0.4, 1.0)),
+                     float(rng.uniform(1.5, 2.1))]
+        L.update(rgb=(tint * L["diffuse"] * 0.45).tolist(), headlight={
+            "ambient": (tint * 0.3).tolist(), "diffuse": (tint * 0.2).tolist(), "specular": grey(0.05)},
+            spot={"pos": pos.tolist(), "dir": (tgt - pos).tolist(), "rgb": (tint * rng.uniform(0.8, 1.0)).tolist(),
+                  "cutoff_deg": float(rng.uniform(40, 55)), "exponent": 4.0})
+    elif kind == "dim":
+        L.update(diffuse=float(rng.uniform(0.15, 0.25)), specular=0.05, headlight={
+            "ambient": grey(rng.uniform(0.1, 0.14)), "diffuse": grey(0.06), "specular": grey(0.02)})
+    elif kind == "hard_shadows":
+        a = float(rng.uniform(-np.pi / 3, np.pi / 3)) + np.pi / 2  # from the front half, 35-50 deg elevation
+        el = float(rng.uniform(np.radians(35), np.radians(50)))
+        L.update(dir=[float(np.cos(a) * np.cos(el)), float(np.sin(a) * np.cos(el)), -float(np.sin(el))],
+                 diffuse=float(rng.uniform(0.9, 1.0)), specular=0.4,
+                 headlight={"ambient": grey(0.08), "diffuse": grey(0.08), "specular": grey(0.02)})
+
+
+def material_rgb(m: dict) -> list[float]:
+    """Mean colour (0-1) of a scene or object material: its texture's two colours averaged, or its ``rgba``."""
+    t = m.get("texture")
+    return [float(v) for v in (m["rgba"][:3] if t is None else (np.add(t["rgb1"], t["rgb2"]) / 2))]
+
+
+def untexture_surfaces(sc: dict, names=("table_top", "shelf_wood")) -> None:
+    """Make the furniture's surfaces plain: materials ``names`` lose their texture, keeping its mean colour."""
+    for m in sc["materials"]:
+        if m["name"] in names:
+            m["rgba"] = material_rgb(m) + [1.0]
+            m["texture"] = None
+
+
+def colour_stand(rng, sc: dict, rgb) -> None:
+    """Give the object-view stand's top a faint texture within about +-0.1 of colour ``rgb`` (0-1), with a
+    quarter of the usual coloured dots."""
+    c = np.clip(np.asarray(rgb, float) + rng.uniform(-0.05, 0.05, 3), 0.02, 0.98)
+    for m in sc["materials"]:
+        if m["name"] == "stand_top":
+            m["texture"].update(rgb1=np.clip(c * 1.08, 0, 1).tolist(), rgb2=np.clip(c * 0.92, 0, 1).tolist(),
+                                random=m["texture"]["random"] / 4)
+
+
+def add_distractor(rng, sc: dict, support: str, rgb, near, kinds=("box", "jar", "can"), tries: int = 80,
+                   max_h: float = 1.0, reject=None):
+    """A ``distractor`` item (kind out of ``kinds``) of colour ``rgb`` (0-1) on ``support``, clear of its
+    bodies by 3 cm; ``near`` = (x, y, r_clear, r_max), world metres: its footprint edge lies between
+    ``r_clear`` and ``r_max`` from (x, y). ``max_h``: its height limit; ``reject(body) -> bool`` (called
+    with the body already in the scene) refuses a spot. Returns the body dict (appended to ``sc["bodies"]``)
+    or None. Draws come from ``rng``."""
+    col = tuple(float(v) for v in np.clip(np.asarray(rgb, float) * rng.uniform(0.93, 1.05), 0, 1))
+    x0, x1, y0, y1 = sc["supports"][support]["rect"]
+    others = footprints_on(sc, support)
+    for _ in range(tries):
+        b = _ref_object(rng, sc, "distractor", col, str(rng.choice(list(kinds))), support, (0.0, 0.0),
+                        "the distractor")
+        sc["bodies"].remove(b)
+        r = b["footprint"][2]
+        a, e = rng.uniform(0, 2 * np.pi), rng.uniform(near[2], near[3])
+        x, y = near[0] + (r + e) * np.cos(a), near[1] + (r + e) * np.sin(a)
+        if (b["height"] > max_h or not (x0 + r + 0.01 < x < x1 - r - 0.01 and y0 + r + 0.01 < y < y1 - r - 0.01)
+                or any(np.hypot(x - f[0], y - f[1]) < r + f[2] + 0.03 for f in others)):
+            continue
+        b["pos"][:2], b["footprint"][:2] = [float(x), float(y)], [float(x), float(y)]
+        sc["bodies"].append(b)
+        if reject is None or not reject(b):
+            return b
+        sc["bodies"].remove(b)
+    return None

@@ -85,6 +85,9 @@ def procedural_texture_png(seed: int, rgb1, rgb2, size: int = 256, speckle: floa
 
 def _material_xml(m: dict, assets: dict) -> str:
     t = m["texture"]
+    if t is None:  # plain single colour, no texture (``rgba``)
+        return (f'<material name="{m["name"]}" rgba="{_f(m["rgba"])}" specular="{m.get("specular", 0.2):.3g}" '
+                f'shininess="0.3"/>')
     if t.get("builtin") == "procedural":
         fname = f'proc_{m["name"]}.png'
         assets[fname] = procedural_texture_png(t["seed"], t["rgb1"], t["rgb2"], t["width"], t["random"])
@@ -100,6 +103,24 @@ def _material_xml(m: dict, assets: dict) -> str:
     mat = (f'<material name="{m["name"]}" texture="tex_{m["name"]}" texrepeat="{_f(rep)}" texuniform="{uni}" '
            f'specular="{m.get("specular", 0.2):.3g}" shininess="0.3"/>')
     return tex + mat
+
+
+def _lights_xml(light: dict, d: np.ndarray) -> list[str]:
+    """The sun (directional, world unit direction ``d``) and an optional spot key light (scene ``light``:
+    ``diffuse`` grey level or ``rgb``, ``specular``; ``spot``: world ``pos``, ``dir``, ``rgb``, ``cutoff_deg``,
+    ``exponent``). Without the optional keys the sun is today's default light."""
+    dl = light["diffuse"]
+    rgb = light.get("rgb", [dl] * 3)
+    sp = light.get("specular", 0.2)
+    out = [f'<light name="sun" directional="true" castshadow="true" pos="{_f(-3 * d + np.array([0, 0, 0.5]))}" '
+           f'dir="{_f(d)}" diffuse="{" ".join(f"{v:.3g}" for v in rgb)}" specular="{sp:.3g} {sp:.3g} {sp:.3g}"/>']
+    if light.get("spot"):
+        s = light["spot"]
+        ds = np.asarray(s["dir"], float) / np.linalg.norm(s["dir"])
+        out.append(f'<light name="key" directional="false" castshadow="true" pos="{_f(s["pos"])}" dir="{_f(ds)}" '
+                   f'diffuse="{_f(s["rgb"])}" specular="0.3 0.3 0.3" cutoff="{s["cutoff_deg"]:.3g}" '
+                   f'exponent="{s["exponent"]:.3g}"/>')
+    return out
 
 
 def _mjcam_quat(T_world_cam: np.ndarray) -> np.ndarray:
@@ -138,6 +159,7 @@ def world_xml(spec: dict, object_pose: np.ndarray | None = None, *, object_scale
     light = sc["light"]
     d = np.asarray(light["dir"], float)
     d /= np.linalg.norm(d)
+    hl = light.get("headlight", {"ambient": [0.35] * 3, "diffuse": [0.25] * 3, "specular": [0.05] * 3})
     out = [f'<mujoco model={quoteattr(sc["name"])}>',
            '<compiler angle="radian" autolimits="true"/>',
            '<option timestep="0.002" cone="elliptic" impratio="10"/>',
@@ -145,11 +167,10 @@ def world_xml(spec: dict, object_pose: np.ndarray | None = None, *, object_scale
            '<statistic extent="4" center="0 0 1"/>',
            f'<visual><global offwidth="{offscreen[0]}" offheight="{offscreen[1]}" fovy="50"/>'
            '<quality shadowsize="2048" offsamples="4"/><map znear="0.005" zfar="5"/>'
-           '<headlight ambient="0.35 0.35 0.35" diffuse="0.25 0.25 0.25" specular="0.05 0.05 0.05"/></visual>',
+           f'<headlight ambient="{_f(hl["ambient"])}" diffuse="{_f(hl["diffuse"])}" specular="{_f(hl["specular"])}"/>'
+           '</visual>',
            '<asset>'] + [_material_xml(m, assets) for m in mats] + ['</asset>', '<worldbody>']
-    dl = light["diffuse"]
-    out.append(f'<light name="sun" directional="true" castshadow="true" pos="{_f(-3 * d + np.array([0, 0, 0.5]))}" '
-               f'dir="{_f(d)}" diffuse="{dl:.3g} {dl:.3g} {dl:.3g}" specular="0.2 0.2 0.2"/>')
+    out += _lights_xml(light, d)
     for p in sc["planes"]:
         z = np.asarray(p["zaxis"], float)
         x = np.cross([0, 0, 1.0], z) if abs(z[2]) < 0.9 else np.array([1.0, 0, 0])
