@@ -154,7 +154,7 @@ class AlignedDepth:
 class Clouds:
     """``lift_clouds``: the three point clouds of the paper, in the world frame."""
 
-    SCHEMA = "5"
+    SCHEMA = "6"
 
     P_obj: np.ndarray
     """(N, 3) float64 world metres: the real object as seen in the object view (before grasp)."""
@@ -180,6 +180,9 @@ class Clouds:
     """(M,) bool per point of ``P_obj_gen``: next to a nearer part of the goal image outside the mask
     (``lift_clouds.next_to_occluder``), where the monocular depth is pulled towards that part. None: not
     tested."""
+    n_obj_base: int = 0
+    """How many of ``P_obj``'s last points are its base completion (tasks/object_base.py: the lower part the
+    sensor left without depth, from the mask down to the stand), not measured; 0: none."""
 
     def __post_init__(self):
         if self.gen_occluded is not None and np.shape(self.gen_occluded) != (len(self.P_obj_gen),):

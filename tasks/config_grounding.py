@@ -114,6 +114,10 @@ class LiftCloudsConfig(Section):
     """Normals of P_world from neighbours within this times the world voxel size."""
     min_points: int = Field(20, ge=1)
     """An object cloud with fewer points after filtering: SegmentationFailed."""
+    base_min_gap_m: float = Field(0.015, ge=0)
+    """When the object cloud's lowest points (2nd percentile) hover more than this above the stand the
+    object view shows under its mask, the unseen lower part is completed down to the stand
+    (tasks/object_base.py; a real sensor loses the depth of dark, shiny and textureless parts). 0: off."""
 
 
 class FootprintConfig(Section):

@@ -2,7 +2,7 @@
 
 - ``P_obj``: object-view depth inside the (eroded) object mask, its holes there filled from the object's own
   depth (``fill_mask_edge``: the sensor drops the band along the object's outline), lifted with
-  ``object_view.T_world_cam``;
+  ``object_view.T_world_cam``, then its unseen lower part down to the stand (tasks/object_base.py);
 - ``P_obj_gen``: aligned goal depth inside the (eroded) goal mask, lifted with ``scene_view.T_world_cam``
   (the goal image is registered onto the scene camera's grid); the mask first loses the thick parts at
   its outline where the goal depth is not in front of the scene depth (``drop_unchanged``: a recoloured
@@ -30,6 +30,7 @@ from artifacts.grounding import AlignedDepth, Clouds, Masks
 from artifacts.inputs import TaskInputs
 from tasks.config_grounding import LiftCloudsConfig
 from tasks.errors import SegmentationFailed
+from tasks.object_base import base_completion
 from tasks.segment_goal import drop_outline_parts
 
 __all__ = ["lift_clouds", "goal_clouds", "drop_unchanged", "grow_in_front", "fill_depth_holes", "lift_masked",
@@ -278,7 +279,11 @@ def lift_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: Lift
     if len(P_obj) < cfg.min_points:
         raise SegmentationFailed(f"the object mask holds {len(P_obj)} clean depth points in the object view "
                                  f"(need {cfg.min_points})")
+    base = np.zeros((0, 3))
+    if cfg.base_min_gap_m > 0:
+        base = base_completion(P_obj, masks.obj_mask, ov.depth, task.K, ov.T_world_cam, cfg.obj_voxel_m,
+                               cfg.base_min_gap_m)
     goal = goal_clouds(aligned, masks, task, cfg)
     P_world, N_world = clean_world_cloud(lift_masked(sv.depth, task.K, sv.T_world_cam), sv.T_world_cam[:3, 3], cfg)
-    return Clouds(P_obj=P_obj, P_world=P_world, N_world=N_world, voxel_m=cfg.obj_voxel_m,
-                  world_voxel_m=cfg.world_voxel_m, **goal)
+    return Clouds(P_obj=np.concatenate([P_obj, base]), P_world=P_world, N_world=N_world, voxel_m=cfg.obj_voxel_m,
+                  world_voxel_m=cfg.world_voxel_m, n_obj_base=len(base), **goal)

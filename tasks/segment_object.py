@@ -2,7 +2,8 @@
 
 A user mask is taken as is; otherwise the object is what stands above a near-horizontal support plane
 (z-up RANSAC on the world-lifted depth, refitted on its inliers), the object-sized connected component
-nearest the image centre with the thin flat parts touching it, refined by colour with ``cv2.grabCut``.
+nearest the image centre for its size with the thin flat parts touching it, refined by colour with
+``cv2.grabCut`` (which may also take the pixels without depth next to it: a real sensor's holes).
 """
 
 from __future__ import annotations
@@ -80,7 +81,9 @@ def horizontal_planes(P_world: np.ndarray, cfg: SegmentConfig,
 
 
 def _nearest_centre_component(mask: np.ndarray, min_area: int) -> np.ndarray | None:
-    """The connected component of ``mask`` (H, W) whose centroid is nearest the image centre, or None."""
+    """The connected component of ``mask`` (H, W) nearest the image centre for its size (its centroid's
+    distance over the square root of its area, both in pixels), or None. A real sensor's holes can cut a
+    small piece off the object, and that piece may lie nearer the centre than the object's bulk."""
     import cv2
 
     n, labels, stats, cents = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
@@ -89,19 +92,37 @@ def _nearest_centre_component(mask: np.ndarray, min_area: int) -> np.ndarray | N
     for i in range(1, n):
         if stats[i, cv2.CC_STAT_AREA] < min_area:
             continue
-        d = float(np.hypot(cents[i, 0] - w / 2, cents[i, 1] - h / 2))
+        d = float(np.hypot(cents[i, 0] - w / 2, cents[i, 1] - h / 2)) / np.sqrt(stats[i, cv2.CC_STAT_AREA])
         if d < best_d:
             best, best_d = i, d
     return None if best is None else labels == best
 
 
-def _grabcut(rgb: np.ndarray, seed: np.ndarray, iterations: int) -> np.ndarray:
-    """Refine the bool mask ``seed`` (H, W) by colour: eroded seed sure foreground, far pixels sure background."""
+def _missing_around(comp: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(H, W) bool: the pixels without depth connected to ``comp`` (H, W) bool, within a box around it as
+    large again as the object on each side. There the sensor measured nothing (a dark, shiny or thin part,
+    a stereo shadow), so depth cannot say whether the object is there; elsewhere it measured the support or
+    the background, or the object itself."""
+    import cv2
+
+    ys, xs = np.nonzero(comp)
+    pad = max(ys.max() - ys.min() + 1, xs.max() - xs.min() + 1, 20)
+    box = np.zeros(comp.shape, bool)
+    box[max(ys.min() - pad, 0):ys.max() + pad + 1, max(xs.min() - pad, 0):xs.max() + pad + 1] = True
+    _, labels = cv2.connectedComponents(((~valid & box) | comp).astype(np.uint8), connectivity=8)
+    return np.isin(labels, np.unique(labels[comp])) & ~comp
+
+
+def _grabcut(rgb: np.ndarray, seed: np.ndarray, iterations: int, unknown: np.ndarray | None = None) -> np.ndarray:
+    """Refine the bool mask ``seed`` (H, W) by colour: eroded seed sure foreground, far pixels sure background,
+    ``unknown`` pixels (H, W) bool left to the colour model wherever they are."""
     import cv2
 
     k = np.ones((5, 5), np.uint8)
     sure_fg = cv2.erode(seed.astype(np.uint8), k) > 0
     maybe = cv2.dilate(seed.astype(np.uint8), k, iterations=3) > 0
+    if unknown is not None:
+        maybe |= unknown
     gc = np.full(seed.shape, cv2.GC_BGD, np.uint8)
     gc[maybe] = cv2.GC_PR_BGD
     gc[seed] = cv2.GC_PR_FGD
@@ -126,9 +147,11 @@ def _height_threshold(height: np.ndarray, z_cam: np.ndarray, cfg: SegmentConfig)
     return np.maximum(cfg.above_plane_m, 3.0 * a * z_cam ** 2)
 
 
-def _object_above(plane, P_world, P_cam_z, uv, shape, cfg: SegmentConfig) -> np.ndarray | None:
+def _object_above(plane, P_world, P_cam_z, uv, shape, cfg: SegmentConfig,
+                  missing: np.ndarray | None = None) -> np.ndarray | None:
     """Mask (H, W) of the object standing on ``plane`` (n, d): the component nearest the image centre of
-    what lies above it, or None when that is not object-sized (e.g. the stand seen above the floor)."""
+    what lies above it, or None when that is not object-sized (e.g. the stand seen above the floor).
+    ``missing`` (H, W) bool: the pixels without depth, which may bridge the holes in the object's."""
     import cv2
 
     n, d = plane
@@ -140,6 +163,11 @@ def _object_above(plane, P_world, P_cam_z, uv, shape, cfg: SegmentConfig) -> np.
     # alone would erase; then the opening removes isolated speckles of noise.
     cand = cv2.morphologyEx(cand.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
     cand = cv2.morphologyEx(cand, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
+    if missing is not None:
+        # A real sensor leaves holes in patches on dark, shiny and textureless parts of an object: bridge them
+        # where the sensor measured nothing, never across pixels it measured (the support beside the object).
+        bridged = cv2.morphologyEx(cand.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((9, 9), np.uint8)) > 0
+        cand |= bridged & missing
     comp = _nearest_centre_component(cand, cfg.min_area_px)
     if comp is None:
         return None
@@ -214,7 +242,8 @@ def segment_object_view(task: TaskInputs, cfg: SegmentConfig) -> tuple[np.ndarra
     planes = horizontal_planes(P_world, cfg, rng)
     if not planes:
         raise SegmentationFailed("no near-horizontal support plane found in the object view depth")
-    comps = [(c, p) for c, p in ((_object_above(p, P_world, P_cam[:, 2], uv, view.depth.shape, cfg), p)
+    missing = view.depth <= 0
+    comps = [(c, p) for c, p in ((_object_above(p, P_world, P_cam[:, 2], uv, view.depth.shape, cfg, missing), p)
                                  for p in planes) if c is not None]
     if not comps:
         raise SegmentationFailed(f"nothing object-sized stands more than {cfg.above_plane_m * 100:.1f} cm above "
@@ -223,10 +252,14 @@ def segment_object_view(task: TaskInputs, cfg: SegmentConfig) -> tuple[np.ndarra
     comp = _with_thin_parts(comp, plane, P_world, uv, cfg)
     if cfg.grabcut_iterations == 0:
         return comp, 0.8, "depth-plane"
-    refined = _grabcut(view.rgb, comp, cfg.grabcut_iterations)
-    # Colour may leak into similar-coloured background: keep the refinement near the depth evidence.
-    refined &= cv2.dilate(comp.astype(np.uint8), np.ones((11, 11), np.uint8)) > 0
-    iou = float((refined & comp).sum() / max((refined | comp).sum(), 1))
+    valid = ~missing
+    unknown = _missing_around(comp, valid)
+    refined = _grabcut(view.rgb, comp, cfg.grabcut_iterations, unknown)
+    # Colour may leak into similar-coloured background: keep the refinement near the depth evidence, or where
+    # the sensor measured nothing next to it (a real sensor loses the dark, shiny and thin parts of objects).
+    refined &= (cv2.dilate(comp.astype(np.uint8), np.ones((11, 11), np.uint8)) > 0) | unknown
+    # Agreement where depth has evidence only: growing into pixels without depth contradicts nothing.
+    iou = float((refined & comp & valid).sum() / max(((refined | comp) & valid).sum(), 1))
     if iou < 0.5:  # grabCut went astray; the depth mask is the safer answer
         return comp, 0.5 * iou + 0.3, "depth-plane"
     return refined, iou, "depth-plane+grabcut"

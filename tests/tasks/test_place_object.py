@@ -1,5 +1,7 @@
 """place_object: the gripper transform round trip, resting on the plane, centred over the footprint."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -105,6 +107,9 @@ def test_toy_task_end_to_end_through_place_object(tmp_path, prefect_harness, ref
     assert np.linalg.norm(c - gt[:3, 3]) < 0.02
     assert np.linalg.norm(pl.visible_shift) > 0 and pl.silhouette_applied == (refine == "visible+silhouette")
     assert (run / "place_object").is_dir() and any((run / "footprint").glob("*.png"))
+    # The self-checks passed, and result.json says how well (DESIGN: the reasons of a refusal are its error).
+    result = json.loads((run / "result.json").read_text())
+    assert 0 < result["placement_confidence"] <= 1 and result["self_checks"]["outline_iou"] > 0.3, result
 
 
 def test_silhouette_shift_weighted_along_and_across_the_line_of_sight():

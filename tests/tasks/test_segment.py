@@ -454,3 +454,43 @@ def test_a_recoloured_neighbour_larger_than_the_object_is_not_taken_for_it():
     # Without the kept-texture evidence the larger recoloured box wins: the case this guards against.
     m_off, _, _ = _ring_beside_a_recoloured_box(np.random.default_rng(0), 1.0)
     assert m_off[box].mean() > 0.8 and not (m_off & placed).any()
+
+
+def _object_view_task(depth, obj, rng, T_world_cam):
+    scene, goal, _, _, reg = _scenes(rng)
+    task = tiny_task(scene_rgb=scene, obj_rgb=obj, obj_depth=depth, K=np.array([[100.0, 0, W / 2], [0, 100.0, H / 2],
+                                                                                 [0, 0, 1]]),
+                     scene_depth=np.ones((H, W), np.float32))
+    return reg, type(task)(**{**task.__dict__, "object_view": type(task.object_view)(rgb=obj, depth=depth,
+                                                                                      T_world_cam=T_world_cam)})
+
+
+def test_the_part_of_the_object_a_real_sensor_left_without_depth_is_taken_by_colour():
+    """A box on a stand seen from above; the sensor measured nothing on its lower half (a dark face): the
+    depth finds the upper half, grabCut may grow over the pixels without depth, never over measured support."""
+    rng = np.random.default_rng(0)
+    depth = np.full((H, W), 1.0, np.float32)
+    box = np.zeros((H, W), bool)
+    box[45:75, 65:95] = True
+    depth[box] = 0.9
+    depth[60:75, 65:95] = 0.0  # the lower half: no depth
+    obj = _background(rng)
+    obj[box] = RED
+    reg, task = _object_view_task(depth, obj, rng, make_T(np.diag([1.0, -1.0, -1.0]), [0, 0, 1.0]))
+    m = segment(reg, task, SegmentConfig())
+    assert _iou(m.obj_mask, box) > 0.85, _iou(m.obj_mask, box)
+    assert not m.obj_mask[78:, :].any()  # the measured support under the box stays out
+    depth_only = segment(reg, task, SegmentConfig(grabcut_iterations=0))
+    assert _iou(depth_only.obj_mask, box) < 0.7  # without the colour growth only the measured half
+
+
+def test_a_piece_cut_off_by_a_hole_nearer_the_centre_does_not_win_over_the_object():
+    """A hole across the object leaves a small piece nearer the image centre than the object's bulk: the
+    component nearest the centre for its size is the bulk."""
+    from tasks.segment_object import _nearest_centre_component
+
+    mask = np.zeros((H, W), bool)
+    mask[10:58, 40:100] = True  # the bulk, centred 31 px above the image centre
+    mask[62:68, 76:84] = True  # a piece 5 px below the centre
+    comp = _nearest_centre_component(mask, 20)
+    assert comp[20, 60] and not comp[64, 80]
