@@ -16,12 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["table_rows", "main"]
+__all__ = ["group_row", "rows_of", "table_rows", "print_table", "main"]
 
 GROSS_CM = 10.0
 
 
-def _row(name: str, results: list[dict]) -> dict:
+def group_row(name: str, results: list[dict]) -> dict:
+    """The table's row (a dict) over ``results`` (result.json-like dicts), named ``name``."""
     good = [r for r in results if r.get("foresight_outcome") == "success"]
     placed = [r for r in good if r.get("cpe_cm") is not None]
     refused = Counter(r.get("failed_stage") or "?" for r in good if r.get("cpe_cm") is None)
@@ -43,7 +44,8 @@ def _row(name: str, results: list[dict]) -> dict:
 def rows_of(results: list[dict]) -> list[dict]:
     """Per-class rows, then ``all``, of result.json-like dicts."""
     classes = sorted({r.get("class") or "?" for r in results})
-    return [_row(c, [r for r in results if (r.get("class") or "?") == c]) for c in classes] + [_row("all", results)]
+    rows = [group_row(c, [r for r in results if (r.get("class") or "?") == c]) for c in classes]
+    return rows + [group_row("all", results)]
 
 
 def table_rows(runs_dir: Path) -> list[dict]:
@@ -53,11 +55,12 @@ def table_rows(runs_dir: Path) -> list[dict]:
 
 def print_table(title: str, rows: list[dict]) -> None:
     """The rows as the fixed-width table the module docstring describes."""
+    w = max([10] + [len(r["class"]) for r in rows])
     print(f"{title}:")
-    print(f"  {'class':<10} {'good':>4} {'placed':>6} {'refused':>11}  CPE mean / median / p95 / max (cm)  "
+    print(f"  {'class':<{w}} {'good':>4} {'placed':>6} {'refused':>11}  CPE mean / median / p95 / max (cm)  "
           f">{GROSS_CM:.0f} cm  in region  refusals by stage")
     for r in rows:
-        print(f"  {r['class']:<10} {r['good']:>4} {r['placed']:>6} {r['refused']:>4} ({r['refused_pct']:4.1f} %)  "
+        print(f"  {r['class']:<{w}} {r['good']:>4} {r['placed']:>6} {r['refused']:>4} ({r['refused_pct']:4.1f} %)  "
               f"{r['cpe_mean']:6.2f} / {r['cpe_median']:5.2f} / {r['cpe_p95']:5.2f} / {r['cpe_max']:6.2f}      "
               f"{r['gross']:>3}  {r['in_region']:>3}/{r['placed']:<3}  "
               + ", ".join(f"{k} {v}" for k, v in sorted(r["refused_by_stage"].items())))
