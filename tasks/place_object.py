@@ -52,6 +52,11 @@ line of sight is finally the Huber-robust mean of that answer and the silhouette
 apart (the aligned depth's scale error grows with the distance, 1-2 % of 1.2-2.4 m on the benchmark; the
 fit errs where the object's base is hidden or the mask is off), so their average is better than either
 where they agree, and a gross error of one moves the answer by at most that threshold.
+
+Last, the placement is judged against the goal mask (tasks/self_check.py: the outline's IoU, the mask's size
+over the object's, an object-sized part the outline leaves unexplained, the mask's base along the line of
+sight): past a limit ``self_check: refuse`` raises ``GroundingInconsistent`` with the figures; the checks,
+their ``confidence`` and where each position estimate would have put the object are stored in the Placement.
 """
 
 from __future__ import annotations
