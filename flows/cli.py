@@ -191,7 +191,7 @@ def cmd_sweep(args) -> int:
         raise UsageError("--workers must be at least 1")
     config = _pipeline_config(args.config)
     summary = sweep(args.dataset_dir, args.summary, args.runs, config, workers=args.workers, runner=args.runner,
-                    until=_until(args), retry_failed=args.retry_failed)
+                    until=_until(args), retry_failed=args.retry_failed, live=None)
     o = summary["overall"]
     print(f"{summary['n_tasks']} tasks, failures by stage: {o['failures'] or 'none'}; "
           f"wall {summary['timing_s']['wall']:.1f} s; summary: {args.summary}")

@@ -13,6 +13,8 @@ from prefect.task_runners import ProcessPoolTaskRunner, ThreadPoolTaskRunner
 
 from artifacts.store import atomic_write_json
 from flows.place import run_stages
+from flows.progress import SweepProgress
+from flows.stage_names import STAGE_ORDER
 
 __all__ = ["sweep", "summarise", "find_tasks", "CLASSES"]
 
@@ -114,9 +116,10 @@ def summarise(results: list[dict], wall_s: float) -> dict[str, Any]:
 
 def sweep(dataset_dir: Path, summary_path: Path, runs_root: Path, config: dict, workers: int = 2,
           runner: str = "thread", until: str | None = None, retry_failed: bool = False,
-          pipeline: str = "default") -> dict:
+          pipeline: str = "default", live: bool | None = False) -> dict:
     """Run every task under ``dataset_dir``; write and return the summary. ``retry_failed`` reuses the
-    result of each task whose last run succeeded and reruns the others."""
+    result of each task whose last run succeeded and reruns the others. Progress (flows/progress.py): a
+    live panel with ``live=True``, one line per finished task with ``False``, by the terminal with None."""
     tasks = find_tasks(dataset_dir)
     runs_root = Path(runs_root).resolve()
     run_dirs = [runs_root / t.name for t in tasks]
@@ -129,8 +132,14 @@ def sweep(dataset_dir: Path, summary_path: Path, runs_root: Path, config: dict, 
     todo = [i for i in range(len(tasks)) if i not in kept]
     t0 = time.perf_counter()
     flow_fn = sweep_flow.with_options(task_runner=_runner(runner, workers))
-    out = flow_fn([str(tasks[i]) for i in todo], [str(run_dirs[i]) for i in todo], config, until, pipeline) \
-        if todo else []
+    progress = SweepProgress([run_dirs[i] for i in todo], list(STAGE_ORDER), live=live).start() if todo else None
+    out = None
+    try:
+        out = flow_fn([str(tasks[i]) for i in todo], [str(run_dirs[i]) for i in todo], config, until, pipeline) \
+            if todo else []
+    finally:
+        if progress is not None:
+            progress.stop(out)
     wall = time.perf_counter() - t0
     results = [kept[i] if i in kept else out[todo.index(i)] for i in range(len(tasks))]
     summary = summarise(results, wall)

@@ -30,11 +30,17 @@ def test_sweep_survives_a_bad_task_and_writes_summary(tmp_path, prefect_harness,
     # The summary's timing section has the contract's shape (DESIGN.md section 6); its values are not judged.
     assert {"p50", "p95"} <= set(s["timing_s"]["register_goal"]) and isinstance(s["timing_s"]["wall"], float)
     assert json.loads((tmp_path / "runs" / "t2" / "result.json").read_text())["exit_code"] == 0
+    # Not a terminal: one line per finished task, as it ends (flows/progress.py).
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("[")]
+    assert len(lines) == 3 and {ln.split()[1] for ln in lines} == {"t0", "t1", "t2"}, lines
+    assert any("t1 failed at load_task" in ln for ln in lines) and lines[-1].startswith("[3/3]")
     # --retry-failed reruns only the failed task.
     spec.write_text(spec.read_text().replace("instruction: ''", "instruction: place the red box on the table"))
     assert main(["sweep", str(ds), "--summary", str(out), "--runs", str(tmp_path / "runs"), "--retry-failed",
                  "--until", "register_goal"]) == 0
     assert json.loads(out.read_text())["overall"]["failures"] == {}
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("[")]
+    assert len(lines) == 1 and lines[0].startswith("[1/1] t1 ok"), lines
 
 
 def test_summary_counts_failures_apart_from_cpe():
