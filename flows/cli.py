@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
@@ -100,10 +101,29 @@ def _check_stage(name: str | None) -> None:
         raise UsageError(f"stage '{name}' is not implemented yet (implemented: {', '.join(DEFAULT.names())})")
 
 
-def _print_result(result: dict, run_dir: Path) -> int:
+def _stage_line(name: str, st: dict) -> str:
+    return f"  {name:<15} {st['status']:<10} {st['seconds']:.2f} s"
+
+
+@contextlib.contextmanager
+def _stages_as_they_go():
+    """Print each stage's line when it ends (flows.place.STAGE_LISTENERS), not all at the end."""
+    from flows.place import STAGE_LISTENERS
+
+    def show(name: str, st: dict) -> None:
+        print(_stage_line(name, st), flush=True)
+
+    STAGE_LISTENERS.append(show)
+    try:
+        yield
+    finally:
+        STAGE_LISTENERS.remove(show)
+
+
+def _print_result(result: dict, run_dir: Path, stages_shown: bool = False) -> int:
     for name, st in result["stages"].items():
-        if st["status"] != "not_run":
-            print(f"  {name:<15} {st['status']:<10} {st['seconds']:.2f} s")
+        if st["status"] != "not_run" and not stages_shown:
+            print(_stage_line(name, st))
     if result.get("failed_stage"):
         print(f"error: {result['failed_stage']}: {result['error']}", file=sys.stderr)
     else:
@@ -119,8 +139,9 @@ def cmd_run(args) -> int:
         raise UsageError(f"{args.task_dir}: not a task folder (no task.yaml)")
     config = _pipeline_config(args.config)
     run_dir = (args.runs / args.task_dir.resolve().name).resolve()
-    result = place_flow(str(args.task_dir), str(run_dir), config, until=_until(args))
-    return _print_result(result, run_dir)
+    with _stages_as_they_go():
+        result = place_flow(str(args.task_dir), str(run_dir), config, until=_until(args))
+    return _print_result(result, run_dir, stages_shown=True)
 
 
 def _until(args) -> str | None:
@@ -145,8 +166,10 @@ def cmd_rerun(args) -> int:
     prev, config = _load_run(args.run_dir)
     ran = [n for n, st in prev["stages"].items() if st["status"] != "not_run"]
     until = ran[-1] if ran and args.stage in ran else args.stage
-    result = place_flow(prev["task_dir"], str(args.run_dir.resolve()), config, until=until, refresh_from=args.stage)
-    return _print_result(result, args.run_dir)
+    with _stages_as_they_go():
+        result = place_flow(prev["task_dir"], str(args.run_dir.resolve()), config, until=until,
+                            refresh_from=args.stage)
+    return _print_result(result, args.run_dir, stages_shown=True)
 
 
 def cmd_execute(args) -> int:

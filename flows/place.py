@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +27,16 @@ def _error_text(exc: BaseException | Any) -> str:
     if isinstance(exc, BaseException):
         return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
     return str(exc)
+
+
+STAGE_LISTENERS: list[Callable[[str, dict], None]] = []
+"""Called in this process after each stage with its name and its result.json status entry: ``aeroplace run``
+prints the stages as they go. A sweep's tasks may run in other processes; flows/progress.py reads folders."""
+
+
+def _tell(name: str, status: dict) -> None:
+    for listener in list(STAGE_LISTENERS):
+        listener(name, status)
 
 
 def run_stages(task_dir: str | Path, run_dir: str | Path, config: dict, until: str | None = None,
@@ -62,9 +73,11 @@ def run_stages(task_dir: str | Path, run_dir: str | Path, config: dict, until: s
             refs[st.name] = ref.to_json()
             status[st.name] = {"status": "cached" if state.name == "Cached" else "completed",
                                "seconds": round(time.perf_counter() - t0, 4)}
+            _tell(st.name, status[st.name])
             continue
         exc = state.result(raise_on_failure=False)
         status[st.name] = {"status": "failed", "seconds": round(time.perf_counter() - t0, 4)}
+        _tell(st.name, status[st.name])
         failed_stage, error = st.name, _error_text(exc)
         bad_input = isinstance(exc, BAD_INPUT_ERRORS)
         break

@@ -52,6 +52,23 @@ def test_second_run_is_all_cache_hits(task_copy, tmp_path, prefect_harness, caps
     assert _stages(run_dir) == {"load_task": "completed", "foresight": "completed", "register_goal": "completed"}
 
 
+def test_run_prints_each_stage_once_as_it_ends(task_copy, tmp_path, prefect_harness, capsys):
+    from flows.place import STAGE_LISTENERS
+
+    seen = []
+    STAGE_LISTENERS.append(lambda name, st: seen.append((name, st["status"], capsys.readouterr().out)))
+    try:
+        assert main(["run", str(task_copy), "--runs", str(tmp_path / "runs"), *UNTIL]) == 0
+    finally:
+        STAGE_LISTENERS.pop()
+    # Ours runs before the CLI's (added later), so at each stage's end the previous stage's line is out
+    # already: the lines come as the stages go, and the end prints no second copy.
+    assert [n for n, _, _ in seen] == ["load_task", "foresight", "register_goal"]
+    assert seen[0][2] == "" and all(f"  {seen[i - 1][0]:<15} completed" in seen[i][2] for i in (1, 2)), seen
+    rest = capsys.readouterr().out
+    assert "  register_goal   completed" in rest and "load_task" not in rest and "foresight" not in rest
+
+
 def test_cache_hit_into_another_runs_folder_and_deleted_artifact(task_copy, tmp_path, prefect_harness):
     cfg = _config()
     a, b = tmp_path / "a" / "t", tmp_path / "b" / "t"
