@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from artifacts.geometry import points_from_depth, transform_points
+from tasks.self_check import ray_on_plane
 
 __all__ = ["stand_height", "base_completion"]
 
@@ -52,12 +53,9 @@ def base_completion(P_obj: np.ndarray, mask: np.ndarray, depth: np.ndarray, K: n
     H, W = mask.shape
     cols = np.flatnonzero(mask.any(axis=0))
     bottom = H - 1 - np.argmax(mask[::-1, cols], axis=0)
-    R, o = T_world_cam[:3, :3], T_world_cam[:3, 3]
-    rays = (R @ np.linalg.solve(K, np.stack([cols + 0.5, bottom + 0.5, np.ones(len(cols))]))).T
-    ok = rays[:, 2] < -1e-9  # rays going down meet the stand
-    t = (z_stand - o[2]) / np.where(ok, rays[:, 2], -1.0)
-    base = o + t[:, None] * rays
-    base = base[ok & (t > 0)]
+    hits = [ray_on_plane((float(u), float(b)), np.array([0.0, 0.0, 1.0]), z_stand, K, T_world_cam)
+            for u, b in zip(cols, bottom)]
+    base = np.array([p for p in hits if p is not None]).reshape(-1, 3)
     # Only base points under the seen object: a column whose lowest mask pixel is on the object's top edge (its
     # far side, past the seen faces) casts a ray that meets the stand beyond the object.
     import cv2

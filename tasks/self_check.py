@@ -28,7 +28,7 @@ import numpy as np
 
 from artifacts.geometry import inv_T, pixels_from_points, transform_points
 
-__all__ = ["projected_outline", "lowest_point", "base_offset", "placement_checks", "judge"]
+__all__ = ["projected_outline", "lowest_point", "ray_on_plane", "base_offset", "placement_checks", "judge"]
 
 
 def projected_outline(P_world: np.ndarray, shape: tuple[int, int], K: np.ndarray, T_world_cam: np.ndarray,
@@ -60,9 +60,10 @@ def lowest_point(region: np.ndarray) -> tuple[float, float] | None:
     return float(np.median(xs[ys == v])), float(v)
 
 
-def _on_plane(uv: tuple[float, float], n: np.ndarray, h: float, K: np.ndarray, T_world_cam: np.ndarray
-              ) -> np.ndarray | None:
-    """(3,) world point where the camera ray through pixel ``uv`` meets the plane ``n . p = h``."""
+def ray_on_plane(uv: tuple[float, float], n: np.ndarray, h: float, K: np.ndarray, T_world_cam: np.ndarray
+                 ) -> np.ndarray | None:
+    """(3,) world point where the camera ray through pixel ``uv`` (its centre) meets the plane ``n . p = h``
+    in front of the camera; None when it does not."""
     d = T_world_cam[:3, :3] @ np.linalg.solve(K, np.array([uv[0] + 0.5, uv[1] + 0.5, 1.0]))
     o = T_world_cam[:3, 3]
     denom = float(n @ d)
@@ -99,7 +100,7 @@ def base_offset(mask: np.ndarray, outline: np.ndarray, n: np.ndarray, h: float, 
     X = (T_world_cam[:3, :3] @ (rays * z[ok])).T + T_world_cam[:3, 3]
     if np.mean(np.abs(X @ n - h) < plane_tol_m) * ok.mean() < min_seen:
         return float("nan")
-    a, b = _on_plane(lo_m, n, h, K, T_world_cam), _on_plane(lo_p, n, h, K, T_world_cam)
+    a, b = ray_on_plane(lo_m, n, h, K, T_world_cam), ray_on_plane(lo_p, n, h, K, T_world_cam)
     if a is None or b is None:
         return float("nan")
     r = a - T_world_cam[:3, 3]
