@@ -3,6 +3,8 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# The tests also run the model, API and Dask backends (tiny random models, loopback servers): their extras.
+TEST_STAMP := $(VENV)/.installed-test
 # The ground station of tests/vehicle/test_mavproxy.py lives in a venv of its own: MAVProxy's full
 # requirements pull opencv-python, which breaks our opencv-python-headless. It is installed without its
 # dependencies, plus only what its text console loads (numpy: its modules; Pillow: the adsb module).
@@ -35,6 +37,10 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e ".[dev]"
 	touch $(STAMP)
 
+$(TEST_STAMP): $(STAMP)
+	$(BIN)/pip install -q -e ".[dev,apis,models,dask]"
+	touch $(TEST_STAMP)
+
 gcs: $(GCS_STAMP)
 
 $(GCS_STAMP): Makefile
@@ -45,7 +51,7 @@ $(GCS_STAMP): Makefile
 demo: install
 	$(BIN)/aeroplace demo
 
-test: install gcs
+test: install gcs $(TEST_STAMP)
 	d=$$(mktemp -d); PREFECT_HOME=$$d $(BIN)/python -m pytest -q; s=$$?; rm -rf $$d; exit $$s
 
 lint: install

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from artifacts.previews import depth_preview, mask_overlay
+from artifacts import previews as pv
 from artifacts.store import register_artifact
 
 __all__ = ["GoalImage", "GoalRegistration", "Masks", "EstimatedDepth", "AlignedDepth", "Clouds",
@@ -18,7 +18,7 @@ __all__ = ["GoalImage", "GoalRegistration", "Masks", "EstimatedDepth", "AlignedD
 class GoalImage:
     """``foresight``: the imagined finished scene."""
 
-    SCHEMA = "1"
+    SCHEMA = "2"  # 2: model_id, request_id, seed, latency_s
 
     rgb: np.ndarray
     """(Hg, Wg, 3) uint8 RGB in the editor's own pixel grid (size and aspect may differ from the scene)."""
@@ -32,6 +32,14 @@ class GoalImage:
     """Whether the QA check accepted the image."""
     qa_reason: str
     """Why QA accepted or rejected it."""
+    model_id: str = ""
+    """Model that made it (a model backend's id; empty for file and sim)."""
+    request_id: str = ""
+    """The API's id of the request that returned it (else one we made up and sent); empty without a request."""
+    seed: int | None = None
+    """Seed it was generated with (diffusers, gemini), or None."""
+    latency_s: float = 0.0
+    """Wall time of the request that returned it, seconds (0 without a request)."""
 
     def previews(self) -> dict[str, np.ndarray]:
         return {"goal": self.rgb}
@@ -60,7 +68,13 @@ class GoalRegistration:
     """Median inlier reprojection error, pixels."""
 
     def previews(self) -> dict[str, np.ndarray]:
-        return {"registered": self.rgb}
+        """The warped goal image, the edge of the scene area it covers in green, and the fit's figures."""
+        img = _small(pv.mask_outline(self.rgb, self.valid, pv.GREEN, 2, fill_alpha=0.0))
+        text = (f"{self.model}: {self.n_inliers}/{self.n_matches} inliers, "
+                f"reprojection {self.reproj_error_px:.2f} px")
+        return {"registered": pv.stack_v(img, pv.legend_strip(img.shape[1], [("covered by the goal image",
+                                                                               pv.GREEN)]),
+                                         pv.caption(img.shape[1], text))}
 
 
 @register_artifact
@@ -79,15 +93,20 @@ class Masks:
     goal_confidence: float
     """Confidence of ``goal_mask`` in [0, 1]."""
     method: str
-    """Segmentation backend / method (``user+appearance-change`` or ``depth-plane+grabcut+appearance-change``)."""
+    """Segmentation backend / method (``user+appearance-change`` or ``depth-plane+grabcut+appearance-change``;
+    ``...+sam`` when SAM refined them, ``segment.backend: sam``)."""
     obj_rgb: np.ndarray
     """(H, W, 3) uint8 RGB of the object view (kept for the overlay preview only)."""
     goal_rgb: np.ndarray
     """(H, W, 3) uint8 RGB of the registered goal image on the scene grid (kept for the overlay preview only)."""
 
     def previews(self) -> dict[str, np.ndarray]:
-        return {"obj_mask": _small(mask_overlay(self.obj_rgb, self.obj_mask)),
-                "goal_mask": _small(mask_overlay(self.goal_rgb, self.goal_mask))}
+        """Each mask's outline (and a light fill) over its image, with its confidence."""
+        obj = _small(pv.mask_outline(self.obj_rgb, self.obj_mask, pv.GREEN))
+        goal = _small(pv.mask_outline(self.goal_rgb, self.goal_mask, pv.BLUE))
+        return {"obj_mask": pv.with_legend(obj, [(f"object mask (conf. {self.obj_confidence:.2f})", pv.GREEN)]),
+                "goal_mask": pv.with_legend(goal, [(f"generated-object mask (conf. {self.goal_confidence:.2f})",
+                                                    pv.BLUE)])}
 
 
 @register_artifact
@@ -107,7 +126,13 @@ class EstimatedDepth:
     """file | sim | depth_anything | ..."""
 
     def previews(self) -> dict[str, np.ndarray]:
-        return {"depth_est": depth_preview(np.where(self.valid, self.depth_est, 0))}
+        """The estimate colour-mapped near (red) to far (blue); inverse depth shown as its inverse, so that
+        the colours read the same way for every kind (the end labels are in the estimate's own units)."""
+        d = np.where(self.valid, self.depth_est, 0).astype(np.float64)
+        if self.kind == "relative_inverse":
+            d = np.where(d > 0, 1.0 / np.maximum(d, 1e-12), 0)
+        unit = "m" if self.kind == "metric" else None
+        return {"depth_est": pv.depth_with_bar(d, f"{self.backend} {self.kind}", unit)}
 
 
 @register_artifact
@@ -146,7 +171,12 @@ class AlignedDepth:
         r = np.clip(self.residual_m / 0.10, 0, 1)
         res = cv2.applyColorMap((255 * r).astype(np.uint8), cv2.COLORMAP_JET)[..., ::-1].copy()
         res[self.residual_m <= 0] = 0
-        return {"depth_gen": _small(depth_preview(self.depth_gen)), "residual": _small(res)}
+        res = _small(res)
+        bar = pv.colour_bar(res.shape[1], cv2.COLORMAP_JET, "0 cm", ">= 10 cm  (black: not compared)", "|D_gen - D|")
+        text = (f"s={self.scale:.3g} b={self.shift:.3g} ({self.space}), inliers {100 * self.inlier_fraction:.0f}%, "
+                f"median {100 * self.residual_median_m:.1f} cm, p90 {100 * self.residual_p90_m:.1f} cm")
+        return {"depth_gen": pv.depth_with_bar(self.depth_gen, "aligned goal depth"),
+                "residual": pv.stack_v(res, bar, pv.caption(res.shape[1], text))}
 
 
 @register_artifact
@@ -190,12 +220,23 @@ class Clouds:
                              f"{len(self.P_obj_gen)} points: the flags belong to another cloud")
 
     def previews(self) -> dict[str, np.ndarray]:
+        """The scene with the generated object (whole, and zoomed on the object), and the object view's cloud."""
         occ = np.zeros(len(self.P_obj_gen), bool) if self.gen_occluded is None else self.gen_occluded
-        out = {"clouds": scatter_render([(self.P_world, (150, 150, 150)), (self.P_obj_gen[~occ], (40, 90, 255)),
-                                         (self.P_obj_gen[occ], (255, 140, 0))]),
-               "P_obj": scatter_render([(self.P_obj, (220, 40, 40))])}
+        layers = [(self.P_world, pv.GREY, "scene P_world"), (self.P_obj_gen[~occ], pv.BLUE, "goal object P_obj_gen"),
+                  (self.P_obj_gen[occ], pv.ORANGE, "next to an occluder")]
+        whole = pv.scatter_render(layers, (400, 300), legend=False, title="scene")
+        zoom = pv.scatter_render(layers, (400, 300), frame=self.P_obj_gen, legend=False, title="around the object")
+        both = pv.stack_h(whole, zoom)
+        nb = self.n_obj_base
+        obj = [(self.P_obj[:len(self.P_obj) - nb], pv.RED, "object view P_obj (measured)")]
+        if nb:
+            obj.append((self.P_obj[len(self.P_obj) - nb:], pv.PURPLE, "base completion (not measured)"))
+        out = {"clouds": pv.with_legend(both, [(lab, c) for _, c, lab in layers]),
+               "P_obj": pv.scatter_render(obj)}
         if self.goal_mask is not None:
-            out["lifted_goal_mask"] = np.repeat(255 * self.goal_mask[..., None].astype(np.uint8), 3, axis=2)
+            m = _small(np.repeat(255 * self.goal_mask[..., None].astype(np.uint8), 3, axis=2))
+            out["lifted_goal_mask"] = pv.stack_v(m, pv.caption(m.shape[1], "white: the goal mask P_obj_gen was "
+                                                               "lifted from (scene camera grid)"))
         return out
 
 
@@ -232,7 +273,11 @@ class ContactFootprint:
     object whose low part alone the mask holds (``footprint.low_top_share``). NaN: not measured."""
 
     def previews(self) -> dict[str, np.ndarray]:
-        return {"footprint": scatter_render([(self.P_contact, (40, 200, 40)), (self.P_candidates, (40, 90, 255))])}
+        """Contact candidates (blue), the footprint on the support (green) and its centre (black)."""
+        return {"footprint": pv.scatter_render(
+            [(self.P_candidates, pv.BLUE, f"contact candidates ({self.n_candidates})"),
+             (self.P_contact, pv.GREEN, f"footprint ({self.n_supported} supported)"),
+             (np.asarray(self.centre).reshape(1, 3), (0, 0, 0), "centre")])}
 
 
 @register_artifact
@@ -312,10 +357,14 @@ class Placement:
     def previews(self) -> dict[str, np.ndarray]:
         """The footprint (green), the held object (red) and the placed one (orange); added points in purple."""
         k = len(self.P_obj_grip) - self.n_completed
-        return {"placement": scatter_render([(self.P_contact, (40, 200, 40)), (self.P_obj_grip[:k], (220, 40, 40)),
-                                             (self.P_obj_goal[:k], (255, 150, 0)),
-                                             (self.P_obj_grip[k:], (150, 60, 200)),
-                                             (self.P_obj_goal[k:], (150, 60, 200))])}
+        layers = [(self.P_contact, pv.GREEN, "footprint"), (self.P_obj_grip[:k], pv.RED, "held object"),
+                  (self.P_obj_goal[:k], pv.ORANGE, "placed object"),
+                  (self.P_obj_grip[k:], pv.PURPLE, "shape completion"), (self.P_obj_goal[k:], pv.PURPLE, "")]
+        whole = pv.scatter_render(layers, (400, 300), legend=False, title="gripper to placement")
+        zoom = pv.scatter_render(layers, (400, 300), elevation_deg=85.0, legend=False, title="at the placement, "
+                                 "from above", frame=np.concatenate([self.P_obj_goal, self.P_contact]))
+        return {"placement": pv.with_legend(pv.stack_h(whole, zoom),
+                                            [(lab, c) for _, c, lab in layers if lab and len(_)])}
 
 
 def _small(img: np.ndarray, max_side: int = 480) -> np.ndarray:
@@ -329,36 +378,6 @@ def _small(img: np.ndarray, max_side: int = 480) -> np.ndarray:
 
 def scatter_render(layers: list[tuple[np.ndarray, tuple[int, int, int]]], size: tuple[int, int] = (400, 300),
                    azimuth_deg: float = -60.0, elevation_deg: float = 30.0) -> np.ndarray:
-    """Orthographic scatter render of world point clouds: ``layers`` of ((N, 3) metres, RGB colour).
-
-    Viewed from ``azimuth_deg`` about world z and ``elevation_deg`` above the xy plane (z up on screen);
-    nearer points are drawn last (painter's order). Returns (h, w, 3) uint8 RGB of ``size`` = (w, h).
-    """
-    w, h = size
-    img = np.full((h, w, 3), 255, np.uint8)
-    pts = [np.asarray(P, np.float64).reshape(-1, 3) for P, _ in layers]
-    if not any(len(P) for P in pts):
-        return img
-    az, el = np.radians(azimuth_deg), np.radians(elevation_deg)
-    # Screen axes: right, up, and towards the viewer (for the depth order).
-    right = np.array([-np.sin(az), np.cos(az), 0.0])
-    towards = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-    up = np.cross(towards, right)
-    allp = np.concatenate([P for P in pts if len(P)])
-    # Frame the scene by robust percentiles so a few stray points do not shrink everything.
-    x, y = allp @ right, allp @ up
-    lo = np.array([np.percentile(x, 1), np.percentile(y, 1)])
-    hi = np.array([np.percentile(x, 99), np.percentile(y, 99)])
-    f = 0.9 * min(w / max(hi[0] - lo[0], 1e-6), h / max(hi[1] - lo[1], 1e-6))
-    mid = (lo + hi) / 2
-    P = np.concatenate([P for P in pts])
-    col = np.concatenate([np.tile(np.asarray(c, np.uint8), (len(Pi), 1)) for Pi, (_, c) in zip(pts, layers)])
-    u = np.round(w / 2 + f * (P @ right - mid[0])).astype(int)
-    v = np.round(h / 2 - f * (P @ up - mid[1])).astype(int)
-    order = np.argsort(P @ towards)
-    u, v, col = u[order], v[order], col[order]
-    ok = (u >= 1) & (u < w - 1) & (v >= 1) & (v < h - 1)
-    for du in (-1, 0, 1):  # 3x3 dots; later (nearer) points overwrite
-        for dv in (-1, 0, 1):
-            img[v[ok] + dv, u[ok] + du] = col[ok]
-    return img
+    """Orthographic render of world point clouds with depth shading, axes and a scale bar (kept here for its
+    importers; the renderer is ``artifacts.previews.scatter_render``)."""
+    return pv.scatter_render(layers, size, azimuth_deg, elevation_deg)

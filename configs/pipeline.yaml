@@ -14,6 +14,17 @@ foresight:
   max_attempts: 3
   qa_max_aspect_change: 0.25
   qa_min_size_fraction: 0.3
+  model_id: null
+  base_url: null
+  request_timeout_s: 120.0
+  request_retries: 3
+  retry_backoff_s: 2.0
+  weights: null
+  device: auto
+  dtype: auto
+  steps: 28
+  guidance: 2.5
+  seed: 0
 register_goal:
   features: sift
   model: homography
@@ -51,9 +62,13 @@ segment:
   kept_texture_min_radius_px: 4.5
   merge_near_px: 3
   merge_max_area: 1.5
-estimate_depth: {backend: auto}
+  backend: weightfree
+  sam_weights: null
+  sam_device: auto
+  sam_points: 3
+estimate_depth: {backend: auto, weights: null, variant: relative, device: auto, reference_focal_px: null}
 align_depth: {space: auto, mask_dilate_px: 15, max_fit_pixels: 20000, min_fit_pixels: 200, ransac_iterations: 300, inlier_m: 0.02, inlier_rel: 0.02, irls_iterations: 10, huber_k: 1.345, max_depth_m: 30.0, seed: 0, local_ring_px: 20, min_local_pixels: 50}
-lift_clouds: {base_min_gap_m: 0.015, obj_voxel_m: 0.005, world_voxel_m: 0.01, obj_erode_px: 0, obj_fill_px: 3, obj_fill_max_residual_m: 0.002,
+lift_clouds: {base_min_gap_m: 0.015, obj_voxel_m: 0.005, world_voxel_m: 0.01, obj_erode_px: 0, veil_max_angle_deg: 75.0, obj_fill_px: 3, obj_fill_max_residual_m: 0.002,
   gen_erode_px: 0, gen_core_erode_px: 2, readmit_factor: 1.2,
   unchanged_depth_m: 0.015, unchanged_min_radius_px: 4.5, unchanged_min_kept: 0.6, unchanged_max_residual_m: 0.035,
   sor_neighbors: 20, sor_std_ratio: 2.0, radius_factor: 3.0, radius_min_points: 3, dbscan_factor: 3.0, normal_radius_factor: 3.0, min_points: 20,

@@ -21,15 +21,15 @@ __all__ = ["DEFAULT", "STAGE_ORDER"]
 
 DEFAULT = register_pipeline(Pipeline("default", (
     Stage("load_task", load_task, inputs=(SOURCE,), config=("load_task",), version="1"),
-    Stage("foresight", foresight, inputs=("load_task",), config=("foresight",), version="2"),
+    Stage("foresight", foresight, inputs=("load_task",), config=("foresight",), version="3"),
     Stage("register_goal", register_goal, inputs=("foresight", "load_task"), config=("register_goal",), version="2"),
     Stage("segment", segment, inputs=("register_goal", "load_task"), config=("segment",), version="14"),
     Stage("estimate_depth", estimate_depth, inputs=("register_goal", "foresight", "load_task"),
-          config=("estimate_depth",), version="1"),
+          config=("estimate_depth",), version="2"),
     Stage("align_depth", align_depth, inputs=("estimate_depth", "segment", "load_task"), config=("align_depth",),
           version="2"),
     Stage("lift_clouds", lift_clouds, inputs=("align_depth", "segment", "load_task"), config=("lift_clouds",),
-          version="9"),
+          version="10"),
     Stage("footprint", footprint, inputs=("lift_clouds", "load_task"), config=("footprint",), version="10"),
     Stage("place_object", place_object, inputs=("footprint", "lift_clouds", "load_task", "segment"),
           config=("place_object", "grounding"), version="21"),

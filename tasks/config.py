@@ -42,21 +42,52 @@ class LoadTaskConfig(Section):
 
 
 class ForesightConfig(Section):
-    backend: Literal["auto", "file", "sim"] = "auto"
+    backend: Literal["auto", "file", "sim", "gemini", "openai", "diffusers"] = "auto"
     """Image editor: ``file`` takes the task's goal_image, ``sim`` the benchmark's candidates under
-    sim/, ``auto`` picks file when the task has a goal_image, else sim when it has candidates."""
+    sim/, ``gemini`` / ``openai`` ask that API (``pip install -e ".[apis]"``, a key in the environment),
+    ``diffusers`` runs a local Qwen-Image-Edit or FLUX.1 Kontext pipeline from ``weights``
+    (``pip install -e ".[models]"``). ``auto`` picks file when the task has a goal_image, else sim when
+    it has candidates; a model backend is only used when named here."""
     max_attempts: int = Field(3, ge=1)
-    """Images requested before giving up when QA rejects them."""
+    """Images requested before giving up when QA rejects them (a model backend asks again with the next
+    seed, ``sim`` takes the next candidate)."""
     prompt_template: str = (
         "Place the {object} from the first image {instruction_tail} in the second image, generate the "
         "image from exactly the same camera angle as in the second image, do not change anything else "
         "in the image, place the {object} with the same orientation as in the first image."
     )
-    """Prompt sent to the editor (paper section IV-A); {object}, {instruction}, {instruction_tail}."""
+    """Prompt sent to the editor (paper section IV-A: the placement the instruction asks for, the scene's
+    camera, the rest of the scene unchanged, the object's orientation as in the object view); fields
+    {object}, {scene}, {instruction}, {instruction_tail}. The object view is the first image, the scene
+    the second."""
     qa_max_aspect_change: float = Field(0.25, ge=0)
     """QA rejects a goal image whose aspect ratio differs from the scene's by more than this fraction."""
     qa_min_size_fraction: float = Field(0.3, gt=0, le=1)
     """QA rejects a goal image smaller than this fraction of the scene image's width."""
+    model_id: str | None = None
+    """Model to ask; None: the backend's default (gemini ``gemini-3-pro-image-preview``, openai
+    ``gpt-image-1``; diffusers: the pipeline found in ``weights``)."""
+    base_url: str | None = None
+    """API endpoint override (a proxy, a gateway, a test server); None: the SDK's own endpoint."""
+    request_timeout_s: float = Field(120.0, gt=0)
+    """Wall-clock limit of one HTTP request to an API backend, seconds; a timeout is retried."""
+    request_retries: int = Field(3, ge=0)
+    """Extra tries of one request after a timeout, a connection error, HTTP 429 or 5xx (nothing else is
+    retried: a refused key or a safety refusal fails at once)."""
+    retry_backoff_s: float = Field(2.0, ge=0)
+    """Wait before the first such retry, seconds; each further one doubles it (at most 60 s)."""
+    weights: str | None = None
+    """diffusers: the local folder holding the pipeline's weights (a ``save_pretrained`` / hub snapshot)."""
+    device: Literal["auto", "cpu", "cuda", "mps"] = "auto"
+    """diffusers: where to run; ``auto``: cuda, else mps, else the CPU."""
+    dtype: Literal["auto", "float32", "float16", "bfloat16"] = "auto"
+    """diffusers: weight dtype; ``auto``: bfloat16 on cuda, float16 on mps, float32 on the CPU."""
+    steps: int = Field(28, ge=1)
+    """diffusers: denoising steps."""
+    guidance: float = Field(2.5, ge=0)
+    """diffusers: guidance scale."""
+    seed: int = Field(0, ge=0)
+    """Seed of the first request (diffusers, gemini); attempt k uses ``seed + k``; recorded in the goal image."""
 
 
 class RegisterGoalConfig(Section):
@@ -152,12 +183,36 @@ class SegmentConfig(Section):
     kept at 3 px, as every benchmark sweep ran. 0 disables."""
     merge_max_area: float = Field(1.5, gt=0)
     """Upper bound of a merged mask, times the object's expected pixel area there (``merge_near_px``)."""
+    backend: Literal["weightfree", "sam"] = "weightfree"
+    """``weightfree``: the masks above; ``sam``: each of them (object view and goal) refined by SAM
+    (transformers, local ``sam_weights``), prompted with its box and points inside it, or with the object's
+    name where the weights are a text-promptable SAM 3."""
+    sam_weights: str | None = None
+    """Local SAM weights folder (SamModel, Sam2Model, Sam3TrackerModel or Sam3Model, what ``save_pretrained``
+    writes); nothing is downloaded. Needed by ``sam``."""
+    sam_device: str = "auto"
+    """Torch device of ``sam``: auto (cuda > mps > cpu), cpu, cuda, cuda:1, mps."""
+    sam_points: int = Field(3, ge=0)
+    """Positive points prompted with the box, each where the weight-free mask is thickest (spread apart)."""
 
 
 class EstimateDepthConfig(Section):
-    backend: Literal["auto", "file", "sim"] = "auto"
+    backend: Literal["auto", "file", "sim", "depth_anything"] = "auto"
     """Monocular depth of the goal image: ``file`` takes the task's goal_depth, ``sim`` the benchmark's
-    simulated depth of the chosen candidate, ``auto`` picks file when the task has a goal_depth, else sim."""
+    simulated depth of the chosen candidate, ``depth_anything`` runs Depth Anything (transformers, local
+    ``weights``) on the goal image; ``auto`` picks file when the task has a goal_depth, else sim when it has
+    sim candidates, else depth_anything when ``weights`` is set."""
+    weights: str | None = None
+    """Local Depth Anything weights folder (what ``save_pretrained`` writes: config.json, the weights,
+    preferably preprocessor_config.json); nothing is downloaded. Needed by ``depth_anything``."""
+    variant: Literal["relative", "metric"] = "relative"
+    """``relative``: the model outputs relative inverse depth (kind relative_inverse); ``metric``: metres
+    (kind metric). Must match the weights' depth_estimation_type where their config names one."""
+    device: str = "auto"
+    """Torch device of ``depth_anything``: auto (cuda > mps > cpu), cpu, cuda, cuda:1, mps."""
+    reference_focal_px: float | None = Field(None, gt=0)
+    """Metric variant only: the focal length (pixels) the model was trained at; its output is scaled by
+    the goal image's focal length over this. Unset: the output is taken as metres as is."""
 
 
 class AlignDepthConfig(Section):
@@ -195,6 +250,33 @@ class AlignDepthConfig(Section):
 from tasks.execute import ExecuteConfig  # noqa: E402
 from tasks.refine_flow import RefineFlowConfig  # noqa: E402
 from tasks.seed_path import SeedPathConfig  # noqa: E402
+
+
+class GoalCheckConfig(Section):
+    """``check_goal`` (tasks/goal_check.py): is the registered goal image the scene with only the object placed?"""
+
+    enabled: bool = True
+    """False accepts every goal image unchecked."""
+    edge_contrast: float = Field(0.06, gt=0)
+    """An edge is a brightness-normalised colour gradient over this (relative change per pixel)."""
+    min_changed_share: float = Field(0.35, ge=0, le=1)
+    """A changed part of the goal outside the placed object is a change of structure where at least this share
+    of the edge length around it (15 px window) is new or lost, and its region's outline changed by as much."""
+    min_changed_edge_cm: float = Field(60.0, gt=0)
+    """... and when it holds more than this length of new or lost edges (cm on the scene surface, through the
+    scene depth)."""
+    large_changed_edge_cm: float = Field(200.0, gt=0)
+    """A region with more new or lost edges than this (cm) is a change of structure whatever its outline."""
+    object_band: float = Field(0.15, ge=0)
+    """Changes within this x the placed object's height (pixels) of its mask are the object's own."""
+    shadow_reach: float = Field(4.0, ge=0)
+    """Shadow-like changes (darker, the scene's chromaticity) within this x the object's height of it are its
+    cast shadow."""
+    min_object_similarity: float = Field(0.2, ge=0, le=1)
+    """The placed object's palette histogram similarity with the object view's must reach this."""
+    min_object_changed_share: float = Field(0.2, ge=0, le=1)
+    """The edges in and around the goal mask must have changed by at least this share: else the mask lies on a
+    recoloured surface, not on a placed object."""
 
 
 class PipelineConfig(Section):

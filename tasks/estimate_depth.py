@@ -1,9 +1,9 @@
 """``estimate_depth``: monocular depth of the goal image, moved onto the scene grid.
 
-Backends: ``file`` (the task's ``goal_depth``, estimated elsewhere) and ``sim`` (the benchmark's
-simulated network output for the chosen candidate). A model backend (e.g. Depth-Anything) plugs in
-here with the same contract: it would import torch lazily, inside its function, and take a local
-weights path from this stage's config.
+Backends: ``file`` (the task's ``goal_depth``, estimated elsewhere), ``sim`` (the benchmark's
+simulated network output for the chosen candidate) and ``depth_anything`` (Depth Anything through
+transformers on the goal image, whatever foresight backend made it, from the local folder
+``estimate_depth.weights``; tasks/models/depth.py, torch imported there only).
 
 The estimate lives on the goal image's own grid; it is resampled onto the scene grid with the
 registration's ``H_scene_goal`` by nearest neighbour, so no depth is interpolated across an edge.
@@ -18,7 +18,7 @@ from artifacts.inputs import TaskInputs
 from tasks.config import EstimateDepthConfig
 from tasks.errors import AeroplaceError
 
-__all__ = ["estimate_depth", "choose_depth_backend", "warp_to_scene", "DepthEstimationFailed"]
+__all__ = ["estimate_depth", "choose_depth_backend", "goal_focal_px", "warp_to_scene", "DepthEstimationFailed"]
 
 
 class DepthEstimationFailed(AeroplaceError):
@@ -26,15 +26,29 @@ class DepthEstimationFailed(AeroplaceError):
 
 
 def choose_depth_backend(task: TaskInputs, cfg: EstimateDepthConfig) -> str:
-    """The backend to use: the configured one, or for ``auto`` file > sim."""
+    """The backend to use: the configured one, or for ``auto`` file > sim > depth_anything (weights given)."""
     if cfg.backend != "auto":
         return cfg.backend
     if task.goal_depth is not None:
         return "file"
     if task.sim_candidates:
         return "sim"
-    raise DepthEstimationFailed("no goal_depth in the task and no sim/ candidates; a monocular depth model "
-                                "backend is needed (estimate_depth.backend)")
+    if cfg.weights:
+        return "depth_anything"
+    raise DepthEstimationFailed("no goal_depth in the task and no sim/ candidates; a monocular depth model backend "
+                                "is needed (estimate_depth.backend: depth_anything with estimate_depth.weights)")
+
+
+def goal_focal_px(reg: GoalRegistration, task: TaskInputs, goal_shape: tuple[int, int]) -> float:
+    """The goal image's focal length in its own pixels: the scene camera's, divided by the registration's
+    local scale (sqrt of the Jacobian determinant of ``H_scene_goal`` at the goal image's centre)."""
+    hg, wg = goal_shape
+    c = np.array([[wg / 2, hg / 2], [wg / 2 + 1, hg / 2], [wg / 2, hg / 2 + 1]], np.float64)
+    p = np.c_[c, np.ones(3)] @ reg.H_scene_goal.T
+    p = p[:, :2] / p[:, 2:]
+    J = np.stack([p[1] - p[0], p[2] - p[0]], axis=1)
+    scale = float(np.sqrt(abs(np.linalg.det(J))))
+    return float(np.sqrt(task.K[0, 0] * task.K[1, 1])) / scale
 
 
 def warp_to_scene(depth_goal: np.ndarray, H_scene_goal: np.ndarray, width: int, height: int
@@ -70,12 +84,20 @@ def estimate_depth(reg: GoalRegistration, goal: GoalImage, task: TaskInputs, cfg
                                         f"({len(task.sim_candidates)} candidates)")
         cand = task.sim_candidates[goal.attempt]
         raw, kind = cand.depth_est, cand.depth_kind
+    elif backend == "depth_anything":
+        from tasks.models.depth import estimate_depth_anything
+
+        raw, kind = estimate_depth_anything(goal.rgb, cfg, f_px=goal_focal_px(reg, task, goal.rgb.shape[:2]))
     else:  # pragma: no cover - Literal validation makes this unreachable
         raise DepthEstimationFailed(f"unknown backend {backend}")
     if raw.shape != goal.rgb.shape[:2]:
         raise ValueError(f"goal depth shape {raw.shape} != goal image shape {goal.rgb.shape[:2]}")
     depth, cover = warp_to_scene(raw, reg.H_scene_goal, task.width, task.height)
-    # 0 / NaN mean "no estimate" (DESIGN.md section 4), whatever the space.
-    valid = cover & reg.valid & np.isfinite(depth) & (depth != 0)
+    # NaN means "no estimate" (DESIGN.md section 4); so does 0 in metres, and in Depth Anything's output (its
+    # relative head ends in a ReLU: 0 is where it clipped). A relative map from elsewhere is defined only up
+    # to scale and shift: there any finite value, 0 included, is an estimate.
+    valid = cover & reg.valid & np.isfinite(depth)
+    if kind == "metric" or backend == "depth_anything":
+        valid &= depth != 0
     return EstimatedDepth(depth_est=np.where(valid, depth, 0).astype(np.float32), valid=valid, kind=kind,
                           backend=backend)

@@ -117,7 +117,8 @@ def _read_rgb(ctx: _Ctx, path: Path, field: str) -> np.ndarray:
     return np.ascontiguousarray(rgb)
 
 
-def _read_depth(ctx: _Ctx, path: Path, field: str, depth_scale: float | None, cfg: LoadTaskConfig) -> np.ndarray:
+def _read_depth(ctx: _Ctx, path: Path, field: str, depth_scale: float | None, cfg: LoadTaskConfig,
+                relative: bool = False) -> np.ndarray:
     import cv2
 
     if path.suffix.lower() == ".npy":
@@ -140,6 +141,11 @@ def _read_depth(ctx: _Ctx, path: Path, field: str, depth_scale: float | None, cf
             raise ctx.fail("depth_scale", "missing (needed for 16-bit PNG depth: metres per unit)")
         depth = raw.astype(np.float32) * np.float32(depth_scale)
     finite = np.isfinite(depth)
+    if relative:  # known only up to scale and shift (DESIGN.md section 4): any finite value, negative ones too
+        if not finite.all():
+            raise ctx.fail(field, f"{int((~finite).sum())} non-finite values (NaN or inf): a relative depth "
+                                  "must be finite everywhere", path)
+        return depth
     if np.any(depth[finite] < 0):
         raise ctx.fail(field, f"negative depth values (min {depth[finite].min():.3f} m)", path)
     valid = finite & (depth > 0)
@@ -295,7 +301,7 @@ def load_task(task_dir: Path, cfg: LoadTaskConfig = LoadTaskConfig()) -> TaskInp
             raise ctx.fail("goal_depth_kind", f"must be one of {', '.join(DEPTH_KINDS)}, got {goal_kind!r}")
         # A relative estimate is not metres: skip the metric plausibility checks, keep the file ones.
         rel_cfg = cfg if goal_kind == "metric" else cfg.model_copy(update={"max_depth_m": float("inf")})
-        goal_depth = _read_depth(ctx, dpath, "goal_depth", scale, rel_cfg)
+        goal_depth = _read_depth(ctx, dpath, "goal_depth", scale, rel_cfg, relative=goal_kind != "metric")
         if goal_depth.shape != goal_image.shape[:2]:
             raise ctx.fail("goal_depth", f"shape {goal_depth.shape} != goal_image size {goal_image.shape[:2]}", dpath)
 
