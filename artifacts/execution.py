@@ -88,6 +88,24 @@ class ExecutionReport:
         return out
 
     def previews(self) -> dict[str, np.ndarray]:
+        """The chase camera at the start, the release and the end, captioned with the time and the verdict;
+        and the end effector's commanded and flown paths with the object's, front and top."""
+        from artifacts import previews as pv
+
         names = ("start", "release", "end")
         kf = self.keyframes if self.keyframes is not None else np.zeros((0, 1, 1, 3), np.uint8)
-        return {f"chase_{names[i] if i < 3 else i}": kf[i] for i in range(len(kf))}
+        verdict = f"{'success' if self.success else 'FAILED'}: {self.reason}"
+        times = [float(self.t[0]) if len(self.t) else 0.0, self.t_release, float(self.t[-1]) if len(self.t) else 0.0]
+        out = {}
+        for i in range(len(kf)):
+            name = names[i] if i < 3 else str(i)
+            when = f" at {times[i]:.1f} s" if i < 3 and np.isfinite(times[i]) else ""
+            out[f"chase_{name}"] = pv.stack_v(kf[i], pv.caption(kf[i].shape[1], f"{name}{when}; {verdict}"))
+        if self.ee_target is not None and len(self.ee_target) and len(self.ee_pose):
+            views = pv.path_views(np.zeros((0, 3)), [(self.ee_target[:, :3], pv.BLUE, "EE commanded"),
+                                                     (self.ee_pose[:, :3], pv.RED, "EE flown"),
+                                                     (self.obj_pose[:, :3], pv.ORANGE, "object")])
+            out["trajectory"] = pv.stack_v(views, pv.caption(views.shape[1], (
+                f"{verdict}; EE error rms {100 * self.ee_error_rms_m:.1f} cm, max {100 * self.ee_error_max_m:.1f} cm;"
+                f" release error {100 * self.release_error_m:.1f} cm")))
+        return out

@@ -46,7 +46,14 @@ class SeedPath:
     (``goal_preferred_clearance_m``); zeros when none was needed or allowed."""
 
     def previews(self) -> dict[str, np.ndarray]:
-        return {"seed_path": path_views(self.P_world_preview, [(self.Ts_world_obj[:, :3, 3], (40, 90, 255))])}
+        """The seed path of the object origin over the scene, front and top."""
+        from artifacts import previews as pv
+
+        views = pv.path_views(self.P_world_preview, [(self.Ts_world_obj[:, :3, 3], pv.BLUE,
+                                                      f"seed path ({self.planner})")], margin_m=0.4)
+        return {"seed_path": pv.stack_v(views, pv.caption(views.shape[1], (
+            f"{len(self.Ts_world_obj)} poses, {self.planning_time_s:.2f} s, min clearance "
+            f"{100 * self.min_clearance_m:.1f} cm")))}
 
 
 @register_artifact
@@ -89,40 +96,24 @@ class ObjectFlow:
     outside the scene camera's field of view: there an obstacle is unseen and the clearance unchecked."""
 
     def previews(self) -> dict[str, np.ndarray]:
-        return {"flow": path_views(self.P_world_preview, [(self.p_seed, (40, 90, 255)),
-                                                           (self.Ts_world_obj[:, :3, 3], (220, 40, 40))],
-                                   [self.P[0], self.P[-1]])}
+        """The object flow over the scene, front and top: the object at its start and end, the seed path and
+        the refined path of its origin."""
+        from artifacts import previews as pv
+
+        ok = "valid" if self.flow_valid else "NOT valid"
+        views = pv.path_views(self.P_world_preview, [(self.p_seed, pv.BLUE, "seed path"),
+                                                     (self.Ts_world_obj[:, :3, 3], pv.RED, "object flow")],
+                              [(self.P[0], pv.PURPLE, "object at start"), (self.P[-1], pv.ORANGE, "object at end")],
+                              margin_m=0.4)
+        return {"flow": pv.stack_v(views, pv.caption(views.shape[1], (
+            f"flow {ok}, {self.t[-1]:.1f} s, min clearance {100 * self.min_clearance_m:.1f} cm, "
+            f"{self.solver} {self.n_iterations} it.")))}
 
 
 def path_views(P_world: np.ndarray, paths: list[tuple[np.ndarray, tuple[int, int, int]]],
                clouds: list[np.ndarray] = (), size: int = 320) -> np.ndarray:
-    """Two orthographic views side by side, xz (front, z up) and xy (top, y up), of the scene (grey points),
-    object ``clouds`` (orange) and ``paths`` of points (K, 3) drawn as coloured polylines; (size, 2 size, 3) uint8."""
-    import cv2
+    """Front and top orthographic views of the scene, object ``clouds`` and ``paths`` (kept here for its
+    importers; the renderer is ``artifacts.previews.path_views``)."""
+    from artifacts.previews import path_views as views
 
-    layers = [np.asarray(P, np.float64).reshape(-1, 3) for P in [P_world, *clouds, *[p for p, _ in paths]]]
-    allp = np.concatenate([L for L in layers if len(L)] or [np.zeros((1, 3))])
-    lo, hi = np.percentile(allp, 1, axis=0), np.percentile(allp, 99, axis=0)
-    for p, _ in paths:  # always frame the paths whole
-        if len(p):
-            lo, hi = np.minimum(lo, p.min(0)), np.maximum(hi, p.max(0))
-    views = []
-    for a, b in ((0, 2), (0, 1)):
-        img = np.full((size, size, 3), 255, np.uint8)
-        f = 0.9 * size / max(hi[a] - lo[a], hi[b] - lo[b], 1e-6)
-        mid = (lo + hi) / 2
-        def px(P, a=a, b=b, f=f, mid=mid):
-            return np.stack([size / 2 + f * (P[:, a] - mid[a]), size / 2 - f * (P[:, b] - mid[b])], 1)
-
-        for P, col in [(P_world, (170, 170, 170))] + [(c, (255, 150, 0)) for c in clouds]:
-            uv = np.round(px(np.asarray(P).reshape(-1, 3))).astype(int)
-            ok = np.all((uv >= 0) & (uv < size), axis=1)
-            img[uv[ok, 1], uv[ok, 0]] = col
-        for p, col in paths:
-            if len(p):
-                uv = np.round(px(np.asarray(p))).astype(np.int32)
-                cv2.polylines(img, [uv.reshape(-1, 1, 2)], False, col, 2, cv2.LINE_AA)
-                cv2.circle(img, tuple(int(v) for v in uv[0]), 4, (0, 160, 0), -1)
-                cv2.circle(img, tuple(int(v) for v in uv[-1]), 4, (0, 0, 0), -1)
-        views.append(img)
-    return np.concatenate(views, axis=1)
+    return views(P_world, paths, clouds, size)

@@ -1,6 +1,13 @@
-# Scheduled dataset sweeps. Needs a real server: `prefect server start`, then from the repo root
-#   PREFECT_API_URL=http://127.0.0.1:4200/api prefect deploy --prefect-file deployments/prefect.yaml --all
+# Scheduled dataset sweeps on a real server (README, "Scheduled sweeps on a Prefect server"). From the repo root:
+#   prefect server start &                     # UI and API at http://127.0.0.1:4200
+#   export PREFECT_API_URL=http://127.0.0.1:4200/api
+#   prefect work-pool create aeroplace-local --type process
+#   AEROPLACE_ROOT=$PWD prefect deploy --prefect-file deployments/prefect.yaml --all
 #   prefect worker start --pool aeroplace-local
+# AEROPLACE_ROOT (the checkout the worker runs the flow from) is read when deploying: the pull step below
+# stores it as an absolute path. Relative parameters are relative to it; override any at run time with
+#   prefect deployment run 'aeroplace-sweep-dataset/nightly-benchmark' --param dataset_dir=... --param until=...
+# tests/flows/test_deploy_server.py deploys this file to a server started for the test.
 name: aeroplace-flow
 prefect-version: 3.9.0
 
@@ -22,6 +29,9 @@ deployments:
         timezone: UTC
     work_pool:
       name: aeroplace-local
+      job_variables:
+        env:
+          MUJOCO_GL: egl  # the execute stage renders offscreen; a worker has no display
   - name: retry-failed
     description: Rerun only the tasks whose last nightly run failed (transient API or link errors).
     entrypoint: flows/sweep.py:sweep_dataset
@@ -36,3 +46,6 @@ deployments:
         timezone: UTC
     work_pool:
       name: aeroplace-local
+      job_variables:
+        env:
+          MUJOCO_GL: egl  # the execute stage renders offscreen; a worker has no display

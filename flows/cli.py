@@ -59,6 +59,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--runs", type=Path, default=Path("runs"))
     s.add_argument("--workers", type=int, default=2)
     s.add_argument("--runner", choices=["thread", "process", "dask"], default="thread")
+    s.add_argument("--address", metavar="tcp://HOST:8786", help="with --runner dask: submit to this running Dask "
+                   "scheduler (its workers share the runs folder and Prefect's result storage; README) instead "
+                   "of a private LocalCluster")
     s.add_argument("--execute", choices=["none", "sim"], default="none")
     s.add_argument("--config", type=Path)
     s.add_argument("--until", metavar="STAGE")
@@ -81,6 +84,12 @@ def build_parser() -> argparse.ArgumentParser:
     rr = sub.add_parser("rerun", help="recompute one stage of a run and everything downstream")
     rr.add_argument("run_dir", type=Path)
     rr.add_argument("--stage", required=True)
+
+    rp = sub.add_parser("report", help="the paper's tables and figures for a sweep, as HTML + PNG")
+    rp.add_argument("source", type=Path, metavar="RUNS_OR_SUMMARY", help="a runs folder or a sweep summary JSON")
+    rp.add_argument("--compare", type=Path, metavar="OTHER", help="another sweep (runs folder or summary) to compare")
+    rp.add_argument("--out", type=Path, required=True, help="folder for index.html and its PNGs")
+    rp.add_argument("--rows", type=int, default=8, help="per-task rows (failures first, then the worst CPE)")
     return p
 
 
@@ -212,9 +221,11 @@ def cmd_sweep(args) -> int:
         raise UsageError(f"{args.dataset_dir}: no such dataset folder")
     if args.workers < 1:
         raise UsageError("--workers must be at least 1")
+    if args.address is not None and args.runner != "dask":
+        raise UsageError("--address is the address of a Dask scheduler: it needs --runner dask")
     config = _pipeline_config(args.config)
     summary = sweep(args.dataset_dir, args.summary, args.runs, config, workers=args.workers, runner=args.runner,
-                    until=_until(args), retry_failed=args.retry_failed, live=None)
+                    until=_until(args), retry_failed=args.retry_failed, live=None, address=args.address)
     o = summary["overall"]
     print(f"{summary['n_tasks']} tasks, failures by stage: {o['failures'] or 'none'}; "
           f"wall {summary['timing_s']['wall']:.1f} s; summary: {args.summary}")
@@ -225,6 +236,19 @@ def cmd_sitl(args) -> int:
     from flows.sitl_cmd import sitl_main
 
     return sitl_main(args)
+
+
+def cmd_report(args) -> int:
+    from flows.report import ReportInputError, write_report
+
+    if args.rows < 0:
+        raise UsageError("--rows must be at least 0")
+    try:
+        page = write_report(args.source, args.out, compare=args.compare, rows=args.rows)
+    except ReportInputError as e:
+        raise UsageError(str(e)) from None
+    print(f"report: {page}")
+    return 0
 
 
 def cmd_audit(args) -> int:
@@ -320,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     configure_prefect(debug=args.debug)
     handlers = {"run": cmd_run, "rerun": cmd_rerun, "sweep": cmd_sweep, "demo": cmd_demo, "execute": cmd_execute,
-                "sitl": cmd_sitl, "audit": cmd_audit}
+                "sitl": cmd_sitl, "audit": cmd_audit, "report": cmd_report}
     if args.command == "bench":
         handler = cmd_bench_generate if args.bench_command == "generate" else cmd_bench_perf
     else:

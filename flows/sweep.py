@@ -41,10 +41,19 @@ def place_one(task_dir: str, run_dir: str, config: dict, until: str | None, pipe
 def sweep_flow(task_dirs: list[str], run_dirs: list[str], config: dict, until: str | None,
                pipeline: str = "default") -> list[dict]:
     futures = [place_one.submit(t, r, config, until, pipeline) for t, r in zip(task_dirs, run_dirs)]
-    return [f.result() for f in futures]
+    results = [f.result() for f in futures]
+    from flows.report import publish_report_artifacts  # here: flows.report imports flows.sweep
+
+    publish_report_artifacts(results, run_dirs)
+    return results
 
 
-def _runner(kind: str, workers: int):
+def _runner(kind: str, workers: int, address: str | None = None):
+    """The sweep's task runner. ``dask`` with an ``address`` (``tcp://HOST:8786``) submits to that running
+    scheduler, whose workers need this code, the Prefect API and a shared runs folder and result storage
+    (README, "Dask cluster"); without one it starts a private LocalCluster of ``workers`` processes."""
+    if address is not None and kind != "dask":
+        raise ValueError(f"a scheduler address ({address}) needs the dask runner, not '{kind}'")
     if kind == "thread":
         return ThreadPoolTaskRunner(max_workers=workers)
     if kind == "process":
@@ -53,6 +62,8 @@ def _runner(kind: str, workers: int):
         from prefect_dask import DaskTaskRunner
     except ImportError:
         raise RuntimeError("--runner dask needs the 'dask' extra: pip install 'aeroplace-flow[dask]'") from None
+    if address is not None:
+        return DaskTaskRunner(address=address)
     return DaskTaskRunner(cluster_kwargs={"n_workers": workers, "threads_per_worker": 1})
 
 
@@ -116,10 +127,11 @@ def summarise(results: list[dict], wall_s: float) -> dict[str, Any]:
 
 def sweep(dataset_dir: Path, summary_path: Path, runs_root: Path, config: dict, workers: int = 2,
           runner: str = "thread", until: str | None = None, retry_failed: bool = False,
-          pipeline: str = "default", live: bool | None = False) -> dict:
+          pipeline: str = "default", live: bool | None = False, address: str | None = None) -> dict:
     """Run every task under ``dataset_dir``; write and return the summary. ``retry_failed`` reuses the
     result of each task whose last run succeeded and reruns the others. Progress (flows/progress.py): a
-    live panel with ``live=True``, one line per finished task with ``False``, by the terminal with None."""
+    live panel with ``live=True``, one line per finished task with ``False``, by the terminal with None.
+    ``address``: a running Dask scheduler to submit the tasks to (``runner="dask"`` only)."""
     tasks = find_tasks(dataset_dir)
     runs_root = Path(runs_root).resolve()
     run_dirs = [runs_root / t.name for t in tasks]
@@ -131,7 +143,7 @@ def sweep(dataset_dir: Path, summary_path: Path, runs_root: Path, config: dict, 
                 kept[i] = json.loads(p.read_text())
     todo = [i for i in range(len(tasks)) if i not in kept]
     t0 = time.perf_counter()
-    flow_fn = sweep_flow.with_options(task_runner=_runner(runner, workers))
+    flow_fn = sweep_flow.with_options(task_runner=_runner(runner, workers, address))
     progress = SweepProgress([run_dirs[i] for i in todo], list(STAGE_ORDER), live=live).start() if todo else None
     out = None
     try:
