@@ -22,6 +22,15 @@ class LiftCloudsConfig(Section):
     """Voxel size of P_world, metres."""
     obj_erode_px: int = Field(0, ge=0)
     """Object-view mask erosion, pixels (edge pixels mix object and background depth)."""
+    veil_max_angle_deg: float = Field(75.0, ge=0, lt=90)
+    """Object-view depth pixels whose point and a neighbour's lie within 90 minus this many degrees of the camera
+    ray are dropped, the farther of the two (``lift_clouds.drop_veil``: flying pixels and the background's depth
+    under a misregistered outline); the fill above then extends the object's own surface there. With the true
+    goal mask and depth, the realistic seed-0 grounding error was 1.52 cm mean with the sensor's object view and
+    0.78 cm with a clean one (``tasks.bench.error_budget``), across the line of sight 0.93 -> 0.30 cm RMS.
+    Re-run from lift_clouds on the same 55 placements (grounding error, gross one left out): 0 (off) 1.856 cm
+    mean, 70 degrees 1.035, 80 1.059 (median 1.585 -> 0.752 / 0.760). Applied to the scene view as well
+    (75 degrees) it measured 1.107 (median 0.694): not kept. 0 disables."""
     obj_fill_px: int = Field(3, ge=0)
     """Object-view depth holes under the object mask (the sensor's dropout along a depth edge) are filled
     from the object's own valid depth within this many pixels, as the plane through it

@@ -1,6 +1,7 @@
 """``lift_clouds``: the paper's three point clouds, in the world frame (section III-C).
 
-- ``P_obj``: object-view depth inside the (eroded) object mask, its holes there filled from the object's own
+- ``P_obj``: object-view depth inside the (eroded) object mask, less its veil (``drop_veil``: flying pixels and
+  the background's depth under a misregistered outline), its holes there filled from the object's own
   depth (``fill_mask_edge``: the sensor drops the band along the object's outline), lifted with
   ``object_view.T_world_cam``, then its unseen lower part down to the stand (tasks/object_base.py);
 - ``P_obj_gen``: aligned goal depth inside the (eroded) goal mask, lifted with ``scene_view.T_world_cam``
@@ -34,7 +35,7 @@ from tasks.object_base import base_completion
 from tasks.segment_goal import drop_outline_parts
 
 __all__ = ["lift_clouds", "goal_clouds", "drop_unchanged", "grow_in_front", "fill_depth_holes", "lift_masked",
-           "next_to_occluder", "clean_object_cloud", "clean_world_cloud", "fill_mask_edge"]
+           "next_to_occluder", "clean_object_cloud", "clean_world_cloud", "fill_mask_edge", "drop_veil"]
 
 
 def _erode(mask: np.ndarray, px: int) -> np.ndarray:
@@ -111,6 +112,34 @@ def clean_world_cloud(P: np.ndarray, camera_world: np.ndarray, cfg: LiftCloudsCo
                                                               max_nn=30))
     pcd.orient_normals_towards_camera_location(np.asarray(camera_world, np.float64).reshape(3, 1))
     return np.asarray(pcd.points).copy(), np.asarray(pcd.normals).copy()
+
+
+def drop_veil(depth: np.ndarray, f_px: float, max_angle_deg: float) -> np.ndarray:
+    """``depth`` (H, W) metres with its veil pixels set to 0 (no depth).
+
+    A stereo sensor mixes the two sides of a depth edge into the pixels along it (flying pixels), and an
+    RGB-depth misregistration puts the background's depth under the object's outline: either way two
+    neighbouring pixels' points lie nearly along the camera ray, as no surface the sensor can still see does.
+    Of each such pair (8-neighbours, the segment between their points within ``90 - max_angle_deg`` degrees
+    of the ray: depth step > tan(max_angle_deg) * z * spacing / f) the farther pixel is dropped, the one that
+    took depth from behind the edge; the object's own edge, the nearer, stays (the laser-scan shadow filter's
+    rule). 0 disables."""
+    out = np.where(np.isfinite(depth) & (depth > 0), depth, 0).astype(np.float32)
+    if max_angle_deg <= 0:
+        return out
+    tan = float(np.tan(np.radians(max_angle_deg)))
+    H, W = out.shape
+    pad = np.pad(out, 1)
+    veil = np.zeros((H, W), bool)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy == dx == 0:
+                continue
+            q = pad[1 + dy:1 + dy + H, 1 + dx:1 + dx + W]
+            step = tan * q * np.hypot(dx, dy) / f_px
+            veil |= (q > 0) & (out - q > step)
+    out[veil & (out > 0)] = 0
+    return out
 
 
 def fill_depth_holes(depth: np.ndarray, radius_px: int, where: np.ndarray) -> np.ndarray:
@@ -273,7 +302,9 @@ def lift_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: Lift
     """The three world clouds; raise ``SegmentationFailed`` when an object mask holds too few valid points."""
     ov, sv = task.object_view, task.scene_view
     obj_mask = _erode(masks.obj_mask, cfg.obj_erode_px)
-    obj_depth = fill_mask_edge(ov.depth, obj_mask, cfg.obj_fill_px, cfg.obj_fill_max_residual_m)
+    f_px = float(np.sqrt(task.K[0, 0] * task.K[1, 1]))
+    obj_depth = fill_mask_edge(drop_veil(ov.depth, f_px, cfg.veil_max_angle_deg), obj_mask, cfg.obj_fill_px,
+                               cfg.obj_fill_max_residual_m)
     P_obj = clean_object_cloud(lift_masked(obj_depth, task.K, ov.T_world_cam, obj_mask), cfg.obj_voxel_m, cfg,
                                readmit=True)
     if len(P_obj) < cfg.min_points:

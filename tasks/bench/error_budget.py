@@ -12,7 +12,13 @@ splits the error between segmentation, depth and the placement model itself:
 - ``true_mask``: the pipeline's aligned depth inside the true mask;
 - ``true_depth``: the true depth inside the pipeline's mask;
 - ``true_both``: what is left is the placement model's own error (the one-sided object cloud, the
-  editor's size and turn, the box/hull models).
+  editor's size and turn, the box/hull models) under the task's depth sensor;
+- ``true_obj_mask``: ``true_both`` with the object view's true mask (``sim/obj_mask.png``) over its stored,
+  sensed depth: the object-view segmentation's share;
+- ``clean_object``: ``true_obj_mask`` with the object view's depth rendered again without the sensor model,
+  so ``lift_clouds`` lifts the object from a perfect sensor;
+- ``clean_sensor``: ``clean_object`` with the scene view's clean depth as well: the placement model's
+  error with every input true. ``true_both`` less ``clean_sensor`` is what the sensor costs.
 
 Each error is also split along the scene camera's line of sight (projected on the floor; positive:
 placed farther from the camera) and across it.
@@ -36,7 +42,7 @@ from tasks.bench.scoring import centroid_after, depicted_centroid, load_ground_t
 
 __all__ = ["VARIANTS", "TrueGoal", "render_true_goal", "budget_task", "summarise", "main"]
 
-VARIANTS = ("pipeline", "true_mask", "true_depth", "true_both")
+VARIANTS = ("pipeline", "true_mask", "true_depth", "true_both", "true_obj_mask", "clean_object", "clean_sensor")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,6 +52,10 @@ class TrueGoal:
 
     depth: np.ndarray
     mask: np.ndarray
+    obj_depth: np.ndarray | None = None
+    """(H, W) the object view's depth without the sensor model (None: not rendered)."""
+    scene_depth: np.ndarray | None = None
+    """(H, W) the scene view's depth without the sensor model, the object not in it."""
 
 
 def render_true_goal(task_dir: Path, candidate: int, width: int, height: int) -> TrueGoal:
@@ -60,7 +70,13 @@ def render_true_goal(task_dir: Path, candidate: int, width: int, height: int) ->
                         offscreen=(width, height), object_scale=float(rec.get("scale", 1.0)))
     view = render_views(model, ["scene_view"], width, height)["scene_view"]
     obj_geoms = np.flatnonzero(model.geom_bodyid == model.body(OBJECT_BODY).id)
-    return TrueGoal(depth=view["depth"].astype(np.float32), mask=np.isin(view["geom"], obj_geoms))
+    # The real views as the generator rendered them before its sensor model: the object on its stand.
+    real = build_world(load_world_spec(task_dir), np.asarray(spec["T_world_obj_view"], float), free_object=False,
+                       offscreen=(width, height))
+    views = render_views(real, ["object_view", "scene_view"], width, height, seg=False)
+    return TrueGoal(depth=view["depth"].astype(np.float32), mask=np.isin(view["geom"], obj_geoms),
+                    obj_depth=views["object_view"]["depth"].astype(np.float32),
+                    scene_depth=views["scene_view"]["depth"].astype(np.float32))
 
 
 def _errors(T_world_motion: np.ndarray, gt, c_dep: np.ndarray, cam_xyz: np.ndarray) -> dict:
@@ -73,7 +89,8 @@ def _errors(T_world_motion: np.ndarray, gt, c_dep: np.ndarray, cam_xyz: np.ndarr
     return {"error_cm": float(np.linalg.norm(e)), "along_cm": float(e[:2] @ along), "across_cm": float(e[:2] @ across)}
 
 
-def budget_task(task_dir: Path, arts: dict, config, candidate: int, truth: TrueGoal | None = None) -> dict:
+def budget_task(task_dir: Path, arts: dict, config, candidate: int, truth: TrueGoal | None = None,
+                variants: tuple[str, ...] = VARIANTS) -> dict:
     """Grounding errors of every variant for one task.
 
     Args:
@@ -83,13 +100,14 @@ def budget_task(task_dir: Path, arts: dict, config, candidate: int, truth: TrueG
         config: the run's ``PipelineConfig``.
         candidate: the goal image the pipeline used (``foresight.attempt``).
         truth: the rendered true goal (rendered here when None).
+        variants: the variants to run (``pipeline`` always is).
 
     Returns:
         {variant: {"error_cm", "along_cm", "across_cm"} or {"failed": "<stage>: <reason>"}}.
     """
     from tasks.errors import AeroplaceError
     from tasks.footprint import footprint
-    from tasks.lift_clouds import goal_clouds
+    from tasks.lift_clouds import goal_clouds, lift_clouds
     from tasks.place_object import place_object
 
     task = arts["load_task"]
@@ -104,6 +122,8 @@ def budget_task(task_dir: Path, arts: dict, config, candidate: int, truth: TrueG
     true_aligned = dataclasses.replace(aligned, depth_gen=truth.depth)
     for name, m, a in (("true_mask", true_masks, aligned), ("true_depth", masks, true_aligned),
                        ("true_both", true_masks, true_aligned)):
+        if name not in variants:
+            continue
         stage = "lift_clouds"
         try:
             clouds = dataclasses.replace(arts["lift_clouds"], **goal_clouds(a, m, task, config.lift_clouds))
@@ -112,6 +132,29 @@ def budget_task(task_dir: Path, arts: dict, config, candidate: int, truth: TrueG
             stage = "place_object"
             p = place_object(fp, clouds, task, m, config.place_object, config.grounding)
         except AeroplaceError as exc:  # a stage refusing a variant's input is a finding, not a crash
+            out[name] = {"failed": f"{stage}: {type(exc).__name__}: {exc}"[:200]}
+            continue
+        out[name] = _errors(p.T_world_obj_goal @ inv_T(p.T_world_obj_grip), gt, c_dep, cam)
+    if truth.obj_depth is None:
+        return out
+    import cv2
+
+    obj_mask = cv2.imread(str(task_dir / "sim" / "obj_mask.png"), cv2.IMREAD_GRAYSCALE) > 0
+    clean_obj = dataclasses.replace(task.object_view, depth=truth.obj_depth)
+    clean_scene = dataclasses.replace(task.scene_view, depth=truth.scene_depth)
+    clean_masks = dataclasses.replace(true_masks, obj_mask=obj_mask)
+    for name, t in (("true_obj_mask", task), ("clean_object", dataclasses.replace(task, object_view=clean_obj)),
+                    ("clean_sensor", dataclasses.replace(task, object_view=clean_obj, scene_view=clean_scene))):
+        if name not in variants:
+            continue
+        stage = "lift_clouds"
+        try:
+            clouds = lift_clouds(true_aligned, clean_masks, t, config.lift_clouds)
+            stage = "footprint"
+            fp = footprint(clouds, t, config.footprint)
+            stage = "place_object"
+            p = place_object(fp, clouds, t, clean_masks, config.place_object, config.grounding)
+        except AeroplaceError as exc:
             out[name] = {"failed": f"{stage}: {type(exc).__name__}: {exc}"[:200]}
             continue
         out[name] = _errors(p.T_world_obj_goal @ inv_T(p.T_world_obj_grip), gt, c_dep, cam)
@@ -174,9 +217,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("runs", type=Path, help="a sweep's runs folder (one sub-folder per task)")
     ap.add_argument("--out", type=Path, help="write every task's errors here (JSON)")
     ap.add_argument("--limit", type=int, help="only the first N tasks")
+    ap.add_argument("--variants", default=",".join(VARIANTS[1:]),
+                    help=f"comma-separated, of {', '.join(VARIANTS[1:])} (default: all)")
     args = ap.parse_args(argv)
     if not args.runs.is_dir():
         print(f"error: {args.runs}: not a folder", file=sys.stderr)
+        return 2
+    variants = tuple(v.strip() for v in args.variants.split(","))
+    if unknown := set(variants) - set(VARIANTS):
+        print(f"error: --variants: unknown {', '.join(sorted(unknown))}", file=sys.stderr)
         return 2
     rows = []
     for run_dir in sorted(p for p in args.runs.iterdir() if p.is_dir())[:args.limit]:
@@ -185,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
             continue
         result, arts = loaded
         config = PipelineConfig.model_validate(json.loads((run_dir / "config.json").read_text()))
-        row = budget_task(Path(result["task_dir"]), arts, config, arts["foresight"].attempt)
+        row = budget_task(Path(result["task_dir"]), arts, config, arts["foresight"].attempt, variants=variants)
         rows.append({"task_id": result["task_id"], "class": result["class"], **row})
         print(result["task_id"], {k: round(v["error_cm"], 2) if "error_cm" in v else v["failed"][:40]
                                   for k, v in row.items()}, flush=True)

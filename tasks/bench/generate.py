@@ -94,9 +94,11 @@ def _draw_candidate(rng, tk: dict, sc: dict, es) -> tuple[dict, dict]:
             s = sc["supports"][target]
             x0, x1, y0, y1 = s["rect"]
             rr = object_radius(obj)
+            lo, hi = np.array([x0 + rr, y0 + rr]), np.array([x1 - rr, y1 - rr])
+            narrow = hi < lo  # a support too shallow for the object that way: its middle line
+            lo[narrow] = hi[narrow] = np.array([(x0 + x1) / 2, (y0 + y1) / 2])[narrow]
             for _ in range(200):
-                xy = (rng.uniform([x0 + rr, y0 + rr], [x1 - rr, y1 - rr]) if x1 - x0 > 2 * rr
-                      else np.array([(x0 + x1) / 2, (y0 + y1) / 2]))
+                xy = rng.uniform(lo, hi) if x1 - x0 > 2 * rr else np.array([(x0 + x1) / 2, (y0 + y1) / 2])
                 far = np.linalg.norm(xy - tk["T_world_obj_goal"][:2, 3]) > 0.15
                 if far and not in_shape(xy, tk["goal_region"]["shape"]) and all(
                         np.hypot(*(xy - f[:2])) > rr + f[2] for f in footprints_on(sc, target)):

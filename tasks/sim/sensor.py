@@ -155,7 +155,8 @@ def apply_sensor(rgb: np.ndarray, depth: np.ndarray, specular_px: np.ndarray, pr
         bg = cv2.dilate(true, ker)
         flying = band & valid & np.isfinite(fg) & (rng.random(true.shape) < prof.flying_prob)
         a = rng.uniform(0.1, 0.9, true.shape).astype(np.float32)
-        out = np.where(flying, fg + a * (bg - fg), out)
+        # Written only where flying: fg is inf off the valid pixels, and inf - inf would warn.
+        out[flying] = fg[flying] + a[flying] * (bg[flying] - fg[flying])
     # Depth noise, std ~ z^2: white plus a spatially correlated component.
     if prof.depth_noise_at_1m_m > 0:
         out = out + prof.depth_noise_at_1m_m * out ** 2 * rng.standard_normal(true.shape).astype(np.float32)

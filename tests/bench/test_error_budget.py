@@ -71,8 +71,23 @@ def test_a_variant_whose_stage_fails_is_reported_not_raised(placed):
     empty = TrueGoal(depth=np.zeros(shape, np.float32), mask=np.zeros(shape, bool))
     row = budget_task(d, arts, cfg, arts["foresight"].attempt, truth=empty)
     assert "error_cm" in row["pipeline"]
-    for v in VARIANTS[1:]:
+    for v in ("true_mask", "true_depth", "true_both"):
         assert row[v]["failed"].startswith("lift_clouds: SegmentationFailed"), row[v]
+    assert "clean_object" not in row and "clean_sensor" not in row  # no clean views were rendered
+
+
+def test_clean_views_are_the_stored_views_without_the_sensor_model(placed):
+    import cv2
+
+    d, arts, _ = placed
+    task = arts["load_task"]
+    truth = render_true_goal(d, arts["foresight"].attempt, task.width, task.height)
+    obj_mask = cv2.imread(str(d / "sim" / "obj_mask.png"), cv2.IMREAD_GRAYSCALE) > 0
+    assert (truth.obj_depth[obj_mask] > 0).all()  # a perfect sensor: no hole on the object
+    for clean, stored in ((truth.obj_depth, task.object_view.depth), (truth.scene_depth, task.scene_view.depth)):
+        both = (clean > 0) & (stored > 0)
+        assert both.mean() > 0.5
+        assert np.median(np.abs(clean[both] - stored[both])) < 0.01  # the same view, less the noise
 
 
 def test_command_line_refuses_a_folder_without_runs(tmp_path, capsys):

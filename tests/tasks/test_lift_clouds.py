@@ -337,3 +337,27 @@ def test_the_boundary_the_outlier_filter_cut_is_taken_back_but_not_the_flying_pi
     assert (gap[True] <= gap[False]).all()
     C = clean_object_cloud(np.concatenate([V, fly]), 0.005, LiftCloudsConfig(), readmit=True)
     assert off_box(C).max() < 0.002 and len(C) >= len(V) - 40  # the flying pixels stay out, the box stays in
+
+
+def test_the_veil_between_an_object_and_its_background_is_dropped_on_the_far_side():
+    """Flying pixels mix the two sides of a depth edge, a misregistration puts the background's depth under the
+    object's outline: both lie far behind a nearer neighbour, along the camera ray. The object's own edge and a
+    tilted face the sensor still sees stay."""
+    from tasks.lift_clouds import drop_veil
+
+    K = np.array([[100.0, 0, W / 2], [0, 100.0, H / 2], [0, 0, 1]])
+    face = _tilted_plane_depth(K, (H, W), np.array([0.0, np.sin(np.radians(60)), np.cos(np.radians(60))]), 0.4)
+    depth = np.full((H, W), 1.8, np.float32)  # the background
+    depth[30:60, 40:80] = face[30:60, 40:80]  # a face tilted 60 degrees from the camera, 0.63-1.08 m
+    depth[30:60, 80] = 1.2  # a flying pixel column beside the face's right edge
+    depth[30:60, 81] = 1.4
+    depth[45, 50] = 0  # a hole stays a hole
+    out = drop_veil(depth, 100.0, 80.0)
+    assert (out[30:60, 80:82] == 0).all()  # the veil, both columns
+    assert np.array_equal(out[30:60, 40:80] > 0, depth[30:60, 40:80] > 0)  # the face, to its outline, kept
+    assert np.allclose(out[30:60, 40:80], depth[30:60, 40:80])
+    assert (out[:25] == 1.8).all()  # the background away from the edge is untouched
+    # The background next to the face's edge is farther than its nearer neighbour by a step no surface shows:
+    # dropped as well (it is outside any object mask; the rule does not know masks).
+    assert (out[30:60, 39] == 0).all()
+    assert np.array_equal(drop_veil(depth, 100.0, 0.0), depth)  # 0 disables
