@@ -15,7 +15,7 @@ DEB_PACKAGES := libusb-1.0-0 libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri
 export MUJOCO_GL ?= egl
 export PREFECT_SERVER_ANALYTICS_ENABLED ?= false
 
-.PHONY: install demo test lint clean system-deps gcs
+.PHONY: install demo test lint clean system-deps gcs lock
 
 install: system-deps $(STAMP)
 
@@ -31,15 +31,23 @@ system-deps:
 	  fi; \
 	fi
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e ".[dev]"
+	$(BIN)/pip install -q -c constraints.txt -e ".[dev]"
 	touch $(STAMP)
 
 $(TEST_STAMP): $(STAMP)
-	$(BIN)/pip install -q -e ".[dev,apis,models,dask]"
+	$(BIN)/pip install -q -c constraints.txt -e ".[dev,apis,models,dask]"
 	touch $(TEST_STAMP)
+
+# constraints.txt pins what the tests passed with; `make lock` re-resolves the newest releases in a scratch venv.
+lock:
+	rm -rf .venv-lock && $(PY) -m venv .venv-lock
+	.venv-lock/bin/pip install -q --upgrade pip
+	.venv-lock/bin/pip install -q -e ".[dev,apis,models,dask]"
+	{ head -2 constraints.txt; .venv-lock/bin/pip freeze --exclude-editable | grep -v "^-e\|^#\|aeroplace"; } > constraints.txt.tmp
+	mv constraints.txt.tmp constraints.txt && rm -rf .venv-lock
 
 gcs: $(GCS_STAMP)
 

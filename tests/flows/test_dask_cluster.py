@@ -19,8 +19,9 @@ from pathlib import Path
 
 import pytest
 
-# The server and process helpers of the deployment test (same folder; pytest puts it on sys.path).
-from test_deploy_server import REPO, PrefectServer, _free_port
+# The server and process helpers shared with the deployment test (tests/server_support.py).
+from server_support import REPO, PrefectServer
+from server_support import free_port as _free_port
 
 from flows.cli import main
 
