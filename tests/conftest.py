@@ -22,7 +22,8 @@ def prefect_harness():
     """One temporary Prefect server for the whole session (started on first use)."""
     from prefect.testing.utilities import prefect_test_harness
 
-    with prefect_test_harness(server_startup_timeout=120):
+    # A busy CI machine (the suite beside other CPU-heavy work) can take minutes to bring the server up.
+    with prefect_test_harness(server_startup_timeout=600):
         yield
 
 
