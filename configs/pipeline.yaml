@@ -158,7 +158,7 @@ vehicle:
   pre_offboard_s: 1.5
   command_timeout_s: 0.5
   command_retries: 4
-  mode_confirm_s: 2.0
+  mode_confirm_s: 5.0
   speed_factor: 1.0
   safety:
     geofence_min_m: [-20.0, -20.0, 0.2]

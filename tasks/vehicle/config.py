@@ -72,8 +72,9 @@ class VehicleConfig(Section):
     ran out on a loaded machine with 20 % loss."""
     command_retries: int = Field(4, ge=0)
     """Resends of a command whose ACK did not come."""
-    mode_confirm_s: float = Field(2.0, gt=0)
-    """Wall seconds to wait for the vehicle's HEARTBEAT to show a requested mode or arming state."""
+    mode_confirm_s: float = Field(5.0, gt=0)
+    """Wall seconds to wait for the vehicle's HEARTBEAT to show a requested mode or arming state (PX4 sends it
+    at 1 Hz; the SITL on a loaded 2-core machine once took more than the former 2 s)."""
     speed_factor: float = Field(1.0, gt=0)
     """How much faster than the wall clock the vehicle's clock runs (1 for a real vehicle; the SITL's
     ``--speed-factor``); checked against the vehicle's own timestamps before take-off."""
