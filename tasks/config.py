@@ -253,30 +253,44 @@ from tasks.seed_path import SeedPathConfig  # noqa: E402
 
 
 class GoalCheckConfig(Section):
-    """``check_goal`` (tasks/goal_check.py): is the registered goal image the scene with only the object placed?"""
+    """``check_goal`` (tasks/goal_check.py): is the registered goal image the scene with only the object placed?
+    Figures below: ``python -m tasks.bench.foresight_check`` on the tuning seeds 0 and 1 (realistic, hard)."""
 
     enabled: bool = True
     """False accepts every goal image unchecked."""
     edge_contrast: float = Field(0.06, gt=0)
-    """An edge is a brightness-normalised colour gradient over this (relative change per pixel)."""
+    """An edge is a brightness-normalised colour gradient over this (relative change per pixel), set on seed-0
+    images: above the sensor noise of their plain walls, below the contrast of their table speckles."""
     min_changed_share: float = Field(0.35, ge=0, le=1)
-    """A changed part of the goal outside the placed object is a change of structure where at least this share
-    of the edge length around it (15 px window) is new or lost, and its region's outline changed by as much."""
+    """A changed part outside the placed object is measured where at least this share of the edge length around
+    it (15 px windows) is new or lost, and counts with ``min_changed_edge_cm`` when its changed region's outline
+    changed by as much. Seed 0: 0.30-0.50 caught the same hallucinations, 0.35 rejected the fewest good images."""
     min_changed_edge_cm: float = Field(60.0, gt=0)
-    """... and when it holds more than this length of new or lost edges (cm on the scene surface, through the
-    scene depth)."""
+    """... more than this length of new or lost edges (cm on the scene surface, through the scene depth) along a
+    changed outline is a change of structure. Seed 0: 80-120 cm missed 1-3 more of the 41 hallucinations."""
+    min_new_edge_cm: float = Field(75.0, gt=0)
+    """A part with more than this length of the goal's edges that the scene lacks (cm) is a change of structure
+    whatever its outline: something appeared (the editor's blur and compression lose fine edges, they make
+    none). Seeds 0-1: good images' parts had at most 69 cm but two (100, 188); missed added objects 77-136 cm."""
     large_changed_edge_cm: float = Field(200.0, gt=0)
-    """A region with more new or lost edges than this (cm) is a change of structure whatever its outline."""
-    object_band: float = Field(0.15, ge=0)
-    """Changes within this x the placed object's height (pixels) of its mask are the object's own."""
+    """A part with more new or lost edges than this (cm) is a change of structure whatever its outline (a box
+    removed from a stack whose recoloured top box keeps the outline). Seed 0: 150-400 cm traded one catch for
+    one good image rejected."""
+    object_band: float = Field(0.3, ge=0)
+    """Changes within this x the placed object's height (pixels) of its mask are the object's own (its outline,
+    parts the mask missed: a white bowl's rim). Seeds 0-1: 0.15 rejected 3.8 % of the good images whose goal mask
+    is right, 0.3 1.5 %, and caught one hallucination fewer (47 of 53)."""
     shadow_reach: float = Field(4.0, ge=0)
     """Shadow-like changes (darker, the scene's chromaticity) within this x the object's height of it are its
-    cast shadow."""
+    cast shadow. At 2 a spray can's shadow on the floor below the box it stood on (seed-0 realistic t022) was
+    a change; 4 caught every seed-0 hallucination that 2 caught."""
     min_object_similarity: float = Field(0.2, ge=0, le=1)
-    """The placed object's palette histogram similarity with the object view's must reach this."""
+    """The placed object's palette histogram similarity with the object view's must reach this (seed 0: goal
+    masks on the true object, IoU > 0.5, had 0.29 or more)."""
     min_object_changed_share: float = Field(0.2, ge=0, le=1)
-    """The edges in and around the goal mask must have changed by at least this share: else the mask lies on a
-    recoloured surface, not on a placed object."""
+    """The edges in and around the goal mask must have changed by at least this share, else the mask lies on a
+    recoloured surface, not on a placed object (seed 0: masks on the true object had 0.29 or more, masks off it
+    mostly below 0.2)."""
 
 
 class PipelineConfig(Section):
