@@ -1,21 +1,47 @@
 """Real background services for the server-marked tests: free loopback ports, process groups that are always
-stopped, and a ``prefect server start`` waited on until healthy."""
+stopped, a ``prefect server start`` waited on until healthy, a scratch folder per test module and
+``python -m`` commands that must succeed."""
 
 from __future__ import annotations
 
 import contextlib
 import os
 import random
+import shutil
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+def scratch_fixture(prefix: str):
+    """A module-scoped fixture: a fresh folder named ``prefix...`` in the system's temporary folder, for the
+    servers' homes and the sweeps' outputs, removed when the module's tests end (pytest's ``tmp_path_factory``
+    would keep it for the next sessions). Use as ``scratch = scratch_fixture("aeroplace-x-")``."""
+
+    @pytest.fixture(scope="module")
+    def scratch():
+        d = Path(tempfile.mkdtemp(prefix=prefix))
+        yield d
+        shutil.rmtree(d, ignore_errors=True)
+
+    return scratch
+
+
+def run_module(module: str, args: list[str], env: dict[str, str], timeout_s: float, what: str) -> str:
+    """``python -m module *args`` in the repo with ``env``; its stdout. A non-zero exit fails the test with
+    ``what`` and the tails of both outputs."""
+    done = subprocess.run([sys.executable, "-m", module, *args], cwd=REPO, env=env, capture_output=True, text=True,
+                          timeout=timeout_s)
+    assert done.returncode == 0, f"{what}:\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}"
+    return done.stdout
 
 
 def free_port() -> int:
@@ -110,7 +136,8 @@ def wait_for(check, timeout_s: float, what: str, logs) -> object:
 
 
 class PrefectServer:
-    """``prefect server start`` on a free loopback port, with its own home (SQLite); ``wait()`` until healthy."""
+    """``prefect server start`` on a free loopback port, with its own home (SQLite); ``wait()`` until healthy.
+    As a context manager, every process started through ``processes`` is stopped on leaving, pass or fail."""
 
     def __init__(self, scratch: Path):
         self.processes = Processes(scratch)
@@ -124,6 +151,12 @@ class PrefectServer:
                "PREFECT_SERVER_SERVICES_SCHEDULER_LOOP_SECONDS": "5"}
         self.processes.start("server", [sys.executable, "-m", "prefect", "server", "start", "--host", "127.0.0.1",
                                         "--port", port, "--no-ui"], env)
+
+    def __enter__(self) -> PrefectServer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.processes.stop()
 
     def get(self, path: str):
         import httpx

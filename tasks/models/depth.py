@@ -16,65 +16,24 @@ Variants (``estimate_depth.variant``):
   own focal length ``f_px`` is ``f_px / reference_focal_px`` times the output (an object of size S
   that spans s pixels lies at ``f * S / s``). Unset: the output is taken as is.
 
-The helpers ``pick_device``, ``weights_folder`` and ``import_or_fail`` are shared by the other local
-backends (``tasks/models/masks.py``, ``tasks/models/editors_local.py``).
+The helpers ``pick_device``, ``weights_folder`` and ``import_or_fail``, shared by the local backends
+(``tasks/models/masks.py``, ``tasks/models/editors_local.py``), live in ``tasks/models/_local.py`` and are
+importable from here too.
 """
 
 from __future__ import annotations
 
 import functools
-import importlib
-from collections.abc import Callable
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from tasks.models._local import INSTALL_HINT, import_or_fail, load_local, pick_device, to_model, weights_folder
 
 if TYPE_CHECKING:  # pragma: no cover
     from tasks.config import EstimateDepthConfig
 
 __all__ = ["estimate_depth_anything", "pick_device", "weights_folder", "import_or_fail", "INSTALL_HINT"]
-
-INSTALL_HINT = 'pip install -e ".[models]"'
-
-
-def import_or_fail(names: tuple[str, ...], what: str, error: Callable[[str], Exception]) -> None:
-    """Import each module in ``names``; a missing one raises ``error`` with one line naming ``what`` needs it
-    and the install command."""
-    for name in names:
-        try:
-            importlib.import_module(name)
-        except ImportError:
-            raise error(f"{what} needs {' and '.join(names)} ({name} is not installed): {INSTALL_HINT}") from None
-
-
-def weights_folder(path: str | None, field: str, error: Callable[[str], Exception]) -> Path:
-    """The local weights folder ``path`` (config field ``field``), resolved; unset, missing or not a folder
-    raises ``error`` with one line."""
-    if not path:
-        raise error(f"{field} is not set: give the local weights folder (e.g. --config with '{field}: /path')")
-    p = Path(path).expanduser()
-    if not p.exists():
-        raise error(f"{field} {p} does not exist (a local weights folder is needed; nothing is downloaded)")
-    if not p.is_dir():
-        raise error(f"{field} {p} is not a folder (give the folder save_pretrained wrote, with config.json)")
-    if not (p / "config.json").is_file() and not (p / "model_index.json").is_file():
-        raise error(f"{field} {p} holds no config.json (nor model_index.json): not a weights folder")
-    return p.resolve()
-
-
-def pick_device(requested: str = "auto") -> str:
-    """The torch device: ``requested`` as given, or for ``auto`` cuda > mps > cpu."""
-    import torch
-
-    if requested != "auto":
-        return requested
-    if torch.cuda.is_available():
-        return "cuda"
-    mps = getattr(torch.backends, "mps", None)
-    if mps is not None and mps.is_available():
-        return "mps"
-    return "cpu"
 
 
 def _fail(msg: str) -> Exception:
@@ -103,16 +62,10 @@ def _load(path: str, device: str):
     """(model, processor) from the local folder ``path``, in eval mode on ``device``; cached per process."""
     from transformers import AutoImageProcessor, AutoModelForDepthEstimation
 
-    try:
-        model = AutoModelForDepthEstimation.from_pretrained(path, local_files_only=True)
-    except (OSError, ValueError, KeyError) as e:
-        raise _fail(f"estimate_depth.weights {path}: not a depth-estimation model folder "
-                    f"({str(e).splitlines()[0] if str(e) else type(e).__name__})") from None
-    try:
-        processor = AutoImageProcessor.from_pretrained(path, local_files_only=True)
-    except (OSError, ValueError, KeyError):
-        processor = _default_processor(model.config)
-    return model.to(device).eval(), processor
+    return load_local(path, device, AutoModelForDepthEstimation, AutoImageProcessor,
+                      lambda model: _default_processor(model.config),
+                      model_fail=lambda why: _fail(f"estimate_depth.weights {path}: not a depth-estimation model "
+                                                   f"folder ({why})"))
 
 
 def estimate_depth_anything(rgb: np.ndarray, cfg: EstimateDepthConfig, f_px: float | None = None
@@ -137,8 +90,7 @@ def estimate_depth_anything(rgb: np.ndarray, cfg: EstimateDepthConfig, f_px: flo
                     f"'{cfg.variant}'")
     h, w = rgb.shape[:2]
     inputs = processor(images=rgb, return_tensors="pt")
-    param = next(model.parameters())
-    pixel_values = inputs["pixel_values"].to(device=param.device, dtype=param.dtype)
+    pixel_values = to_model(inputs, model)["pixel_values"]
     with torch.no_grad():
         pred = model(pixel_values=pixel_values).predicted_depth
         if pred.ndim == 3:

@@ -28,7 +28,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tasks.errors import SegmentationFailed
-from tasks.models.depth import import_or_fail, pick_device, weights_folder
+from tasks.models._local import (
+    READ_ERRORS,
+    from_folder,
+    import_or_fail,
+    load_local,
+    pick_device,
+    to_model,
+    weights_folder,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from tasks.config import SegmentConfig
@@ -84,33 +92,24 @@ def _load(path: str, device: str):
     """(model, processor, model_type) from the local folder ``path``, eval mode on ``device``; cached."""
     from transformers import AutoConfig, AutoModel, AutoProcessor
 
-    try:
-        config = AutoConfig.from_pretrained(path, local_files_only=True)
-    except (OSError, ValueError, KeyError) as e:
-        raise SegmentationFailed(f"segment.sam_weights {path}: unreadable config "
-                                 f"({str(e).splitlines()[0] if str(e) else type(e).__name__})") from None
+    config = from_folder(AutoConfig, path, lambda why: SegmentationFailed(
+        f"segment.sam_weights {path}: unreadable config ({why})"))
     kind = getattr(config, "model_type", "")
     if kind not in _POINT_TYPES + _TEXT_TYPES:
         raise SegmentationFailed(f"segment.sam_weights {path} is a '{kind}' model, not SAM "
                                  f"({', '.join(_POINT_TYPES + _TEXT_TYPES)})")
-    model = AutoModel.from_pretrained(path, local_files_only=True)
-    try:
-        processor = AutoProcessor.from_pretrained(path, local_files_only=True)
-    except (OSError, ValueError, KeyError, TypeError):
+
+    def no_processor(model):
+        # Only a sam / sam_hq processor can be built from the config; the others need their own files.
         if kind not in ("sam", "sam_hq"):
             raise SegmentationFailed(f"segment.sam_weights {path}: a '{kind}' folder needs its processor files "
                                      "(preprocessor_config.json, and the tokenizer for sam3)") from None
-        processor = _default_processor(config)
-    return model.to(device).eval(), processor, kind
+        return _default_processor(config)
 
-
-def _to(inputs, model) -> dict:
-    """The processor's tensors on the model's device (floating ones in its dtype)."""
-    import torch
-
-    param = next(model.parameters())
-    return {k: (v.to(param.device, dtype=param.dtype) if v.is_floating_point() else v.to(param.device))
-            for k, v in inputs.items() if isinstance(v, torch.Tensor)}
+    # A model that cannot be read after its config could be raises as is (a damaged weights file, say).
+    model, processor = load_local(path, device, AutoModel, AutoProcessor, no_processor,
+                                  processor_errors=(*READ_ERRORS, TypeError))
+    return model, processor, kind
 
 
 def _point_prompted(model, processor, rgb, box, points) -> tuple[np.ndarray, np.ndarray]:
@@ -121,7 +120,7 @@ def _point_prompted(model, processor, rgb, box, points) -> tuple[np.ndarray, np.
     if points:
         kw.update(input_points=[[points]], input_labels=[[[1] * len(points)]])
     inputs = processor(images=rgb, return_tensors="pt", **kw)
-    t = _to(inputs, model)
+    t = to_model(inputs, model)
     with torch.no_grad():
         out = model(pixel_values=t["pixel_values"], input_boxes=t["input_boxes"],
                     input_points=t.get("input_points"), input_labels=t.get("input_labels"), multimask_output=True)
@@ -138,7 +137,7 @@ def _text_prompted(model, processor, rgb, box, text) -> tuple[np.ndarray, np.nda
 
     inputs = processor(images=rgb, text=text, input_boxes=[[box]], input_boxes_labels=[[1]], return_tensors="pt")
     with torch.no_grad():
-        out = model(**_to(inputs, model))
+        out = model(**to_model(inputs, model))
     res = processor.post_process_instance_segmentation(out, threshold=TEXT_SCORE_THRESHOLD, mask_threshold=0.5,
                                                        target_sizes=[rgb.shape[:2]])[0]
     masks = res["masks"].cpu().numpy().astype(bool).reshape(-1, *rgb.shape[:2])

@@ -11,16 +11,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
-import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import pytest
 
 # The server and process helpers shared with the deployment test (tests/server_support.py).
-from server_support import REPO, PrefectServer
+from server_support import REPO, PrefectServer, run_module, scratch_fixture
 from server_support import free_port as _free_port
 
 from flows.cli import main
@@ -36,23 +33,18 @@ def test_address_needs_the_dask_runner(tmp_path, capsys):
     assert "needs --runner dask" in capsys.readouterr().err
 
 
-@pytest.fixture(scope="module")
-def scratch():
-    d = Path(tempfile.mkdtemp(prefix="aeroplace-dask-"))
-    yield d
-    shutil.rmtree(d, ignore_errors=True)
+scratch = scratch_fixture("aeroplace-dask-")
 
 
 @pytest.fixture(scope="module")
 def cluster(scratch):
     """(Prefect server, scheduler address, env of the cluster): started now, ready once ``wait``ed for."""
     pytest.importorskip("prefect_dask", reason="the 'dask' extra (prefect-dask) is not installed")
-    srv = PrefectServer(scratch)
-    address = f"tcp://127.0.0.1:{_free_port()}"
-    # What every machine of a cluster shares: the code, the Prefect API, the Prefect home / result storage.
-    env = {**srv.client_env, "PYTHONPATH": str(REPO), "PREFECT_HOME": str(scratch / "cluster_home"),
-           "PREFECT_LOCAL_STORAGE_PATH": str(scratch / "cluster_home" / "storage")}
-    try:
+    with PrefectServer(scratch) as srv:
+        address = f"tcp://127.0.0.1:{_free_port()}"
+        # What every machine of a cluster shares: the code, the Prefect API, the Prefect home / result storage.
+        env = {**srv.client_env, "PYTHONPATH": str(REPO), "PREFECT_HOME": str(scratch / "cluster_home"),
+               "PREFECT_LOCAL_STORAGE_PATH": str(scratch / "cluster_home" / "storage")}
         srv.processes.start("scheduler", [sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1",
                                           "--port", address.rsplit(":", 1)[1], "--no-dashboard"], env)
         for i in (1, 2):
@@ -60,18 +52,15 @@ def cluster(scratch):
                 sys.executable, "-m", "dask", "worker", address, "--nworkers", "1", "--nthreads", "1", "--no-nanny",
                 "--no-dashboard", "--name", f"w{i}", "--local-directory", str(scratch / f"w{i}")], env)
         yield srv, address, env
-    finally:
-        srv.processes.stop()
 
 
 def _sweep(dataset: Path, out: Path, env: dict, *extra: str) -> tuple[dict, dict[str, dict], str]:
     """``aeroplace sweep`` through place_object in a fresh process: (summary, {task: result.json}, stdout)."""
-    cmd = [sys.executable, "-m", "flows.cli", "sweep", str(dataset), "--summary", str(out / "summary.json"),
-           "--runs", str(out / "runs"), "--until", "place_object", "--workers", "2", *extra]
-    done = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=480)
-    assert done.returncode == 0, f"{' '.join(extra)}:\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}"
+    args = ["sweep", str(dataset), "--summary", str(out / "summary.json"), "--runs", str(out / "runs"),
+            "--until", "place_object", "--workers", "2", *extra]
+    stdout = run_module("flows.cli", args, env, 480, " ".join(extra))
     results = {p.parent.name: json.loads(p.read_text()) for p in sorted((out / "runs").glob("*/result.json"))}
-    return json.loads((out / "summary.json").read_text()), results, done.stdout
+    return json.loads((out / "summary.json").read_text()), results, stdout
 
 
 def _same(a, b) -> bool:

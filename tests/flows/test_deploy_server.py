@@ -11,15 +11,13 @@ from __future__ import annotations
 import json
 import re
 import shutil
-import subprocess
 import sys
-import tempfile
 from collections import Counter
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import pytest
-from server_support import REPO, PrefectServer
+from server_support import REPO, PrefectServer, run_module, scratch_fixture
 from server_support import wait_for as _wait
 
 from flows.sweep import CLASSES, summarise
@@ -31,28 +29,18 @@ POOL = "aeroplace-local"
 TERMINAL = {"COMPLETED", "FAILED", "CRASHED", "CANCELLED"}
 
 
-@pytest.fixture(scope="module")
-def scratch():
-    d = Path(tempfile.mkdtemp(prefix="aeroplace-deploy-"))
-    yield d
-    shutil.rmtree(d, ignore_errors=True)
+scratch = scratch_fixture("aeroplace-deploy-")
 
 
 @pytest.fixture(scope="module")
 def server(scratch):
     """A Prefect server, started now (it comes up while the benchmark is generated); stopped at the end."""
-    srv = PrefectServer(scratch)
-    try:
+    with PrefectServer(scratch) as srv:
         yield srv
-    finally:
-        srv.processes.stop()
 
 
 def _prefect(srv, *args: str, env: dict | None = None, timeout: float = 180) -> str:
-    out = subprocess.run([sys.executable, "-m", "prefect", *args], cwd=REPO, env=env or srv.client_env,
-                         capture_output=True, text=True, timeout=timeout)
-    assert out.returncode == 0, f"prefect {' '.join(args)}:\n{out.stdout[-3000:]}\n{out.stderr[-3000:]}"
-    return out.stdout
+    return run_module("prefect", list(args), env or srv.client_env, timeout, f"prefect {' '.join(args)}")
 
 
 def _trigger(srv, deployment: str, params: dict[str, str]) -> str:
