@@ -18,7 +18,7 @@ __all__ = ["GoalImage", "GoalRegistration", "Masks", "EstimatedDepth", "AlignedD
 class GoalImage:
     """``foresight``: the imagined finished scene."""
 
-    SCHEMA = "2"  # 2: model_id, request_id, seed, latency_s
+    SCHEMA = "3"  # 2: model_id, request_id, seed, latency_s; 3: check_figures, rejected
 
     rgb: np.ndarray
     """(Hg, Wg, 3) uint8 RGB in the editor's own pixel grid (size and aspect may differ from the scene)."""
@@ -29,9 +29,9 @@ class GoalImage:
     attempt: int
     """0-based attempt index (a rejected image is regenerated)."""
     qa_passed: bool
-    """Whether the QA check accepted the image."""
+    """Whether the checks accepted the image (QA, and the goal check when it ran)."""
     qa_reason: str
-    """Why QA accepted or rejected it."""
+    """Why the checks accepted it: QA's reason, then the goal check's (``tasks/goal_check.py``)."""
     model_id: str = ""
     """Model that made it (a model backend's id; empty for file and sim)."""
     request_id: str = ""
@@ -40,6 +40,10 @@ class GoalImage:
     """Seed it was generated with (diffusers, gemini), or None."""
     latency_s: float = 0.0
     """Wall time of the request that returned it, seconds (0 without a request)."""
+    check_figures: dict[str, float] = field(default_factory=dict)
+    """What the goal check measured on it (``GoalCheck.figures``); empty when the check did not run."""
+    rejected: list[str] = field(default_factory=list)
+    """One line per earlier attempt that was rejected: ``attempt k (kind): reason`` (``tasks.foresight``)."""
 
     def previews(self) -> dict[str, np.ndarray]:
         return {"goal": self.rgb}

@@ -36,6 +36,9 @@ register_goal:
   max_scale_change: 0.5
   changed_grey: 40.0
   changed_window_px: 9
+goal_check: {enabled: true, edge_contrast: 0.06, min_changed_share: 0.35, min_changed_edge_cm: 60.0,
+  min_new_edge_cm: 75.0, large_changed_edge_cm: 200.0, object_band: 0.3, shadow_reach: 4.0, min_object_similarity: 0.2,
+  min_object_changed_share: 0.2}
 segment:
   plane_dist_m: 0.01
   plane_max_tilt_deg: 20.0

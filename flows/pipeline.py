@@ -21,7 +21,10 @@ __all__ = ["DEFAULT", "STAGE_ORDER"]
 
 DEFAULT = register_pipeline(Pipeline("default", (
     Stage("load_task", load_task, inputs=(SOURCE,), config=("load_task",), version="1"),
-    Stage("foresight", foresight, inputs=("load_task",), config=("foresight",), version="3"),
+    # foresight registers and segments each candidate to check it (tasks/foresight.py), so those sections
+    # are part of its key.
+    Stage("foresight", foresight, inputs=("load_task",), config=("foresight", "register_goal", "segment", "goal_check"),
+          version="4"),
     Stage("register_goal", register_goal, inputs=("foresight", "load_task"), config=("register_goal",), version="2"),
     Stage("segment", segment, inputs=("register_goal", "load_task"), config=("segment",), version="14"),
     Stage("estimate_depth", estimate_depth, inputs=("register_goal", "foresight", "load_task"),

@@ -86,7 +86,7 @@ def run_stages(task_dir: str | Path, run_dir: str | Path, config: dict, until: s
         # Bad input: leave nothing half-written behind.
         shutil.rmtree(run_dir, ignore_errors=True)
     else:
-        result.update(score_run(task_dir, store, refs))
+        result.update(score_run(task_dir, store, refs, (failed_stage, error) if failed_stage else None))
     if failed_stage is not None:
         result.update(failed_stage=failed_stage, error=error, exit_code=2 if bad_input else 1)
     else:

@@ -67,11 +67,29 @@ def _benchmark_scores(task_dir: Path, store: RunStore, refs: dict[str, dict]) ->
     return out
 
 
-def score_run(task_dir: Path, store: RunStore, refs: dict[str, dict]) -> dict[str, Any]:
+def _foresight_verdicts(store: RunStore, refs: dict[str, dict], failure: tuple[str, str] | None) -> dict[str, Any]:
+    """What foresight's own checks said: ``foresight_verdict`` (``ok`` for the image used; when every image was
+    rejected, the last one's kind, ``tasks.foresight.REJECTION_KINDS``) and ``foresight_rejected`` (attempts
+    rejected, per kind). They stand in for ``foresight_outcome`` where no benchmark truth says it."""
+    from tasks.foresight import rejection_kinds
+
+    if "foresight" in refs:
+        kinds, verdict = rejection_kinds("\n".join(_field(store, "foresight", "rejected") or [])), "ok"
+    elif failure is not None and failure[0] == "foresight":
+        kinds = rejection_kinds(failure[1])
+        verdict = kinds[-1] if kinds else None
+    else:
+        return {}
+    return {"foresight_verdict": verdict, "foresight_rejected": {k: kinds.count(k) for k in sorted(set(kinds))}}
+
+
+def score_run(task_dir: Path, store: RunStore, refs: dict[str, dict],
+              failure: tuple[str, str] | None = None) -> dict[str, Any]:
     """The result.json scores for the stages that ran; null where a stage did not run or no truth exists.
 
     DESIGN.md section 7: CPE counts only when the goal image succeeded and the placement was
-    reached; ``foresight_outcome`` lets the summary split the rest out."""
+    reached; ``foresight_outcome`` lets the summary split the rest out. ``failure``: the failed stage
+    and its one-line error, if one failed."""
     gt = read_ground_truth(task_dir)
     out: dict[str, Any] = {
         "class": gt.get("class") if gt else None,
@@ -87,6 +105,7 @@ def score_run(task_dir: Path, store: RunStore, refs: dict[str, dict]) -> dict[st
     }
     if "load_task" in refs:
         out["task_id"] = _field(store, "load_task", "task_id")
+    out.update(_foresight_verdicts(store, refs, failure))
     if "place_object" in refs:  # the self-checks the placement passed (a refusal's figures are in its reason)
         out["placement_confidence"] = _field(store, "place_object", "confidence")
         out["self_checks"] = _field(store, "place_object", "checks")

@@ -79,7 +79,10 @@ def _block(results: list[dict]) -> dict[str, Any]:
     def count(key: str, value: Any = True) -> int:
         return sum(1 for r in results if r.get(key) == value)
 
-    outcome = [r.get("foresight_outcome") for r in results]
+    # Table I: the benchmark's truth where it is known, else foresight's own verdict (a user's task, or a
+    # task whose every goal image the check rejected).
+    outcome = [r.get("foresight_outcome") or (r.get("foresight_verdict") if r.get("foresight_verdict") in
+                                               ("hallucination", "incorrect_placement") else None) for r in results]
     # CPE only over tasks whose goal image succeeded (or is not scored, outside the benchmark) and that
     # reached the placement (a CPE was measured); a wrong goal image counts as a foresight failure, so
     # it cannot help CPE.

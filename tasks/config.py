@@ -307,6 +307,8 @@ class PipelineConfig(Section):
     """Visual foresight (goal image)."""
     register_goal: RegisterGoalConfig = RegisterGoalConfig()
     """Goal-to-scene registration."""
+    goal_check: GoalCheckConfig = GoalCheckConfig()
+    """The check ``foresight`` applies to each goal image before it is used (hallucinations, no object)."""
     segment: SegmentConfig = SegmentConfig()
     """Object masks in the object view and the registered goal image."""
     estimate_depth: EstimateDepthConfig = EstimateDepthConfig()

@@ -68,6 +68,9 @@ class GoalCheck:
     """Whether the goal image may be used."""
     reason: str
     """One line naming the figures that decided."""
+    kind: str = "ok"
+    """What a rejected image shows, for the sweep's Table I counts: ``hallucination`` (the scene changed,
+    a second object, an object unlike the object view) or ``incorrect_placement`` (no placed object)."""
     figures: dict[str, float] = field(default_factory=dict)
     """The figures measured (``object_*`` as in ``GoalEvidence``; ``largest_*`` of the largest change of
     structure, else of the largest changed part; ``goal_mask_on_recolour`` when set), for reports and sweeps."""
@@ -335,23 +338,24 @@ def judge(ev: GoalEvidence, cfg: GoalCheckConfig, seg_cfg: SegmentConfig) -> Goa
     if ev.object_changed_share < cfg.min_object_changed_share:
         return GoalCheck(False, f"no placed object: the goal mask ({ev.object_px} px) keeps the scene's edges "
                                 f"({100 * ev.object_changed_share:.0f} % of them changed < "
-                                f"{100 * cfg.min_object_changed_share:.0f} %): a recoloured surface", fig)
+                                f"{100 * cfg.min_object_changed_share:.0f} %): a recoloured surface",
+                         "incorrect_placement", fig)
     if ev.object_similarity < cfg.min_object_similarity:
         return GoalCheck(False, f"the placed object does not look like the object view: palette similarity "
-                                f"{ev.object_similarity:.2f} < {cfg.min_object_similarity:.2f}", fig)
+                                f"{ev.object_similarity:.2f} < {cfg.min_object_similarity:.2f}", "hallucination", fig)
     like = [r for r in structural if r.similarity >= seg_cfg.min_similarity]
     if like:
         return GoalCheck(False, f"more than one object: a second object-like change (palette similarity "
-                                f"{like[0].similarity:.2f}) {_describe(like[0])}", fig)
+                                f"{like[0].similarity:.2f}) {_describe(like[0])}", "hallucination", fig)
     if structural:
         return GoalCheck(False, f"scene changed outside the placed object: {len(structural)} region(s), the largest "
                                 f"{_describe(structural[0])} (limits: {cfg.min_changed_edge_cm:.0f} cm with "
                                 f"{100 * cfg.min_changed_share:.0f} % of the outline, {cfg.min_new_edge_cm:.0f} cm "
-                                f"new or {cfg.large_changed_edge_cm:.0f} cm)", fig)
+                                f"new or {cfg.large_changed_edge_cm:.0f} cm)", "hallucination", fig)
     top = ev.regions[0] if ev.regions else None
     why = f"largest other change {top.changed_edge_cm:.0f} cm of new or lost edges" if top else "nothing else changed"
     return GoalCheck(True, f"ok: one placed object ({ev.object_px} px, palette similarity "
-                           f"{ev.object_similarity:.2f}); {why}", fig)
+                           f"{ev.object_similarity:.2f}); {why}", figures=fig)
 
 
 def _fill(mask: np.ndarray) -> np.ndarray:
@@ -377,7 +381,7 @@ def check_goal(reg: GoalRegistration, task: TaskInputs, cfg: GoalCheckConfig,
     from tasks.segment_object import segment_object_view
 
     if not cfg.enabled:
-        return GoalCheck(True, "goal check disabled", {})
+        return GoalCheck(True, "goal check disabled")
     scene = task.scene_view
     if masks is not None:
         obj_mask, goal_mask = masks.obj_mask, masks.goal_mask
@@ -388,9 +392,10 @@ def check_goal(reg: GoalRegistration, task: TaskInputs, cfg: GoalCheckConfig,
             goal_mask = segment_goal(reg, task.object_view.rgb, obj_mask, scene.rgb, seg_cfg,
                                      area_m2=expected_area_m2(task, obj_mask), scene_depth=scene.depth, f_px=f_px)[0]
         except SegmentationFailed as e:
-            return GoalCheck(False, f"no placed object found: {e}", {"object_px": 0.0})
+            return GoalCheck(False, f"no placed object found: {e}", "incorrect_placement", {"object_px": 0.0})
     if not goal_mask.any():
-        return GoalCheck(False, "no placed object found: the goal mask is empty", {"object_px": 0.0})
+        return GoalCheck(False, "no placed object found: the goal mask is empty", "incorrect_placement",
+                         {"object_px": 0.0})
 
     def evidence(mask: np.ndarray) -> GoalEvidence:
         return goal_evidence(reg.rgb, reg.valid, scene.rgb, scene.depth, task.K, task.object_view.rgb, obj_mask,
@@ -408,4 +413,4 @@ def check_goal(reg: GoalRegistration, task: TaskInputs, cfg: GoalCheckConfig,
     figures = {**second.figures, "goal_mask_on_recolour": 1.0}
     note = (f"the goal mask ({ev.object_px} px) lies on a recoloured surface; the placed object is the change "
             f"at {best.centre_uv} px")
-    return GoalCheck(second.ok, f"{second.reason} ({note})", figures)
+    return GoalCheck(second.ok, f"{second.reason} ({note})", second.kind, figures)

@@ -109,7 +109,8 @@ def test_partial_config_changes_only_its_key_and_the_cache(task_copy, tmp_path, 
     user.write_text("register_goal:\n  features: orb\n  min_inliers: 10\n")
     assert main(["run", str(task_copy), "--runs", str(runs), "--config", str(user), *UNTIL]) == 0
     run_dir = runs / task_copy.name
-    assert _stages(run_dir) == {"load_task": "cached", "foresight": "cached", "register_goal": "completed"}
+    # foresight registers each candidate to check it, so the register_goal section is in its key too.
+    assert _stages(run_dir) == {"load_task": "cached", "foresight": "completed", "register_goal": "completed"}
     cfg = json.loads((run_dir / "config.json").read_text())
     assert cfg["register_goal"]["features"] == "orb" and cfg["register_goal"]["ratio"] == 0.75
     user.write_text("register_goal:\n  featurs: orb\n")

@@ -59,6 +59,22 @@ def test_summary_counts_failures_apart_from_cpe():
     assert s["overall"]["cpe_cm_mean"] == 2.0 and s["overall"]["failures"] == {"footprint": 1, "foresight": 1}
 
 
+def test_foresights_own_verdicts_count_where_the_benchmark_does_not_say():
+    results = [  # a user's tasks: no benchmark outcome
+        {"class": None, "foresight_outcome": None, "foresight_verdict": "ok", "cpe_cm": None,
+         "foresight_rejected": {"hallucination": 2}, "stages": {}},
+        {"class": None, "foresight_outcome": None, "foresight_verdict": "hallucination", "failed_stage": "foresight",
+         "foresight_rejected": {"hallucination": 2, "unregistered": 1}, "stages": {}},
+        {"class": None, "foresight_outcome": None, "foresight_verdict": "incorrect_placement",
+         "failed_stage": "foresight", "foresight_rejected": {"incorrect_placement": 3}, "stages": {}},
+        # the benchmark's truth wins over the verdict: the check passed a hallucination
+        {"class": None, "foresight_outcome": "hallucination", "foresight_verdict": "ok", "stages": {}},
+    ]
+    o = summarise(results, 1.0)["overall"]
+    assert (o["hallucination"], o["incorrect_placement"], o["foresight_success"]) == (2, 1, 0)
+    assert o["failures"] == {"foresight": 3}
+
+
 def test_deployment_file_points_at_a_real_flow():
     import importlib
 

@@ -85,6 +85,7 @@ def test_an_image_qa_rejects_is_asked_for_again_with_the_next_seed(api, waits):
     with FakeAPI([api.ok(blank), api.no_image(), api.ok(goal)]) as srv:
         out = foresight(_task(obj, scene), _cfg(srv.url, backend=api.name, max_attempts=3, seed=5))
     assert len(srv.seen) == 3 and waits == [] and np.array_equal(out.rgb, goal) and out.attempt == 2
+    assert [r.split(":")[0] for r in out.rejected] == ["attempt 0 (unusable)", "attempt 1 (unusable)"]
     if api is Gemini:
         assert [api.request(s)[2]["seed"] for s in srv.seen] == [5, 6, 7] and out.seed == 7
     else:
@@ -97,5 +98,6 @@ def test_every_attempt_rejected_fails_with_each_reason(api):
         with pytest.raises(ForesightFailed) as info:
             foresight(_task(obj, scene), _cfg(srv.url, backend=api.name, max_attempts=2))
     msg = str(info.value)
-    assert len(srv.seen) == 2 and "attempt 0: image is blank" in msg and "attempt 1: foresight" in msg
+    assert len(srv.seen) == 2 and "attempt 0 (unusable): image is blank" in msg \
+        and "attempt 1 (unusable): foresight" in msg
     assert "no image" in msg

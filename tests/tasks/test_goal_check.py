@@ -204,3 +204,56 @@ def test_the_bench_summary_counts_catches_and_wrong_rejections(capsys):
     out = capsys.readouterr().out
     assert "hallucinations caught              2/3 (66.7 %)" in out
     assert "good images wrongly rejected       1/2 (50.0 %)" in out
+
+
+def _with_candidates(task, *images):
+    import dataclasses
+
+    from artifacts.inputs import SimCandidate
+
+    cands = [SimCandidate(image=_u8(im), depth_est=np.ones((H, W), np.float32), depth_kind="relative")
+             for im in images]
+    return dataclasses.replace(task, sim_candidates=cands)
+
+
+def _sections():
+    from tasks.config import PipelineConfig
+
+    c = PipelineConfig(foresight={"backend": "sim"})
+    return c.foresight, c.register_goal, c.segment, c.goal_check
+
+
+def test_foresight_rejects_a_hallucinated_candidate_and_takes_the_next_one(world):
+    from tasks.foresight import foresight, rejection_kinds
+
+    scene, bare, _, task, good = world
+    moved = good.copy()
+    moved[GREEN] = bare[GREEN]
+    moved[80:115, 195:235] = scene[GREEN]
+    out = foresight(_with_candidates(task, moved, good), *_sections())
+    assert out.attempt == 1 and np.array_equal(out.rgb, _u8(good))
+    assert len(out.rejected) == 1 and rejection_kinds(out.rejected[0]) == ["hallucination"], out.rejected
+    assert "ok: one placed object" in out.qa_reason and out.check_figures["structural_changes"] == 0
+    # Without the goal-check section (a direct caller), only QA runs: the first candidate is taken.
+    assert foresight(_with_candidates(task, moved, good), _sections()[0]).attempt == 0
+
+
+def test_foresight_fails_with_every_attempts_kind_and_reason_when_all_are_rejected(world):
+    from flows.score import _foresight_verdicts
+    from tasks.foresight import ForesightFailed, foresight
+
+    scene, _, box, task, good = world
+    nothing = scene.copy()
+    nothing[BLUE] *= np.array([2.2, 1.3, 0.45], np.float32)  # a recolour, nothing placed
+    twice = _paste(good, box, slice(150, 186), slice(60, 90))
+    unrelated = np.random.default_rng(5).integers(0, 256, (H, W, 3)).astype(np.float32)  # not the scene
+    with pytest.raises(ForesightFailed) as e:
+        foresight(_with_candidates(task, nothing, twice, unrelated), *_sections())
+    msg = str(e.value)
+    assert "\n" not in msg and "every goal image was rejected (3 of 3 tried)" in msg, msg
+    assert "attempt 0 (incorrect_placement): no placed object" in msg
+    assert "attempt 1 (hallucination): more than one object" in msg
+    assert "attempt 2 (unregistered): the scene cannot be registered" in msg
+    verdicts = _foresight_verdicts(None, {}, ("foresight", msg))
+    assert verdicts == {"foresight_verdict": "unregistered",
+                        "foresight_rejected": {"hallucination": 1, "incorrect_placement": 1, "unregistered": 1}}
