@@ -214,11 +214,16 @@ def cmd_execute(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from flows.sweep import sweep
+    from flows.sweep import find_tasks, sweep
+    from tasks.errors import TaskFormatError
 
     _check_stage(args.until)
     if not args.dataset_dir.is_dir():
         raise UsageError(f"{args.dataset_dir}: no such dataset folder")
+    try:
+        find_tasks(args.dataset_dir)
+    except TaskFormatError as e:
+        raise UsageError(str(e)) from None
     if args.workers < 1:
         raise UsageError("--workers must be at least 1")
     if args.address is not None and args.runner != "dask":

@@ -15,6 +15,7 @@ from artifacts.store import atomic_write_json
 from flows.place import run_stages
 from flows.progress import SweepProgress
 from flows.stage_names import STAGE_ORDER
+from tasks.errors import TaskFormatError
 
 __all__ = ["sweep", "summarise", "find_tasks", "CLASSES"]
 
@@ -22,8 +23,16 @@ CLASSES = ("tabletop", "relative", "stacking", "shelf")
 
 
 def find_tasks(dataset_dir: Path) -> list[Path]:
-    """Task folders (holding task.yaml) under ``dataset_dir``, sorted by path."""
-    return sorted(p.parent for p in Path(dataset_dir).rglob("task.yaml"))
+    """Task folders (holding task.yaml) under ``dataset_dir``, sorted by path. Each run folder is named by its
+    task folder's name, so two task folders of one name (in different sub-folders) raise ``TaskFormatError``."""
+    tasks = sorted(p.parent for p in Path(dataset_dir).rglob("task.yaml"))
+    seen: dict[str, Path] = {}
+    for t in tasks:
+        if t.name in seen:
+            raise TaskFormatError(f"{seen[t.name]} and {t}: two task folders named '{t.name}' (each run folder is "
+                                  f"named by its task folder: rename one, or sweep the sub-folders apart)")
+        seen[t.name] = t
+    return tasks
 
 
 @task(name="place-task", persist_result=False)

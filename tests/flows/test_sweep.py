@@ -43,6 +43,17 @@ def test_sweep_survives_a_bad_task_and_writes_summary(tmp_path, prefect_harness,
     assert len(lines) == 1 and lines[0].startswith("[1/1] t1 ok"), lines
 
 
+def test_two_task_folders_of_one_name_are_refused_before_anything_runs(tmp_path, capsys):
+    ds = tmp_path / "ds"
+    for sub in ("a", "b"):
+        write_toy_task(ds / sub / "t0", seed=1)
+    out = tmp_path / "summary.json"
+    assert main(["sweep", str(ds), "--summary", str(out), "--runs", str(tmp_path / "runs")]) == 2
+    err = capsys.readouterr().err
+    assert "two task folders named 't0'" in err and str(ds / "a" / "t0") in err and len(err.strip().splitlines()) == 1
+    assert not out.exists() and not (tmp_path / "runs").exists()
+
+
 def test_summary_counts_failures_apart_from_cpe():
     results = [
         {"class": "shelf", "foresight_outcome": "success", "cpe_cm": 1.0, "stages": {}},
