@@ -11,10 +11,10 @@ from typing import Any
 from prefect import flow
 
 import flows.pipeline  # noqa: F401  (registers the default pipeline)
-from artifacts.store import RunStore, atomic_write_json
+from artifacts.store import ArtifactRef, RunStore, atomic_write_json
 from flows.pipeline import STAGE_ORDER
 from flows.score import score_run
-from flows.stages import PIPELINES, SOURCE, ref_from_result, run_stage_task
+from flows.stages import PIPELINES, SOURCE, cached_ref, ref_from_result, remember_ref, run_stage_task, stage_key
 from tasks.errors import ConfigError, TaskFormatError
 from tasks.load_task import task_folder_hash
 
@@ -39,6 +39,17 @@ def _tell(name: str, status: dict) -> None:
         listener(name, status)
 
 
+def _from_cache(store: RunStore, stage: Any, inputs: list, config: dict, source_hash: str) -> ArtifactRef | None:
+    """The cached artifact of ``stage``, brought into this run, or None (not cached, or its artifact is gone)."""
+    cached = cached_ref(stage_key(stage, inputs, config, source_hash))
+    if cached is None:
+        return None
+    try:
+        return store.adopt(ref_from_result(cached))
+    except (FileNotFoundError, KeyError, ValueError):
+        return None  # the cache names an artifact deleted or changed since: the stage is computed again
+
+
 def run_stages(task_dir: str | Path, run_dir: str | Path, config: dict, until: str | None = None,
                refresh_from: str | None = None, pipeline: str = "default") -> dict:
     """Run (or take from cache) every stage up to ``until``; ``refresh_from`` recomputes that stage and
@@ -59,6 +70,12 @@ def run_stages(task_dir: str | Path, run_dir: str | Path, config: dict, until: s
     for st in stages:
         inputs = [str(task_dir) if i == SOURCE else refs[i] for i in st.inputs]
         t0 = time.perf_counter()
+        ref = _from_cache(store, st, inputs, config, source_hash) if st.name not in refresh else None
+        if ref is not None:
+            refs[st.name] = ref.to_json()
+            status[st.name] = {"status": "cached", "seconds": round(time.perf_counter() - t0, 4)}
+            _tell(st.name, status[st.name])
+            continue
         state = run_stage_task(pipeline, st, run_dir, inputs, config, source_hash,
                                refresh=st.name in refresh, retry=config["retry"])
         if state.is_completed():
@@ -71,6 +88,8 @@ def run_stages(task_dir: str | Path, run_dir: str | Path, config: dict, until: s
                 ref = store.adopt(ref_from_result(state.result())) if state.is_completed() else None
         if state.is_completed():
             refs[st.name] = ref.to_json()
+            if state.name != "Cached":
+                remember_ref(stage_key(st, inputs, config, source_hash), refs[st.name])
             status[st.name] = {"status": "cached" if state.name == "Cached" else "completed",
                                "seconds": round(time.perf_counter() - t0, 4)}
             _tell(st.name, status[st.name])

@@ -4,6 +4,11 @@ A stage's cache key is sha256(stage name, stage version, input artifact hashes, 
 sections, and for ``load_task`` the task folder's content hash). The Prefect result is only an
 ``ArtifactRef`` (path + hash) serialised as JSON; the data lives in the run folder. Retries with
 exponential backoff apply to transient errors only (``tasks.errors.is_transient``).
+
+A cache hit costs one read: ``cached_ref`` looks the key up in the stage task's Prefect result store
+before any task run is created, so a warm sweep is bound by reading references, not by creating task
+runs and their state transitions on the API (about 0.1 s each). A stage taken from the cache so has no
+task run of its own in the Prefect UI; its run's ``result.json`` says ``cached``.
 """
 
 from __future__ import annotations
@@ -24,7 +29,8 @@ from artifacts.store import ArtifactRef, RunStore, load_artifact
 from tasks.config import PipelineConfig
 from tasks.errors import is_transient
 
-__all__ = ["Stage", "Pipeline", "PIPELINES", "register_pipeline", "stage_cache_key", "run_stage_task"]
+__all__ = ["Stage", "Pipeline", "PIPELINES", "register_pipeline", "stage_cache_key", "stage_key", "cached_ref",
+           "remember_ref", "run_stage_task"]
 
 SOURCE = "source"  # pseudo-input name: the task folder itself (load_task only)
 
@@ -133,12 +139,42 @@ def _stage_task(pipeline: str, stage: str, run_dir: str, inputs: list[Any], conf
     return RunStore(Path(run_dir)).save(stage, artifact).to_json()
 
 
+def stage_key(stage: Stage, inputs: list[Any], config: dict, source_hash: str | None) -> str:
+    """The cache key of ``stage`` on ``inputs`` (ArtifactRef JSONs, or the task folder for ``source``)."""
+    hashes = [source_hash if name == SOURCE else x["hash"] for name, x in zip(stage.inputs, inputs)]
+    return stage_cache_key(stage.name, stage.version, hashes, canonical_json({k: config[k] for k in stage.config}))
+
+
+def _result_store():
+    """The result store the stage task writes to: the flow's result storage with the task's JSON serializer."""
+    from prefect.results import get_result_store
+
+    return get_result_store().update_for_task(_stage_task)
+
+
+def cached_ref(key: str) -> dict | None:
+    """The ArtifactRef JSON stored under ``key`` (unexpired), or None; any unreadable record is a miss."""
+    try:
+        store = _result_store()
+        if not store.exists(key):
+            return None
+        result = store.read(key).result
+        return result if isinstance(result, dict) else json.loads(result)
+    except Exception:  # noqa: BLE001 - a cache that cannot be read is a miss: the stage is computed
+        return None
+
+
+def remember_ref(key: str, ref: dict) -> None:
+    """Store ``ref`` under ``key`` now. Prefect commits a task's result with the transaction of the task run
+    around it: in a sweep, where a task's stages run inside its ``place-task`` run, a later stage's failure
+    left the earlier stages' results uncommitted, so every rerun of a failed task recomputed all of them."""
+    _result_store().write(ref, key=key)
+
+
 def run_stage_task(pipeline: str, stage: Stage, run_dir: Path, inputs: list[Any], config: dict,
                    source_hash: str | None, refresh: bool, retry: dict) -> Any:
     """Submit one stage as a Prefect task; returns its final Prefect state."""
-    hashes = [source_hash if name == SOURCE else x["hash"] for name, x in zip(stage.inputs, inputs)]
-    section_json = canonical_json({k: config[k] for k in stage.config})
-    key = stage_cache_key(stage.name, stage.version, hashes, section_json)
+    key = stage_key(stage, inputs, config, source_hash)
     t = _stage_task.with_options(
         name=stage.name,
         task_run_name=f"{stage.name}[{Path(run_dir).name}]",

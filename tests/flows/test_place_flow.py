@@ -9,9 +9,9 @@ import pytest
 from artifacts.grounding import GoalImage
 from flows.cli import main
 from flows.place import place_flow
-from flows.stages import SOURCE, Pipeline, Stage, register_pipeline
+from flows.stages import SOURCE, Pipeline, Stage, register_pipeline, run_stage_task
 from tasks.config import load_config
-from tasks.errors import TaskFormatError, TransientError
+from tasks.errors import PlanningFailed, TaskFormatError, TransientError
 from tasks.load_task import load_task
 
 CALLS: dict[str, int] = {}
@@ -67,6 +67,29 @@ def test_run_prints_each_stage_once_as_it_ends(task_copy, tmp_path, prefect_harn
     assert seen[0][2] == "" and all(f"  {seen[i - 1][0]:<15} completed" in seen[i][2] for i in (1, 2)), seen
     rest = capsys.readouterr().out
     assert "  register_goal   completed" in rest and "load_task" not in rest and "foresight" not in rest
+
+
+def test_a_warm_run_takes_every_stage_from_the_cache_without_a_task_run(task_copy, tmp_path, prefect_harness,
+                                                                       monkeypatch):
+    import flows.place
+
+    cfg = _config()
+    first = place_flow(str(task_copy), str(tmp_path / "a" / "t"), cfg, until=UNTIL[1])
+    submitted = []
+
+    def counted(pipeline, stage, *args, **kwargs):
+        submitted.append(stage.name)
+        return run_stage_task(pipeline, stage, *args, **kwargs)
+
+    monkeypatch.setattr(flows.place, "run_stage_task", counted)
+    r = place_flow(str(task_copy), str(tmp_path / "b" / "t"), cfg, until=UNTIL[1])
+    assert submitted == [] and r["exit_code"] == 0
+    assert _stages(tmp_path / "b" / "t") == {"load_task": "cached", "foresight": "cached", "register_goal": "cached"}
+    assert r.get("foresight_verdict") == first.get("foresight_verdict") == "ok"
+    # A changed config section is a miss: the stages that hash it run as task runs again.
+    cfg["register_goal"]["ratio"] = 0.7
+    place_flow(str(task_copy), str(tmp_path / "c" / "t"), cfg, until=UNTIL[1])
+    assert submitted == ["foresight", "register_goal"]
 
 
 def test_cache_hit_into_another_runs_folder_and_deleted_artifact(task_copy, tmp_path, prefect_harness):
@@ -131,6 +154,18 @@ def _bad_format(task_dir, cfg):
     raise TaskFormatError("task.yaml: field 'x': simulated")
 
 
+def _fails_for_t1(goal, task, cfg):
+    if "(t1)" in task.instruction:
+        raise PlanningFailed("no path (simulated)")
+    return goal
+
+
+register_pipeline(Pipeline("test_late_failure", (
+    Stage("load_task", load_task, inputs=(SOURCE,), config=("load_task",), version="1"),
+    Stage("foresight", _flaky, inputs=("load_task",), config=("foresight",), version="late-1"),
+    Stage("register_goal", _fails_for_t1, inputs=("foresight", "load_task"), config=("register_goal",),
+          version="late-1"),
+)))
 register_pipeline(Pipeline("test_retry", (
     Stage("load_task", load_task, inputs=(SOURCE,), config=("load_task",), version="1"),
     Stage("foresight", _flaky, inputs=("load_task",), config=("foresight",), version="flaky-1"),
@@ -151,6 +186,25 @@ def test_transient_error_is_retried(task_copy, tmp_path, prefect_harness):
     assert "rate limited" in r["error"]
     saved = json.loads((tmp_path / "run2" / "result.json").read_text())
     assert saved["failed_stage"] == "foresight" and saved["stages"]["load_task"]["status"] == "cached"
+
+
+def test_a_failed_sweep_tasks_completed_stages_are_cached_for_its_rerun(task_copy, tmp_path, prefect_harness):
+    from prefect.task_runners import ThreadPoolTaskRunner
+
+    from flows.sweep import sweep_flow
+
+    tasks = []
+    for name in ("t0", "t1"):  # t1 fails at its last stage
+        shutil.copytree(task_copy, tmp_path / "ds" / name)
+        spec = tmp_path / "ds" / name / "task.yaml"
+        spec.write_text(spec.read_text().replace("on the table", f"on the table ({name})"))
+        tasks.append(str(tmp_path / "ds" / name))
+    CALLS["flaky"] = 10  # _flaky succeeds at once
+    for runs in ("a", "b"):
+        sweep_flow.with_options(task_runner=ThreadPoolTaskRunner(max_workers=2))(
+            tasks, [str(tmp_path / runs / "t0"), str(tmp_path / runs / "t1")], _config(), None, "test_late_failure")
+    assert _stages(tmp_path / "b" / "t1") == {"load_task": "cached", "foresight": "cached", "register_goal": "failed"}
+    assert set(_stages(tmp_path / "b" / "t0").values()) == {"cached"}
 
 
 def test_task_format_error_is_not_retried(task_copy, tmp_path, prefect_harness):
