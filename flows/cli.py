@@ -45,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     pf = bsub.add_parser("perf", help="stage timings and orchestration overhead")
     pf.add_argument("--repeats", type=int, default=3)
+    pf.add_argument("--runs", type=Path, help="instead: a sweep's runs folder, its per-stage orchestration overhead")
 
     r = sub.add_parser("run", help="run the pipeline on one task folder")
     r.add_argument("task_dir", type=Path)
@@ -273,9 +274,27 @@ def cmd_bench_generate(args) -> int:
     return 0
 
 
+def _print_runs_overhead(runs: Path) -> int:
+    from flows.perf import runs_overhead
+
+    if not runs.is_dir():
+        raise UsageError(f"{runs}: no such runs folder")
+    r = runs_overhead(runs)
+    if not r["stages"]:
+        raise UsageError(f"{runs}: no run folder with a result.json")
+    print(f"{'stage':<15} {'computed':>8} {'sweep s':>9} {'work s':>9} {'overhead':>9} {'cached':>7} {'cached s':>9}")
+    for name, row in [*r["stages"].items(), ("total", r["total"])]:
+        ov = f"{100 * row['overhead']:.1f} %" if row["overhead"] is not None else "-"
+        print(f"{name:<15} {row['n']:>8} {row['seconds']:>9.1f} {row['compute_s']:>9.1f} {ov:>9} {row['cached']:>7} "
+              f"{row['cached_s']:>9.2f}")
+    return 0
+
+
 def cmd_bench_perf(args) -> int:
     from flows.perf import perf
 
+    if args.runs is not None:
+        return _print_runs_overhead(args.runs)
     r = perf(repeats=args.repeats)
     print(f"prefect temporary server start: {r['prefect_server_start_s']:.2f} s")
     print(f"{'stage':<15} {'plain s':>9} {'prefect s':>10} {'cached s':>9} {'overhead s':>11}")

@@ -2,7 +2,9 @@
 
 Measures, on a toy task made on the fly (stages up to ``place_object``): the temporary Prefect
 server's start time, each stage called as a plain function, the same stages through Prefect (first
-run: computed; second: cache hits), and so the orchestration overhead per stage.
+run: computed; second: cache hits), and so the orchestration overhead per stage. With ``--runs DIR``
+it reads a sweep's run folders instead (``runs_overhead``): per stage, the seconds the sweep spent on it
+against the seconds its work took inside the stage task (``compute_s`` in ``result.json``).
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["perf", "UNTIL"]
+__all__ = ["perf", "runs_overhead", "UNTIL"]
 
 UNTIL = "place_object"
 """The toy task has no simulated world, so the measured graph ends at the placement."""
@@ -72,3 +74,26 @@ def perf(repeats: int = 3) -> dict:
         "prefect_second_run": {"wall_s": runs[1]["wall"], "stages": {n: runs[1]["stages"][n] for n in ran}},
         "overhead_per_stage_s": {n: runs[0]["stages"][n]["seconds"] - plain[n] for n in ran},
     }
+
+
+def runs_overhead(runs_dir: Path) -> dict:
+    """Orchestration overhead of a sweep from its run folders' ``result.json``: per stage, the computed runs
+    (``n``, ``seconds``: as the sweep saw them, ``compute_s``: the work inside the stage task) and the cache
+    hits (``cached``, ``cached_s``); ``overhead`` = (seconds - compute_s) / compute_s. ``total`` sums them."""
+    import json
+
+    per: dict[str, dict[str, float]] = {}
+    for p in sorted(Path(runs_dir).glob("*/result.json")):
+        for name, st in json.loads(p.read_text()).get("stages", {}).items():
+            row = per.setdefault(name, {"n": 0, "seconds": 0.0, "compute_s": 0.0, "cached": 0, "cached_s": 0.0})
+            if st.get("status") in ("completed", "failed") and "compute_s" in st:
+                row["n"] += 1
+                row["seconds"] += st["seconds"]
+                row["compute_s"] += st["compute_s"]
+            elif st.get("status") == "cached":
+                row["cached"] += 1
+                row["cached_s"] += st["seconds"]
+    total = {k: sum(r[k] for r in per.values()) for k in ("n", "seconds", "compute_s", "cached", "cached_s")}
+    for row in (*per.values(), total):
+        row["overhead"] = (row["seconds"] - row["compute_s"]) / row["compute_s"] if row["compute_s"] > 0 else None
+    return {"stages": per, "total": total}

@@ -88,10 +88,13 @@ def run_stages(task_dir: str | Path, run_dir: str | Path, config: dict, until: s
                 ref = store.adopt(ref_from_result(state.result())) if state.is_completed() else None
         if state.is_completed():
             refs[st.name] = ref.to_json()
-            if state.name != "Cached":
-                remember_ref(stage_key(st, inputs, config, source_hash), refs[st.name])
             status[st.name] = {"status": "cached" if state.name == "Cached" else "completed",
                                "seconds": round(time.perf_counter() - t0, 4)}
+            if state.name != "Cached":
+                remember_ref(stage_key(st, inputs, config, source_hash), refs[st.name])
+                compute = state.result()
+                if isinstance(compute, dict) and "compute_s" in compute:
+                    status[st.name]["compute_s"] = compute["compute_s"]
             _tell(st.name, status[st.name])
             continue
         exc = state.result(raise_on_failure=False)

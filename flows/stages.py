@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import time
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -126,7 +127,9 @@ def _retry_only_transient(task: Any, task_run: Any, state: Any) -> bool:
 @task(persist_result=True, result_serializer="json", cache_key_fn=_cache_key_fn)
 def _stage_task(pipeline: str, stage: str, run_dir: str, inputs: list[Any], config: dict,
                 cache_key: str) -> dict:
-    """Run one stage and store its artifact; returns the ArtifactRef as JSON (what Prefect caches)."""
+    """Run one stage and store its artifact; returns the ArtifactRef as JSON (what Prefect caches) with the
+    seconds the stage's work took (``compute_s``)."""
+    t0 = time.perf_counter()
     spec = PIPELINES[pipeline].get(stage)
     args = [x if name == SOURCE else load_artifact(Path(x["path"])) for name, x in zip(spec.inputs, inputs)]
     try:
@@ -136,7 +139,10 @@ def _stage_task(pipeline: str, stage: str, run_dir: str, inputs: list[Any], conf
         # indices) so they are freed, while the traceback's lines stay for --debug.
         traceback.clear_frames(e.__traceback__)
         raise
-    return RunStore(Path(run_dir)).save(stage, artifact).to_json()
+    ref = RunStore(Path(run_dir)).save(stage, artifact).to_json()
+    # The work itself (inputs read, stage run, artifact written): what the orchestration's overhead is
+    # measured against (``aeroplace bench perf --runs``).
+    return {**ref, "compute_s": round(time.perf_counter() - t0, 4)}
 
 
 def stage_key(stage: Stage, inputs: list[Any], config: dict, source_hash: str | None) -> str:

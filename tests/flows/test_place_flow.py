@@ -84,6 +84,10 @@ def test_a_warm_run_takes_every_stage_from_the_cache_without_a_task_run(task_cop
     monkeypatch.setattr(flows.place, "run_stage_task", counted)
     r = place_flow(str(task_copy), str(tmp_path / "b" / "t"), cfg, until=UNTIL[1])
     assert submitted == [] and r["exit_code"] == 0
+    # A computed stage records the seconds its work took inside the task (what bench perf --runs compares).
+    done = [st for st in first["stages"].values() if st["status"] == "completed"]
+    assert len(done) == 3 and all(0 <= st["compute_s"] <= st["seconds"] for st in done)
+    assert all("compute_s" not in st for st in r["stages"].values())
     assert _stages(tmp_path / "b" / "t") == {"load_task": "cached", "foresight": "cached", "register_goal": "cached"}
     assert r.get("foresight_verdict") == first.get("foresight_verdict") == "ok"
     # A changed config section is a miss: the stages that hash it run as task runs again.
