@@ -282,11 +282,12 @@ def _print_runs_overhead(runs: Path) -> int:
     r = runs_overhead(runs)
     if not r["stages"]:
         raise UsageError(f"{runs}: no run folder with a result.json")
-    print(f"{'stage':<15} {'computed':>8} {'sweep s':>9} {'work s':>9} {'overhead':>9} {'cached':>7} {'cached s':>9}")
+    print(f"{'stage':<15} {'computed':>8} {'sweep s':>9} {'work s':>9} {'overhead':>9} {'cached':>7} {'cached s':>9} "
+          f"{'failed':>7} {'failed s':>9}")
     for name, row in [*r["stages"].items(), ("total", r["total"])]:
         ov = f"{100 * row['overhead']:.1f} %" if row["overhead"] is not None else "-"
         print(f"{name:<15} {row['n']:>8} {row['seconds']:>9.1f} {row['compute_s']:>9.1f} {ov:>9} {row['cached']:>7} "
-              f"{row['cached_s']:>9.2f}")
+              f"{row['cached_s']:>9.2f} {row['failed']:>7} {row['failed_s']:>9.2f}")
     return 0
 
 

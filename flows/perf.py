@@ -78,22 +78,24 @@ def perf(repeats: int = 3) -> dict:
 
 def runs_overhead(runs_dir: Path) -> dict:
     """Orchestration overhead of a sweep from its run folders' ``result.json``: per stage, the computed runs
-    (``n``, ``seconds``: as the sweep saw them, ``compute_s``: the work inside the stage task) and the cache
-    hits (``cached``, ``cached_s``); ``overhead`` = (seconds - compute_s) / compute_s. ``total`` sums them."""
+    (``n``, ``seconds``: as the sweep saw them, ``compute_s``: the work inside the stage task), the cache hits
+    (``cached``, ``cached_s``) and the failures (``failed``, ``failed_s``: a failure is not cached, so every sweep
+    runs it again); ``overhead`` = (seconds - compute_s) / compute_s. ``total`` sums them."""
     import json
 
+    keys = ("n", "seconds", "compute_s", "cached", "cached_s", "failed", "failed_s")
     per: dict[str, dict[str, float]] = {}
     for p in sorted(Path(runs_dir).glob("*/result.json")):
         for name, st in json.loads(p.read_text()).get("stages", {}).items():
-            row = per.setdefault(name, {"n": 0, "seconds": 0.0, "compute_s": 0.0, "cached": 0, "cached_s": 0.0})
-            if st.get("status") in ("completed", "failed") and "compute_s" in st:
+            row = per.setdefault(name, dict.fromkeys(keys, 0))
+            if st.get("status") == "completed" and "compute_s" in st:
                 row["n"] += 1
                 row["seconds"] += st["seconds"]
                 row["compute_s"] += st["compute_s"]
-            elif st.get("status") == "cached":
-                row["cached"] += 1
-                row["cached_s"] += st["seconds"]
-    total = {k: sum(r[k] for r in per.values()) for k in ("n", "seconds", "compute_s", "cached", "cached_s")}
+            elif st.get("status") in ("cached", "failed"):
+                row[st["status"]] += 1
+                row[st["status"] + "_s"] += st["seconds"]
+    total = {k: sum(r[k] for r in per.values()) for k in keys}
     for row in (*per.values(), total):
         row["overhead"] = (row["seconds"] - row["compute_s"]) / row["compute_s"] if row["compute_s"] > 0 else None
     return {"stages": per, "total": total}

@@ -13,7 +13,7 @@ from prefect import flow
 import flows.pipeline  # noqa: F401  (registers the default pipeline)
 from artifacts.store import ArtifactRef, RunStore, atomic_write_json
 from flows.pipeline import STAGE_ORDER
-from flows.score import score_run
+from flows.score import scores_of_run
 from flows.stages import PIPELINES, SOURCE, cached_ref, ref_from_result, remember_ref, run_stage_task, stage_key
 from tasks.errors import ConfigError, TaskFormatError
 from tasks.load_task import task_folder_hash
@@ -108,7 +108,8 @@ def run_stages(task_dir: str | Path, run_dir: str | Path, config: dict, until: s
         # Bad input: leave nothing half-written behind.
         shutil.rmtree(run_dir, ignore_errors=True)
     else:
-        result.update(score_run(task_dir, store, refs, (failed_stage, error) if failed_stage else None))
+        result.update(scores_of_run(task_dir, store, refs, (failed_stage, error) if failed_stage else None,
+                                    source_hash))
     if failed_stage is not None:
         result.update(failed_stage=failed_stage, error=error, exit_code=2 if bad_input else 1)
     else:

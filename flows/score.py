@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -10,15 +12,22 @@ import numpy as np
 import yaml
 
 from artifacts.geometry import inv_T
-from artifacts.store import RunStore, load_artifact
+from artifacts.record import canonical_json
+from artifacts.store import RunStore, atomic_write_json, load_artifact
+from tasks.config_io import safe_load
 
-__all__ = ["score_run", "read_ground_truth"]
+__all__ = ["score_run", "scores_of_run", "read_ground_truth"]
+
+SCORES_FILE = "scores.json"
+"""In a run folder: the scores last computed there, with the key of what they were computed from."""
+_SCORERS = ("flows/score.py", "tasks/bench/scoring.py", "tasks/bench/flow_score.py", "tasks/sim/verdict.py")
+"""The scorers' sources: an edit to any of them is a new score key."""
 
 
 def read_ground_truth(task_dir: Path) -> dict | None:
     """``ground_truth`` of task.yaml, or None for a user's task without one."""
     try:
-        spec = yaml.safe_load((Path(task_dir) / "task.yaml").read_text())
+        spec = safe_load((Path(task_dir) / "task.yaml").read_text())
     except (OSError, yaml.YAMLError):
         return None
     gt = spec.get("ground_truth") if isinstance(spec, dict) else None
@@ -112,3 +121,30 @@ def score_run(task_dir: Path, store: RunStore, refs: dict[str, dict],
     if gt is not None:
         out.update(_benchmark_scores(task_dir, store, refs))
     return out
+
+
+@lru_cache(maxsize=1)
+def _scorers_hash() -> str:
+    root = Path(__file__).resolve().parents[1]
+    return hashlib.sha256(b"".join((root / p).read_bytes() for p in _SCORERS)).hexdigest()
+
+
+def scores_of_run(task_dir: Path, store: RunStore, refs: dict[str, dict], failure: tuple[str, str] | None,
+                  source_hash: str) -> dict[str, Any]:
+    """``score_run``, computed once per input: the run folder's ``scores.json`` keeps the last scores with the
+    key of the task folder's hash, the artifacts' hashes, the failure and the scorers' sources, and is reused
+    while the key matches. Scoring checks the flow against the true scene in MuJoCo (``flow_success``), which
+    would otherwise be most of a warm sweep's time."""
+    key = hashlib.sha256(canonical_json({"task": source_hash, "refs": {k: v["hash"] for k, v in refs.items()},
+                                         "failure": list(failure) if failure else None,
+                                         "scorers": _scorers_hash()}).encode()).hexdigest()
+    memo = store.run_dir / SCORES_FILE
+    try:
+        kept = json.loads(memo.read_text())
+        if kept["key"] == key:
+            return kept["scores"]
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    scores = score_run(task_dir, store, refs, failure)
+    atomic_write_json(memo, {"key": key, "scores": scores})
+    return scores

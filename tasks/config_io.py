@@ -35,10 +35,20 @@ def deep_merge(base: dict, override: dict) -> dict:
     return out
 
 
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+"""libyaml's parser where PyYAML was built with it: the same safe constructors, about ten times faster (a sweep
+reads every task.yaml several times)."""
+
+
+def safe_load(text: str) -> Any:
+    """``yaml.safe_load`` of ``text``, with libyaml's parser when available."""
+    return yaml.load(text, Loader=_LOADER)  # noqa: S506 - a safe loader
+
+
 def read_yaml(path: Path) -> Any:
     """Parse a YAML file; a syntax error becomes a ConfigError naming the file."""
     try:
-        return yaml.safe_load(Path(path).read_text()) or {}
+        return safe_load(Path(path).read_text()) or {}
     except OSError as e:
         raise ConfigError(f"{path}: cannot read ({e.strerror})") from None
     except yaml.YAMLError as e:

@@ -41,13 +41,15 @@ class _Ctx:
 def _read_spec(root: Path) -> dict:
     import yaml
 
+    from tasks.config_io import safe_load
+
     path = root / TASK_FILE
     if not root.is_dir():
         raise TaskFormatError(f"{root}: not a task folder (no such directory)")
     if not path.is_file():
         raise TaskFormatError(f"{path}: missing (a task folder needs {TASK_FILE})")
     try:
-        spec = yaml.safe_load(path.read_text())
+        spec = safe_load(path.read_text())
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         raise TaskFormatError(f"{path}: invalid YAML{f' at line {mark.line + 1}' if mark else ''}") from None
@@ -330,10 +332,12 @@ def task_folder_hash(task_dir: Path) -> str:
     except ``sim/record.json``. Used as the cache key input of ``load_task``."""
     import yaml
 
+    from tasks.config_io import safe_load
+
     root = Path(task_dir).resolve()
     h = hashlib.sha256()
     try:
-        spec = yaml.safe_load((root / TASK_FILE).read_text())
+        spec = safe_load((root / TASK_FILE).read_text())
     except (OSError, yaml.YAMLError):
         spec = None
     if isinstance(spec, dict):

@@ -56,9 +56,9 @@ class GroundTruth:
 
 def load_ground_truth(task_dir) -> GroundTruth:
     """Read ``ground_truth`` from ``task_dir/task.yaml``; ``KeyError`` if the task has none."""
-    import yaml
+    from tasks.config_io import safe_load
 
-    spec = yaml.safe_load((Path(task_dir) / "task.yaml").read_text())
+    spec = safe_load((Path(task_dir) / "task.yaml").read_text())
     gt = spec["ground_truth"]
     A = lambda k: np.asarray(gt[k], dtype=np.float64)  # noqa: E731
     return GroundTruth(task_id=str(spec.get("id", Path(task_dir).name)), cls=gt["class"], object=gt["object"],
