@@ -39,9 +39,9 @@ def _tell(name: str, status: dict) -> None:
         listener(name, status)
 
 
-def _from_cache(store: RunStore, stage: Any, inputs: list, config: dict, source_hash: str) -> ArtifactRef | None:
-    """The cached artifact of ``stage``, brought into this run, or None (not cached, or its artifact is gone)."""
-    cached = cached_ref(stage_key(stage, inputs, config, source_hash))
+def _from_cache(store: RunStore, key: str) -> ArtifactRef | None:
+    """The artifact cached under ``key``, brought into this run, or None (not cached, or its artifact is gone)."""
+    cached = cached_ref(key)
     if cached is None:
         return None
     try:
@@ -70,7 +70,8 @@ def run_stages(task_dir: str | Path, run_dir: str | Path, config: dict, until: s
     for st in stages:
         inputs = [str(task_dir) if i == SOURCE else refs[i] for i in st.inputs]
         t0 = time.perf_counter()
-        ref = _from_cache(store, st, inputs, config, source_hash) if st.name not in refresh else None
+        key = stage_key(st, inputs, config, source_hash)
+        ref = _from_cache(store, key) if st.name not in refresh else None
         if ref is not None:
             refs[st.name] = ref.to_json()
             status[st.name] = {"status": "cached", "seconds": round(time.perf_counter() - t0, 4)}
@@ -91,7 +92,7 @@ def run_stages(task_dir: str | Path, run_dir: str | Path, config: dict, until: s
             status[st.name] = {"status": "cached" if state.name == "Cached" else "completed",
                                "seconds": round(time.perf_counter() - t0, 4)}
             if state.name != "Cached":
-                remember_ref(stage_key(st, inputs, config, source_hash), refs[st.name])
+                remember_ref(key, refs[st.name])
                 compute = state.result()
                 if isinstance(compute, dict) and "compute_s" in compute:
                     status[st.name]["compute_s"] = compute["compute_s"]
