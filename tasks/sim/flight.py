@@ -19,7 +19,7 @@ from tasks.config_io import Section
 from tasks.sim.am_model import AM_BASE, AM_EE, ARM_JOINTS, FINGER_COUPLING, FINGER_JOINTS, allocation_matrix
 from tasks.sim.controllers import ControllerConfig, ReferenceTrajectory, SE3Controller, arm_ik, base_target_from_ee
 
-__all__ = ["RealismConfig", "FlightConfig", "AMSim", "Telemetry", "fly_placement", "obj_rel", "PHASES"]
+__all__ = ["RealismConfig", "FlightConfig", "AMSim", "Telemetry", "fly_placement", "obj_rel", "PHASES", "min_jerk"]
 
 PHASES = ("settle", "track", "hold", "release", "retreat")
 
@@ -159,9 +159,11 @@ def _pose7(p, R) -> np.ndarray:
     return np.r_[p, quat_wxyz_from_matrix(R)]
 
 
-def _smooth(s: float) -> float:
+def min_jerk(s: float) -> float:
+    """The min-jerk blend of progress ``s`` (clipped to [0, 1]): 0 -> 0, 1 -> 1, zero speed and acceleration at
+    both ends. The settle and retreat phases move along it, in MuJoCo and on a vehicle (tasks/vehicle/plan.py)."""
     s = min(max(s, 0.0), 1.0)
-    return s * s * s * (10 - 15 * s + 6 * s * s)  # min-jerk
+    return s * s * s * (10 - 15 * s + 6 * s * s)
 
 
 class AMSim:
@@ -406,7 +408,7 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
             x, v, R, W = sim.estimate()
             # -- phase machine and reference --
             if phase == 0:
-                s = _smooth((t - 0.0) / max(fc.settle_min_s, 1e-6))
+                s = min_jerk((t - 0.0) / max(fc.settle_min_s, 1e-6))
                 T_ee_d = T_ee_start
                 p_d = (1 - s) * p_b0 + s * p_b_nom
                 yaw_d = yaw0 + s * (yaw_nom - yaw0)
@@ -437,7 +439,7 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
             elif phase == 3 and t - t_phase >= fc.open_s:
                 phase, t_phase = 4, t
             if phase == 4:
-                s = _smooth((t - t_phase) / fc.retreat_s)
+                s = min_jerk((t - t_phase) / fc.retreat_s)
                 T_ee_d = T_end.copy()
                 T_ee_d[2, 3] += fc.release_clearance_m
                 T_ee_d[2, 3] += s * fc.retreat_m

@@ -15,17 +15,12 @@ import numpy as np
 
 from tasks.robot import T_base_ee_nominal
 from tasks.sim.controllers import ReferenceTrajectory, base_target_from_ee, yaw_of
-from tasks.sim.flight import FlightConfig
+from tasks.sim.flight import FlightConfig, min_jerk
 
 __all__ = ["Setpoint", "VehiclePlan"]
 
 SETTLE, TRACK, HOLD, RELEASE, RETREAT, AFTER = range(6)
 PHASE_NAMES = ("settle", "track", "hold", "release", "retreat", "after_release")
-
-
-def _smooth(s: float) -> float:
-    s = min(max(s, 0.0), 1.0)
-    return s * s * s * (10 - 15 * s + 6 * s * s)  # min-jerk, as the executor's
 
 
 @dataclass(frozen=True)
@@ -70,7 +65,7 @@ class VehiclePlan:
 
     def settle(self, elapsed: float) -> Setpoint:
         """The settle phase ``elapsed`` seconds after it began: the base eases to the nominal offset."""
-        s = _smooth(elapsed / max(self.fc.settle_min_s, 1e-6))
+        s = min_jerk(elapsed / max(self.fc.settle_min_s, 1e-6))
         z = np.zeros(3)
         return Setpoint(SETTLE, self.T_ee0, (1 - s) * self.p_b0 + s * self.p_b_nom, z, z,
                         self.yaw0 + s * (self.yaw_nom - self.yaw0))
@@ -89,7 +84,7 @@ class VehiclePlan:
         T[:3, 3] += up
         if tau < self.t_retreat:
             return Setpoint(HOLD if tau < self.t_release else RELEASE, T, p + up, z, z, yaw)
-        s = _smooth((tau - self.t_retreat) / fc.retreat_s)
+        s = min_jerk((tau - self.t_retreat) / fc.retreat_s)
         T[2, 3] += s * fc.retreat_m
         p_d, yaw_d = base_target_from_ee(T, self.T_base_ee_nom)
         return Setpoint(RETREAT if tau < self.t_retreat + fc.retreat_s else AFTER, T, p_d, z, z, yaw_d)
