@@ -77,14 +77,14 @@ def run_stages(task_dir: str | Path, run_dir: str | Path, config: dict, until: s
             status[st.name] = {"status": "cached", "seconds": round(time.perf_counter() - t0, 4)}
             _tell(st.name, status[st.name])
             continue
-        state = run_stage_task(pipeline, st, run_dir, inputs, config, source_hash,
+        state = run_stage_task(pipeline, st, run_dir, inputs, config, key,
                                refresh=st.name in refresh, retry=config["retry"])
         if state.is_completed():
             try:
                 ref = store.adopt(ref_from_result(state.result()))
             except FileNotFoundError:
                 # The cache names an artifact that was deleted or changed since: recompute it.
-                state = run_stage_task(pipeline, st, run_dir, inputs, config, source_hash,
+                state = run_stage_task(pipeline, st, run_dir, inputs, config, key,
                                        refresh=True, retry=config["retry"])
                 ref = store.adopt(ref_from_result(state.result())) if state.is_completed() else None
         if state.is_completed():

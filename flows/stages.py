@@ -177,10 +177,9 @@ def remember_ref(key: str, ref: dict) -> None:
     _result_store().write(ref, key=key)
 
 
-def run_stage_task(pipeline: str, stage: Stage, run_dir: Path, inputs: list[Any], config: dict,
-                   source_hash: str | None, refresh: bool, retry: dict) -> Any:
-    """Submit one stage as a Prefect task; returns its final Prefect state."""
-    key = stage_key(stage, inputs, config, source_hash)
+def run_stage_task(pipeline: str, stage: Stage, run_dir: Path, inputs: list[Any], config: dict, key: str,
+                   refresh: bool, retry: dict) -> Any:
+    """Submit one stage as a Prefect task under its cache ``key`` (``stage_key``); returns its final state."""
     t = _stage_task.with_options(
         name=stage.name,
         task_run_name=f"{stage.name}[{Path(run_dir).name}]",

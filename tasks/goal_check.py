@@ -40,7 +40,7 @@ from artifacts.grounding import GoalRegistration, Masks
 from artifacts.inputs import TaskInputs
 from tasks.config import GoalCheckConfig, SegmentConfig
 from tasks.errors import SegmentationFailed
-from tasks.segment_goal import change_mask, colour_palette, expected_area_m2, normalise_colour, segment_goal
+from tasks.segment_goal import change_mask, colour_palette, expected_area_m2, fill_holes, normalise_colour, segment_goal
 
 __all__ = ["GoalCheck", "GoalEvidence", "ChangedRegion", "EdgeMaps", "check_goal", "goal_evidence", "judge",
            "structural_changes", "edge_maps", "relative_gradient"]
@@ -358,15 +358,6 @@ def judge(ev: GoalEvidence, cfg: GoalCheckConfig, seg_cfg: SegmentConfig) -> Goa
                            f"{ev.object_similarity:.2f}); {why}", figures=fig)
 
 
-def _fill(mask: np.ndarray) -> np.ndarray:
-    import cv2
-
-    contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    out = np.zeros(mask.shape, np.uint8)
-    cv2.drawContours(out, contours, -1, 1, thickness=-1)
-    return out > 0
-
-
 def check_goal(reg: GoalRegistration, task: TaskInputs, cfg: GoalCheckConfig,
                seg_cfg: SegmentConfig = SegmentConfig(), masks: Masks | None = None) -> GoalCheck:
     """Check a registered goal image: one placed object that looks like the object view, nothing else moved.
@@ -409,7 +400,7 @@ def check_goal(reg: GoalRegistration, task: TaskInputs, cfg: GoalCheckConfig,
     if not like:
         return verdict
     best = max(like, key=lambda r: r.similarity * np.sqrt(r.area_cm2))
-    second = judge(evidence(_fill(best.mask)), cfg, seg_cfg)
+    second = judge(evidence(fill_holes(best.mask)), cfg, seg_cfg)
     figures = {**second.figures, "goal_mask_on_recolour": 1.0}
     note = (f"the goal mask ({ev.object_px} px) lies on a recoloured surface; the placed object is the change "
             f"at {best.centre_uv} px")

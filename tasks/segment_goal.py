@@ -18,8 +18,8 @@ from artifacts.inputs import TaskInputs
 from tasks.config import SegmentConfig
 from tasks.errors import SegmentationFailed
 
-__all__ = ["segment_goal", "colour_palette", "change_mask", "normalise_colour", "recolour_mask", "kept_texture",
-           "drop_outline_parts", "expected_area_m2"]
+__all__ = ["segment_goal", "fill_holes", "colour_palette", "change_mask", "normalise_colour", "recolour_mask",
+           "kept_texture", "drop_outline_parts", "expected_area_m2"]
 
 
 def normalise_colour(goal: np.ndarray, scene: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -385,7 +385,14 @@ def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarra
         # changed region around the candidate, less cast shadows, when its size fits.
         mask = _changed_around(mask, changed & ~shadow, cfg.max_growth * best_expected)
     # Fill holes inside the object's outline (markings of another colour on its surface).
+    return fill_holes(mask), best_sim
+
+
+def fill_holes(mask: np.ndarray) -> np.ndarray:
+    """(H, W) bool ``mask`` with every hole inside its outer outlines filled."""
+    import cv2
+
     contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     filled = np.zeros(mask.shape, np.uint8)
     cv2.drawContours(filled, contours, -1, 1, thickness=-1)
-    return filled > 0, best_sim
+    return filled > 0

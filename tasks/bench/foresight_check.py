@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 from collections import Counter
 from pathlib import Path
@@ -146,28 +145,22 @@ def print_summary(title: str, summary: dict) -> None:
     print("  rejection reasons: " + (", ".join(f"{k} {v}" for k, v in summary["reasons"].items()) or "-"))
 
 
-def _overrides(pairs: list[str]) -> dict:
-    out = {}
-    for p in pairs:
-        if not re.fullmatch(r"\w+=.+", p):
-            raise SystemExit(f"error: --set expects FIELD=VALUE, got {p!r}")
-        k, v = p.split("=", 1)
-        out[k] = json.loads(v) if re.fullmatch(r"-?[\d.eE+-]+|true|false", v) else v
-    return out
-
-
 def main(argv: list[str] | None = None) -> int:
-    from tasks.config import GoalCheckConfig, RegisterGoalConfig, SegmentConfig
+    from tasks.bench.replay_place import parse_sets, with_overrides
+    from tasks.config import PipelineConfig
 
     ap = argparse.ArgumentParser(prog="python -m tasks.bench.foresight_check", description=__doc__.split("\n")[0])
     ap.add_argument("datasets", nargs="+", type=Path, help="benchmark folders (aeroplace bench generate --out)")
     ap.add_argument("--max-tasks", type=int, default=None, help="only the first N tasks of each dataset")
     ap.add_argument("--json", type=Path, default=None, help="write every candidate's row here")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD=VALUE",
-                    help="override a GoalCheckConfig field (repeatable)")
+                    help="override a goal_check field (YAML value; SECTION.FIELD another section's), repeatable")
     args = ap.parse_args(argv)
-    cfg = GoalCheckConfig(**_overrides(args.overrides))
-    seg_cfg, reg_cfg = SegmentConfig(), RegisterGoalConfig()
+    try:
+        pipe = with_overrides(PipelineConfig(), parse_sets(args.overrides, "goal_check"))
+    except ValueError as e:
+        ap.error(f"--set: {e}")
+    cfg, seg_cfg, reg_cfg = pipe.goal_check, pipe.segment, pipe.register_goal
     all_rows = []
     for ds in args.datasets:
         index_file = ds / "dataset.json"

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import yaml
 
-__all__ = ["replay_run", "with_overrides", "main"]
+__all__ = ["replay_run", "with_overrides", "parse_sets", "main"]
 
 
 FROM_STAGES = ("lift_clouds", "footprint", "place_object")
@@ -38,6 +38,19 @@ def with_overrides(cfg, overrides: dict):
         except ValidationError as e:
             raise ValueError(f"{sec}: {e.errors()[0]['loc']}: {e.errors()[0]['msg']}") from None
     return cfg.model_copy(update=sections)
+
+
+def parse_sets(items: list[str], default_section: str) -> dict:
+    """``--set`` items ``KEY=VALUE`` (VALUE in YAML; KEY a field of ``default_section`` or ``SECTION.FIELD``) as
+    {section: {field: value}}; ValueError names an item without ``=``."""
+    overrides: dict = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"{item!r}: expected KEY=VALUE")
+        section, _, field = key.rpartition(".")
+        overrides.setdefault(section or default_section, {})[field] = yaml.safe_load(value)
+    return overrides
 
 
 def replay_run(run_dir: Path, overrides: dict, start: str = "place_object") -> dict:
@@ -121,16 +134,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--json", type=Path, help="write the per-task results here")
     args = p.parse_args(argv)
-    overrides = {}
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep:
-            p.error(f"--set {item!r}: expected KEY=VALUE")
-        section, _, field = key.rpartition(".")
-        overrides.setdefault(section or "place_object", {})[field] = yaml.safe_load(value)
     from tasks.config import load_config
 
     try:
+        overrides = parse_sets(args.set, "place_object")
         with_overrides(load_config(), overrides)
     except ValueError as e:
         p.error(f"--set: {e}")
