@@ -23,7 +23,8 @@ class GoalImage:
     rgb: np.ndarray
     """(Hg, Wg, 3) uint8 RGB in the editor's own pixel grid (size and aspect may differ from the scene)."""
     backend: str
-    """Backend that made it: file | sim | gemini | openai | ..."""
+    """Backend that made it: file | sim | gemini | openai | diffusers | goal_point (no image was made: ``rgb``
+    is the scene image, the task's goal point says where)."""
     prompt: str
     """Prompt sent to the editor (empty for ``file``)."""
     attempt: int
@@ -59,7 +60,7 @@ class GoalRegistration:
     H_scene_goal: np.ndarray
     """(3, 3) float64 homography mapping goal-image pixels (u, v, 1) to scene-image pixels."""
     model: str
-    """homography | similarity."""
+    """homography | similarity | identity (a goal point's stand-in: the scene image itself)."""
     rgb: np.ndarray
     """(H, W, 3) uint8 goal image warped onto the scene grid."""
     valid: np.ndarray
@@ -125,13 +126,17 @@ class EstimatedDepth:
     valid: np.ndarray
     """(H, W) bool: pixels with an estimate."""
     kind: str
-    """relative_inverse | relative | metric."""
+    """relative_inverse | relative | metric | none (no estimate: nothing is valid)."""
     backend: str
-    """file | sim | depth_anything | ..."""
+    """file | sim | depth_anything | none."""
 
     def previews(self) -> dict[str, np.ndarray]:
         """The estimate colour-mapped near (red) to far (blue); inverse depth shown as its inverse, so that
         the colours read the same way for every kind (the end labels are in the estimate's own units)."""
+        if self.kind == "none":
+            img = _small(np.full((self.valid.shape[0], self.valid.shape[1], 3), 40, np.uint8))
+            return {"depth_est": pv.stack_v(img, pv.caption(img.shape[1], "no goal depth: grounded from the goal "
+                                                            "mask and the scene depth"))}
         d = np.where(self.valid, self.depth_est, 0).astype(np.float64)
         if self.kind == "relative_inverse":
             d = np.where(d > 0, 1.0 / np.maximum(d, 1e-12), 0)
@@ -153,7 +158,7 @@ class AlignedDepth:
     shift: float
     """Fitted shift b."""
     space: str
-    """inverse | depth: the space the fit was made in."""
+    """inverse | depth: the space the fit was made in; none: there was no estimate (``depth_gen`` all 0)."""
     inlier_fraction: float
     """Fraction of fit pixels within the inlier threshold."""
     residual_median_m: float
@@ -171,6 +176,8 @@ class AlignedDepth:
     def previews(self) -> dict[str, np.ndarray]:
         import cv2
 
+        if self.space == "none":
+            return {}
         # Residuals colour-mapped over 0..10 cm: blue is good, red is off by 10 cm or more.
         r = np.clip(self.residual_m / 0.10, 0, 1)
         res = cv2.applyColorMap((255 * r).astype(np.uint8), cv2.COLORMAP_JET)[..., ::-1].copy()
@@ -229,7 +236,8 @@ class Clouds:
         layers = [(self.P_world, pv.GREY, "scene P_world"), (self.P_obj_gen[~occ], pv.BLUE, "goal object P_obj_gen"),
                   (self.P_obj_gen[occ], pv.ORANGE, "next to an occluder")]
         whole = pv.scatter_render(layers, (400, 300), legend=False, title="scene")
-        zoom = pv.scatter_render(layers, (400, 300), frame=self.P_obj_gen, legend=False, title="around the object")
+        zoom = pv.scatter_render(layers, (400, 300), frame=self.P_obj_gen if len(self.P_obj_gen) else None,
+                                 legend=False, title="around the object")
         both = pv.stack_h(whole, zoom)
         nb = self.n_obj_base
         obj = [(self.P_obj[:len(self.P_obj) - nb], pv.RED, "object view P_obj (measured)")]
@@ -249,7 +257,7 @@ class Clouds:
 class ContactFootprint:
     """``footprint``: where the placed object touches its support."""
 
-    SCHEMA = "5"
+    SCHEMA = "6"
 
     P_contact: np.ndarray
     """(C, 3) float64 world metres: dense contact footprint on the support."""
@@ -269,19 +277,31 @@ class ContactFootprint:
     """Factor P_obj_gen was scaled by about the scene camera's centre to meet its support (1: none)."""
     support_source: str = "scene"
     """Where the support plane comes from: ``scene`` (P_world), ``scene_rescaled`` (P_world after the depth
-    rescale) or ``goal_object`` (the generated object's own lowest points: a support the scene camera sees
-    edge-on leaves no points in P_world)."""
+    rescale), ``goal_object`` (the generated object's own lowest points: a support the scene camera sees
+    edge-on leaves no points in P_world), ``scene_below_occluder``, or with no goal depth
+    (tasks/support_from_mask.py) ``goal_mask_base`` (the scene depth under the goal mask's base; then
+    ``P_candidates`` are those points, ``P_contact`` the ones on the plane, ``centre`` a first guess) or
+    ``goal_point`` (the scene depth around a clicked pixel; ``centre`` where its ray meets the plane)."""
     height_ratio: float = float("nan")
     """The generated object's height above the support over the real object's (``footprint.check_heights``;
     without the points next to an occluder where that was needed). Below ``height_ratio_range``: a mostly low
     object whose low part alone the mask holds (``footprint.low_top_share``). NaN: not measured."""
+    overlay: np.ndarray | None = None
+    """(h, w, 3) uint8: the scene image with the support plane, the candidates and the footprint drawn
+    (tasks/overlays.py; for the preview only); None: not drawn."""
 
     def previews(self) -> dict[str, np.ndarray]:
-        """Contact candidates (blue), the footprint on the support (green) and its centre (black)."""
-        return {"footprint": pv.scatter_render(
+        """Contact candidates (blue), the footprint on the support (green) and its centre (black); and the same
+        over the scene image with the fitted plane."""
+        out = {"footprint": pv.scatter_render(
             [(self.P_candidates, pv.BLUE, f"contact candidates ({self.n_candidates})"),
              (self.P_contact, pv.GREEN, f"footprint ({self.n_supported} supported)"),
              (np.asarray(self.centre).reshape(1, 3), (0, 0, 0), "centre")])}
+        if self.overlay is not None:
+            out["over_scene"] = pv.with_legend(self.overlay, [
+                (f"support plane z = {self.height_m:.3f} m (5 cm grid; {self.support_source})", pv.AMBER),
+                ("contact candidates", pv.RED), ("footprint", pv.GREEN), ("centre", (0, 0, 0))])
+        return out
 
 
 @register_artifact
@@ -289,7 +309,7 @@ class ContactFootprint:
 class Placement:
     """``place_object``: the real object geometry in the gripper and set on the footprint."""
 
-    SCHEMA = "11"
+    SCHEMA = "12"
 
     T_world_ee: np.ndarray
     """(4, 4) float64 current end-effector pose from the AM pose, joints and forward kinematics."""
@@ -352,6 +372,13 @@ class Placement:
     confidence: float = float("nan")
     """The checks' smallest margin to their refusal limits, in [0, 1] (1: the evidence agrees exactly, 0: at
     a limit); NaN without a goal mask."""
+    path: str = "depth"
+    """Which grounding produced it: ``depth`` (the goal depth's clouds, then the outline), ``mask`` (no goal
+    depth: the support under the goal mask's base, the position from its outline alone) or ``goal_point``
+    (stood on the support under a clicked pixel, centred there)."""
+    overlay: np.ndarray | None = None
+    """(h, w, 3) uint8: the goal image (the scene image for a goal point) with the goal mask's outline and the
+    placed object's projected outline drawn (tasks/overlays.py; for the preview only); None: not drawn."""
     estimates: dict[str, float] = field(default_factory=dict)
     """Where each position estimate would put the object, from the placement, metres, along the scene camera's
     line of sight projected on the support (+: farther) and across it: ``visible`` (the visible alignment),
@@ -367,8 +394,14 @@ class Placement:
         whole = pv.scatter_render(layers, (400, 300), legend=False, title="gripper to placement")
         zoom = pv.scatter_render(layers, (400, 300), elevation_deg=85.0, legend=False, title="at the placement, "
                                  "from above", frame=np.concatenate([self.P_obj_goal, self.P_contact]))
-        return {"placement": pv.with_legend(pv.stack_h(whole, zoom),
-                                            [(lab, c) for _, c, lab in layers if lab and len(_)])}
+        out = {"placement": pv.with_legend(pv.stack_h(whole, zoom),
+                                           [(lab, c) for _, c, lab in layers if lab and len(_)])}
+        if self.overlay is not None:
+            iou = "" if np.isnan(self.silhouette_iou) else f", IoU {self.silhouette_iou:.2f}"
+            out["over_goal"] = pv.with_legend(self.overlay, [
+                ("goal mask", pv.BLUE), (f"placed object, real size ({self.path}{iou})", pv.ORANGE)]
+                + ([("goal point", pv.RED)] if self.path == "goal_point" else []))
+        return out
 
 
 def _small(img: np.ndarray, max_side: int = 480) -> np.ndarray:

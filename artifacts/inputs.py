@@ -58,7 +58,7 @@ class SimCandidate:
 class TaskInputs:
     """A validated task folder (DESIGN.md section 5)."""
 
-    SCHEMA = "2"
+    SCHEMA = "3"
 
     task_id: str
     """Task identifier (``task.yaml: id``, else the folder name)."""
@@ -93,6 +93,10 @@ class TaskInputs:
     """relative_inverse | relative | metric, for ``goal_depth``."""
     sim_candidates: list[SimCandidate] = field(default_factory=list)
     """Simulated editor outputs under ``sim/`` (benchmark tasks), in attempt order; empty otherwise."""
+    goal_point: np.ndarray | None = None
+    """(2,) float64 pixel (u, v) of the scene image where the object is to stand (``goal_point`` in task.yaml,
+    or ``aeroplace run --goal-point``; ``K``'s pixel convention), or None. Foresight then makes no goal image:
+    the object is stood on the support under that pixel, centred there."""
 
     def previews(self) -> dict[str, np.ndarray]:
         out = {

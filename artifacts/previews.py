@@ -215,6 +215,57 @@ def hull_outline(rgb: np.ndarray, P_world: np.ndarray, K: np.ndarray, T_world_ca
     return out
 
 
+def points_over(rgb: np.ndarray, P_world: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, colour=GREEN,
+                radius: int = 2) -> np.ndarray:
+    """``rgb`` with world points ``P_world`` (N, 3) drawn as dots where the camera (K, T_world_cam) sees them."""
+    cv2 = _cv2()
+    out = np.ascontiguousarray(np.array(rgb, np.uint8))
+    uv, z = project_points(P_world, K, T_world_cam)
+    col = tuple(int(c) for c in colour)
+    for u, v in np.round(uv[z > 0.05]).astype(int):
+        cv2.circle(out, (int(u), int(v)), radius, col, -1, cv2.LINE_AA)
+    return out
+
+
+def plane_grid(rgb: np.ndarray, n: np.ndarray, h: float, centre: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
+               half_m: float = 0.2, step_m: float = 0.05, colour=GREEN) -> np.ndarray:
+    """``rgb`` with a square grid (``2 half_m`` wide, lines every ``step_m``) of the plane ``n . p = h`` around
+    ``centre`` (3,) drawn as the camera sees it: how the fitted support lies in the image."""
+    from artifacts.geometry import plane_basis
+
+    cv2 = _cv2()
+    out = np.ascontiguousarray(np.array(rgb, np.uint8))
+    n = np.asarray(n, np.float64)
+    c = np.asarray(centre, np.float64) - (n @ centre - h) * n
+    e1, e2 = plane_basis(n)
+    ks = np.arange(-half_m, half_m + 1e-9, step_m)
+    col = tuple(int(x) for x in colour)
+    for a, b in ((e1, e2), (e2, e1)):
+        for k in ks:
+            seg = np.array([c + k * a - half_m * b, c + k * a + half_m * b])
+            uv, z = project_points(seg, K, T_world_cam)
+            if (z > 0.05).all():
+                p, q = np.round(uv).astype(int)
+                cv2.line(out, (int(p[0]), int(p[1])), (int(q[0]), int(q[1])), col, 1, cv2.LINE_AA)
+    return out
+
+
+def zoom_on(img: np.ndarray, region: np.ndarray, margin: float = 0.6, max_side: int = 320) -> np.ndarray:
+    """The part of ``img`` (H, W, 3) around the (H, W) bool ``region`` (grown by ``margin`` of its size on each
+    side), scaled to ``max_side`` pixels at most (up or down); ``img`` itself when ``region`` is empty."""
+    cv2 = _cv2()
+    ys, xs = np.nonzero(region)
+    if not len(ys):
+        return img
+    H, W = region.shape
+    my, mx = int(margin * (ys.max() - ys.min() + 10)), int(margin * (xs.max() - xs.min() + 10))
+    y0, y1, x0, x1 = max(ys.min() - my, 0), min(ys.max() + my + 1, H), max(xs.min() - mx, 0), min(xs.max() + mx + 1, W)
+    crop = np.ascontiguousarray(img[y0:y1, x0:x1])
+    f = max_side / max(crop.shape[:2])
+    return cv2.resize(crop, (max(1, int(crop.shape[1] * f)), max(1, int(crop.shape[0] * f))),
+                      interpolation=cv2.INTER_NEAREST if f > 1 else cv2.INTER_AREA)
+
+
 def _layers(layers: Sequence[Layer]) -> list[tuple[np.ndarray, tuple[int, int, int], str]]:
     out = []
     for layer in layers:

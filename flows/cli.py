@@ -53,6 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--until", metavar="STAGE", help=f"stop after this stage ({STAGES_HELP})")
     r.add_argument("--config", type=Path, help="partial YAML merged over configs/pipeline.yaml")
     r.add_argument("--execute", choices=["none", "sim"], default="none")
+    r.add_argument("--goal-point", nargs=2, type=float, metavar=("U", "V"),
+                   help="place at this pixel of the scene image instead of a goal image (overrides task.yaml)")
 
     s = sub.add_parser("sweep", help="run every task folder under a dataset folder")
     s.add_argument("dataset_dir", type=Path)
@@ -148,6 +150,8 @@ def cmd_run(args) -> int:
     if not (args.task_dir / "task.yaml").is_file():
         raise UsageError(f"{args.task_dir}: not a task folder (no task.yaml)")
     config = _pipeline_config(args.config)
+    if args.goal_point is not None:
+        config["load_task"]["goal_point"] = list(args.goal_point)
     run_dir = (args.runs / args.task_dir.resolve().name).resolve()
     with _stages_as_they_go():
         result = place_flow(str(args.task_dir), str(run_dir), config, until=_until(args))

@@ -20,7 +20,7 @@ from tasks.segment import segment
 __all__ = ["DEFAULT", "STAGE_ORDER"]
 
 DEFAULT = register_pipeline(Pipeline("default", (
-    Stage("load_task", load_task, inputs=(SOURCE,), config=("load_task",), version="1"),
+    Stage("load_task", load_task, inputs=(SOURCE,), config=("load_task",), version="2"),
     # foresight registers and segments each candidate to check it (tasks/foresight.py), so those sections
     # are part of its key.
     Stage("foresight", foresight, inputs=("load_task",), config=("foresight", "register_goal", "segment", "goal_check"),
@@ -28,14 +28,14 @@ DEFAULT = register_pipeline(Pipeline("default", (
     Stage("register_goal", register_goal, inputs=("foresight", "load_task"), config=("register_goal",), version="2"),
     Stage("segment", segment, inputs=("register_goal", "load_task"), config=("segment",), version="14"),
     Stage("estimate_depth", estimate_depth, inputs=("register_goal", "foresight", "load_task"),
-          config=("estimate_depth",), version="2"),
+          config=("estimate_depth",), version="3"),
     Stage("align_depth", align_depth, inputs=("estimate_depth", "segment", "load_task"), config=("align_depth",),
-          version="2"),
+          version="3"),
     Stage("lift_clouds", lift_clouds, inputs=("align_depth", "segment", "load_task"), config=("lift_clouds",),
-          version="10"),
-    Stage("footprint", footprint, inputs=("lift_clouds", "load_task"), config=("footprint",), version="10"),
+          version="11"),
+    Stage("footprint", footprint, inputs=("lift_clouds", "load_task"), config=("footprint",), version="12"),
     Stage("place_object", place_object, inputs=("footprint", "lift_clouds", "load_task", "segment"),
-          config=("place_object", "grounding"), version="21"),
+          config=("place_object", "grounding"), version="23"),
     Stage("seed_path", seed_path, inputs=("place_object", "lift_clouds", "load_task"), config=("seed_path",),
           version="12"),
     Stage("refine_flow", refine_flow, inputs=("seed_path", "place_object", "lift_clouds", "load_task"),

@@ -117,6 +117,7 @@ def score_run(task_dir: Path, store: RunStore, refs: dict[str, dict],
     out.update(_foresight_verdicts(store, refs, failure))
     if "place_object" in refs:  # the self-checks the placement passed (a refusal's figures are in its reason)
         out["placement_confidence"] = _field(store, "place_object", "confidence")
+        out["grounding_path"] = _field(store, "place_object", "path")  # depth | mask | goal_point
         out["self_checks"] = _field(store, "place_object", "checks")
     if gt is not None:
         out.update(_benchmark_scores(task_dir, store, refs))

@@ -126,6 +126,11 @@ def align_depth(est: EstimatedDepth, masks: Masks, task: TaskInputs, cfg: AlignD
     import cv2
 
     d_scene = task.scene_view.depth.astype(np.float64)
+    if est.kind == "none":  # no estimate to align: the grounding stages work without a goal depth
+        zero = np.zeros(d_scene.shape, np.float32)
+        return AlignedDepth(depth_gen=zero, scale=float("nan"), shift=float("nan"), space="none",
+                            inlier_fraction=float("nan"), residual_median_m=float("nan"),
+                            residual_p90_m=float("nan"), n_fit_pixels=0, residual_m=zero)
     if est.depth_est.shape != d_scene.shape:
         raise ValueError(f"estimate shape {est.depth_est.shape} != scene depth shape {d_scene.shape}")
     space = fit_space(est.kind, cfg)

@@ -39,6 +39,9 @@ class LoadTaskConfig(Section):
     """A depth image with fewer valid pixels than this fraction is rejected."""
     principal_point_margin: float = Field(0.25, ge=0, le=0.5)
     """cx, cy must lie within this fraction of the image size from its centre."""
+    goal_point: tuple[float, float] | None = None
+    """A pixel (u, v) of the scene image to place the object at, overriding the task's ``goal_point``
+    (``aeroplace run --goal-point U V``). None: the task's own, if any."""
 
 
 class ForesightConfig(Section):
@@ -197,11 +200,13 @@ class SegmentConfig(Section):
 
 
 class EstimateDepthConfig(Section):
-    backend: Literal["auto", "file", "sim", "depth_anything"] = "auto"
+    backend: Literal["auto", "file", "sim", "depth_anything", "none"] = "auto"
     """Monocular depth of the goal image: ``file`` takes the task's goal_depth, ``sim`` the benchmark's
     simulated depth of the chosen candidate, ``depth_anything`` runs Depth Anything (transformers, local
-    ``weights``) on the goal image; ``auto`` picks file when the task has a goal_depth, else sim when it has
-    sim candidates, else depth_anything when ``weights`` is set."""
+    ``weights``) on the goal image, ``none`` uses no goal depth: the support comes from the scene depth under
+    the goal mask's base and the position from the mask's outline alone (tasks/support_from_mask.py).
+    ``auto`` picks file when the task has a goal_depth, else sim when it has sim candidates, else
+    depth_anything when ``weights`` is set, else none."""
     weights: str | None = None
     """Local Depth Anything weights folder (what ``save_pretrained`` writes: config.json, the weights,
     preferably preprocessor_config.json); nothing is downloaded. Needed by ``depth_anything``."""

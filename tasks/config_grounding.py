@@ -182,6 +182,28 @@ class FootprintConfig(Section):
     """... that share of its footprint cells (``low_top_cell_m``)."""
     low_top_cell_m: float = Field(0.01, gt=0)
     """... in world-xy cells this wide, metres."""
+    base_band_px: int = Field(6, ge=0)
+    """Without a goal depth (``estimate_depth.backend: none``) the support is fitted to the scene depth in
+    the goal mask's lowest rows, this many above each column's lowest mask pixel (tasks/support_from_mask.py):
+    the rays there meet the support at and just behind the object's base, pixels."""
+    mask_plane_dist_m: float = Field(0.01, gt=0)
+    """... the level plane's inlier distance there, metres (the sensor's noise at a few metres)."""
+    mask_min_inlier_share: float = Field(0.5, gt=0, le=1)
+    """... at least this share of those points must lie on it, else NoSupportFound (a wall, an edge)."""
+    base_probe_px: tuple[int, int] = (3, 10)
+    """... the rows below each base column, outside the mask, whose scene points tell whether something
+    nearer hides the base (first, last, pixels below the lowest mask pixel)."""
+    base_hidden_above_m: float = Field(0.02, gt=0)
+    """... a base column is hidden where those points stand more than this above the support, metres."""
+    max_hidden_base_share: float = Field(0.5, ge=0, le=1)
+    """... more hidden base columns than this share, ..."""
+    max_hidden_base_m: float = Field(0.05, ge=0)
+    """... hidden by a surface that leaves the base's distance from the camera uncertain by more than this
+    (its height above the support over the tangent of the view's elevation; median over the hidden columns):
+    the stage fails (BaseOccluded) rather than guess. A tray's rim just in front of the base hides 3-4 cm
+    of it, a box in front of the object its whole stand. Metres."""
+    point_radius_px: int = Field(12, ge=1)
+    """A ``goal_point``'s support: the level plane of the scene points within this of the point, pixels."""
     height_ratio_range: tuple[float, float] = (0.3, 1.6)
     """The generated object's height above the support (99th percentile of P_obj_gen) over the real
     object's (P_obj's extent along world z) must lie in this range, else GroundingInconsistent. Editors
@@ -302,6 +324,11 @@ class PlaceObjectConfig(Section):
     the cloud lacks), so it is used only beyond this offset (the L-bracket: 1.55-1.73 cm)."""
     silhouette_search_m: float = Field(0.08, gt=0, le=0.3)
     """Half-width of the in-plane square searched by the silhouette fit, metres."""
+    mask_base_weight: float = Field(1.0, ge=0)
+    """Without a goal depth (``estimate_depth.backend: none``) the silhouette fit alone places the object,
+    along the line of sight too; its score then loses this times the distance between the base rows of the
+    drawn outline and of the goal mask over the mask's height (tasks/silhouette.py ``_Scorer``): on the known
+    support the base row fixes the distance, which the IoU confounds with the drawn size. 0: the IoU alone."""
     min_silhouette_iou: float = Field(0.25, ge=0, le=1)
     """The fit is used only when its best IoU reaches this (a poor goal mask says nothing reliable)."""
     self_check: Literal["refuse", "record"] = "refuse"
@@ -319,10 +346,21 @@ class PlaceObjectConfig(Section):
     """Refuse when the goal mask is more than this many times the placed object's projected size (sqrt of
     the area ratio): editors draw the object at most ~1.4 times too large (seed 0/1: good ones up to 1.84,
     a mask holding a merged neighbour 2.11)."""
+    min_mask_scale: float = Field(0.55, ge=0, lt=1)
+    """Refuse when the goal mask is less than this many times the placed object's projected size: it then holds
+    under a third of the object's area (a lit top, a cap), and which part of the object it is stays open; the
+    outline can cover it from many places (realistic seed 0: good placements 0.65 and up; a mask on half a
+    marker 0.48, placed 4.2 cm off with a goal depth and 15.4 cm without). 0: never."""
     max_unexplained_part: float = Field(0.75, gt=0)
     """Refuse when a part of the goal mask the placed outline does not cover (less its rim) is larger than
     this fraction of the outline's area: a second object-like blob, or a mask that is mostly something else
     (seed 0/1: good ones 0.60 at most, 0 at the median; a recoloured box taken for the object 1.54)."""
+    max_occupied_share: float = Field(0.4, gt=0, le=1)
+    """Refuse when at more than this share of the goal mask's pixels on the placed object the scene depth is
+    nearer than the object's front (``self_check.occupied_share``, by 3 cm + 2 % of the depth): the scene
+    already holds something there (a mask on an existing object the editor recoloured; a placement pushed
+    behind it). Realistic seed 0, accepted placements: depth path at most 0.02, no goal depth 0.31 (1.6 cm
+    off); a recoloured box taken for the object with no goal depth 0.47 (50.7 cm off). 1: never."""
     max_base_offset_m: float = Field(0.2, gt=0)
     """Refuse when the goal mask's lowest point and the placed object's, cast onto the support plane, lie
     farther apart along the line of sight than this, metres (checked where the support is seen under the

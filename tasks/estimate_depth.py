@@ -1,9 +1,11 @@
 """``estimate_depth``: monocular depth of the goal image, moved onto the scene grid.
 
 Backends: ``file`` (the task's ``goal_depth``, estimated elsewhere), ``sim`` (the benchmark's
-simulated network output for the chosen candidate) and ``depth_anything`` (Depth Anything through
+simulated network output for the chosen candidate), ``depth_anything`` (Depth Anything through
 transformers on the goal image, whatever foresight backend made it, from the local folder
-``estimate_depth.weights``; tasks/models/depth.py, torch imported there only).
+``estimate_depth.weights``; tasks/models/depth.py, torch imported there only) and ``none``: no estimate
+(kind ``none``, nothing valid), for a task with no depth source or a goal point; the grounding stages then
+work from the goal mask and the scene depth alone.
 
 The estimate lives on the goal image's own grid; it is resampled onto the scene grid with the
 registration's ``H_scene_goal`` by nearest neighbour, so no depth is interpolated across an edge.
@@ -26,7 +28,10 @@ class DepthEstimationFailed(AeroplaceError):
 
 
 def choose_depth_backend(task: TaskInputs, cfg: EstimateDepthConfig) -> str:
-    """The backend to use: the configured one, or for ``auto`` file > sim > depth_anything (weights given)."""
+    """The backend to use: ``none`` for a goal point; the configured one; for ``auto`` file > sim >
+    depth_anything (weights given) > none."""
+    if task.goal_point is not None:
+        return "none"  # no goal image to estimate the depth of
     if cfg.backend != "auto":
         return cfg.backend
     if task.goal_depth is not None:
@@ -35,8 +40,7 @@ def choose_depth_backend(task: TaskInputs, cfg: EstimateDepthConfig) -> str:
         return "sim"
     if cfg.weights:
         return "depth_anything"
-    raise DepthEstimationFailed("no goal_depth in the task and no sim/ candidates; a monocular depth model backend "
-                                "is needed (estimate_depth.backend: depth_anything with estimate_depth.weights)")
+    return "none"
 
 
 def goal_focal_px(reg: GoalRegistration, task: TaskInputs, goal_shape: tuple[int, int]) -> float:
@@ -69,6 +73,10 @@ def estimate_depth(reg: GoalRegistration, goal: GoalImage, task: TaskInputs, cfg
                    ) -> EstimatedDepth:
     """Depth estimate of ``goal`` on the scene grid; raise ``DepthEstimationFailed`` when there is none."""
     backend = choose_depth_backend(task, cfg)
+    if backend == "none":
+        shape = (task.height, task.width)
+        return EstimatedDepth(depth_est=np.zeros(shape, np.float32), valid=np.zeros(shape, bool), kind="none",
+                              backend="none")
     if backend == "file":
         if task.goal_depth is None or task.goal_depth_kind is None:
             raise DepthEstimationFailed("estimate_depth.backend is 'file' but the task has no goal_depth")

@@ -35,15 +35,20 @@ the mask holds, its upright missed).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from artifacts.grounding import Clouds, ContactFootprint
 from artifacts.inputs import TaskInputs
 from tasks.config_grounding import FootprintConfig
 from tasks.errors import GroundingInconsistent, NoSupportFound
+from tasks.overlays import footprint_overlay
+from tasks.self_check import ray_on_plane
+from tasks.support_from_mask import support_at_pixel, support_under_mask
 
-__all__ = ["footprint", "contact_candidates", "fit_plane_robust", "inside_convex_hull_xy", "check_heights",
-           "low_top_share", "rescale_along_rays", "view_elevation_deg"]
+__all__ = ["footprint", "footprint_without_depth", "contact_candidates", "fit_plane_robust", "inside_convex_hull_xy",
+           "check_heights", "low_top_share", "rescale_along_rays", "view_elevation_deg"]
 
 
 def contact_candidates(P_gen: np.ndarray, cfg: FootprintConfig) -> np.ndarray:
@@ -215,7 +220,14 @@ def footprint(clouds: Clouds, task: TaskInputs | None, cfg: FootprintConfig) -> 
     """Contact footprint of the placed object; raise ``NoSupportFound`` when no support surface matches.
 
     ``task`` gives the scene camera for the depth-rescale fallback (None: no fallback)."""
+    fp = _footprint(clouds, task, cfg)
+    return fp if task is None else dataclasses.replace(fp, overlay=footprint_overlay(fp, task))
+
+
+def _footprint(clouds: Clouds, task: TaskInputs | None, cfg: FootprintConfig) -> ContactFootprint:
     P_gen, P_world, N_world = clouds.P_obj_gen, clouds.P_world, clouds.N_world
+    if len(P_gen) == 0 and task is not None and (task.goal_point is not None or clouds.goal_mask is not None):
+        return footprint_without_depth(clouds, task, cfg)
     if len(P_gen) == 0 or len(P_world) == 0:
         raise NoSupportFound(f"empty cloud (P_obj_gen {len(P_gen)} points, P_world {len(P_world)} points)")
     cands = contact_candidates(P_gen, cfg)
@@ -314,3 +326,37 @@ def _footprint_on_plane(clouds, P_gen, cands, P_sup, h, source, cfg) -> ContactF
     centre = np.array([*np.median(P_gen[:, :2], axis=0), h])
     return ContactFootprint(P_contact=P_contact, normal=n, height_m=h, centre=centre, n_candidates=int(len(cands)),
                             n_supported=0, P_candidates=cands, support_source=source, height_ratio=ratio)
+
+
+def footprint_without_depth(clouds: Clouds, task: TaskInputs, cfg: FootprintConfig) -> ContactFootprint:
+    """The footprint with no goal depth (``estimate_depth.backend: none``): the level support the scene depth
+    shows under the goal mask's base, or under the task's ``goal_point`` (tasks/support_from_mask.py).
+
+    ``P_contact`` is that evidence (the scene points on the plane); ``centre`` is a first guess that
+    ``place_object`` refines with the real object's outline: for a goal point, where its ray meets the plane;
+    for a goal mask, where the ray through the mask's centroid pixel meets the plane at half the real object's
+    height, dropped onto the plane (the mask's centroid is near the projection of the object's middle)."""
+    if task.goal_point is not None:
+        sup = support_at_pixel(task.goal_point, task, cfg.point_radius_px, cfg.mask_plane_dist_m,
+                               cfg.min_support_points, cfg.mask_min_inlier_share)
+        uv, source = task.goal_point, "goal_point"
+        lift = 0.0
+    else:
+        mask = clouds.goal_mask
+        sup = support_under_mask(mask, task, cfg.base_band_px, cfg.mask_plane_dist_m, cfg.min_support_points,
+                                 cfg.mask_min_inlier_share, cfg.base_probe_px, cfg.base_hidden_above_m,
+                                 cfg.max_hidden_base_share, cfg.max_hidden_base_m)
+        ys, xs = np.nonzero(mask)
+        uv, source = (float(xs.mean()), float(ys.mean())), "goal_mask_base"
+        lo_z, hi_z = np.percentile(clouds.P_obj[:, 2], [2, 98])
+        lift = 0.5 * float(hi_z - lo_z)
+    h = sup.height_m
+    # ray_on_plane takes an index's pixel as the square right and below it; uv follows K (integers are centres).
+    p = ray_on_plane((uv[0] - 0.5, uv[1] - 0.5), sup.normal, h + lift, task.K, task.scene_view.T_world_cam)
+    if p is None:
+        raise NoSupportFound(f"the scene camera's ray through ({uv[0]:.0f}, {uv[1]:.0f}) does not meet the support "
+                             f"plane z = {h:.3f} m in front of the camera")
+    P_on = sup.P_band[:sup.n_inliers]
+    return ContactFootprint(P_contact=P_on, normal=sup.normal, height_m=h, centre=np.array([p[0], p[1], h]),
+                            n_candidates=len(sup.P_band), n_supported=sup.n_inliers, P_candidates=sup.P_band,
+                            support_source=source)

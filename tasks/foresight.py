@@ -62,7 +62,10 @@ def rejection_kinds(text: str) -> list[str]:
 
 
 def choose_backend(task: TaskInputs, cfg: ForesightConfig) -> str:
-    """The backend to use: the configured one, or for ``auto`` file > sim."""
+    """The backend to use: ``goal_point`` for a task with a goal point (no image is made), else the configured
+    one, or for ``auto`` file > sim."""
+    if task.goal_point is not None:
+        return "goal_point"
     if cfg.backend != "auto":
         return cfg.backend
     if task.goal_image is not None:
@@ -133,6 +136,10 @@ def foresight(task: TaskInputs, cfg: ForesightConfig, register_goal: RegisterGoa
     The pipeline passes the ``register_goal``, ``segment`` and ``goal_check`` sections; without
     ``goal_check`` only the QA check runs."""
     backend = choose_backend(task, cfg)
+    if backend == "goal_point":  # the user said where: the scene itself stands in for the goal image
+        u, v = task.goal_point
+        return GoalImage(rgb=task.scene_view.rgb, backend="goal_point", prompt="", attempt=0, qa_passed=True,
+                         qa_reason=f"goal point ({u:g}, {v:g}) of the scene image: no goal image is made")
     prompt = build_prompt(task, cfg)
     judge = lambda image: accept(image, task, cfg, register_goal or RegisterGoalConfig(),  # noqa: E731
                                  segment or SegmentConfig(), goal_check)

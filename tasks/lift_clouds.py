@@ -314,7 +314,10 @@ def lift_clouds(aligned: AlignedDepth, masks: Masks, task: TaskInputs, cfg: Lift
     if cfg.base_min_gap_m > 0:
         base = base_completion(P_obj, masks.obj_mask, ov.depth, task.K, ov.T_world_cam, cfg.obj_voxel_m,
                                cfg.base_min_gap_m)
-    goal = goal_clouds(aligned, masks, task, cfg)
+    if aligned.space == "none":  # no goal depth: the goal side is the mask alone (tasks/support_from_mask.py)
+        goal = {"P_obj_gen": np.zeros((0, 3)), "goal_mask": masks.goal_mask.astype(bool)}
+    else:
+        goal = goal_clouds(aligned, masks, task, cfg)
     P_world, N_world = clean_world_cloud(lift_masked(sv.depth, task.K, sv.T_world_cam), sv.T_world_cam[:3, 3], cfg)
     return Clouds(P_obj=np.concatenate([P_obj, base]), P_world=P_world, N_world=N_world, voxel_m=cfg.obj_voxel_m,
                   world_voxel_m=cfg.world_voxel_m, n_obj_base=len(base), **goal)

@@ -307,6 +307,8 @@ def load_task(task_dir: Path, cfg: LoadTaskConfig = LoadTaskConfig()) -> TaskInp
         if goal_depth.shape != goal_image.shape[:2]:
             raise ctx.fail("goal_depth", f"shape {goal_depth.shape} != goal_image size {goal_image.shape[:2]}", dpath)
 
+    goal_point = _goal_point(ctx, spec, cfg, width, height)
+
     return TaskInputs(
         task_id=str(spec.get("id") or root.name),
         instruction=instruction.strip(),
@@ -324,7 +326,24 @@ def load_task(task_dir: Path, cfg: LoadTaskConfig = LoadTaskConfig()) -> TaskInp
         goal_depth=goal_depth,
         goal_depth_kind=goal_kind,
         sim_candidates=_sim_candidates(ctx),
+        goal_point=goal_point,
     )
+
+
+def _goal_point(ctx: _Ctx, spec: dict, cfg: LoadTaskConfig, width: int, height: int) -> np.ndarray | None:
+    """(2,) float64 pixel (u, v) inside the scene image: ``cfg.goal_point`` if set, else task.yaml's
+    ``goal_point``; None when neither is given."""
+    value = cfg.goal_point if cfg.goal_point is not None else spec.get("goal_point")
+    if value is None:
+        return None
+    ok = (isinstance(value, (list, tuple)) and len(value) == 2
+          and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value))
+    if not ok:
+        raise ctx.fail("goal_point", f"must be a pixel [u, v] of the scene image, got {value!r}")
+    u, v = float(value[0]), float(value[1])
+    if not (0 <= u <= width - 1 and 0 <= v <= height - 1):
+        raise ctx.fail("goal_point", f"({u:g}, {v:g}) lies outside the {width}x{height} scene image")
+    return np.array([u, v], np.float64)
 
 
 def task_folder_hash(task_dir: Path) -> str:

@@ -53,6 +53,14 @@ apart (the aligned depth's scale error grows with the distance, 1-2 % of 1.2-2.4
 fit errs where the object's base is hidden or the mask is off), so their average is better than either
 where they agree, and a gross error of one moves the answer by at most that threshold.
 
+With no goal depth (``estimate_depth.backend: none``; ``Placement.path`` ``mask``) the footprint is the level
+support under the goal mask's base and a first guess of the position (tasks/support_from_mask.py); the
+silhouette fit then places the object alone, along the line of sight too (weight 1 both ways), its score
+also asking the drawn outline's base row to meet the mask's (``mask_base_weight``): on the known support the
+base row fixes the distance that the IoU alone trades against the drawn size. For a goal point (``path``
+``goal_point``) the object is stood on the support under the pixel, centred there, and nothing is fitted.
+In both the dense footprint is the scene's support under the placed object.
+
 Last, the placement is judged against the goal mask (tasks/self_check.py: the outline's IoU, the mask's size
 over the object's, an object-sized part the outline leaves unexplained, the mask's base along the line of
 sight): past a limit ``self_check: refuse`` raises ``GroundingInconsistent`` with the figures; the checks,
@@ -70,6 +78,7 @@ from tasks.complete_mirror import mirror_completion
 from tasks.complete_shape import revolution_rings
 from tasks.config_grounding import PlaceObjectConfig
 from tasks.errors import GroundingInconsistent
+from tasks.overlays import placement_overlay
 from tasks.robot import T_world_ee_from_joints, load_robot
 from tasks.self_check import judge, placement_checks
 from tasks.silhouette import (
@@ -230,6 +239,19 @@ def _estimates(est: dict[str, np.ndarray], final: np.ndarray, ray: np.ndarray, n
     return out
 
 
+def _support_under(P_goal: np.ndarray, clouds: Clouds, n: np.ndarray, h: float, fallback: np.ndarray,
+                   tol_m: float = 0.01) -> np.ndarray:
+    """(C, 3) the dense footprint: the points of the scene cloud within ``tol_m`` of the support plane
+    (``n``, ``h``) under the placed object's xy hull (``P_goal`` (N, 3)); ``fallback`` when fewer than 3."""
+    from tasks.footprint import inside_convex_hull_xy
+
+    P = clouds.P_world
+    on = np.abs(P @ n - h) < tol_m
+    under = np.zeros(len(P), bool)
+    under[on] = inside_convex_hull_xy(P[on], P_goal)
+    return P[under] if under.sum() >= 3 else fallback
+
+
 def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: Masks | None,
                  cfg: PlaceObjectConfig, grounding: str = "contact") -> Placement:
     """Set the real object (P_obj, moved to the gripper) on the footprint; see the module docstring.
@@ -322,6 +344,11 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
     if goal_mask is None and masks is not None:
         goal_mask = masks.goal_mask
     has_mask = goal_mask is not None and goal_mask.any()
+    # Without a goal depth (tasks/support_from_mask.py) the outline is the only evidence of the position,
+    # along the line of sight too: there the fit's base row fixes the distance on the known plane.
+    path = {"goal_mask_base": "mask", "goal_point": "goal_point"}.get(fp.support_source, "depth")
+    w_along = 1.0 if path == "mask" else cfg.silhouette_weight_along
+    w_across = 1.0 if path == "mask" else cfg.silhouette_weight_across
     drawn_scale = drawn_yaw = disagree = float("nan")
     est: dict[str, np.ndarray] = {}  # the position estimates, as in-plane shifts from the visible alignment's
     if cfg.refine in ("silhouette", "visible+silhouette") and has_mask:
@@ -330,13 +357,13 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         # (a mug's handle, the noise), so a turn search would fit those (seed 0 0.7282 -> 0.7127 cm without).
         fit = fit_silhouette(outline(P_goal), base, n, goal_mask, task.K, view.T_world_cam,
                              view.depth, search_m=cfg.silhouette_search_m, scales=cfg.silhouette_scales,
-                             yaws_deg=(0.0,) if is_round else cfg.silhouette_yaws_deg)
+                             yaws_deg=(0.0,) if is_round else cfg.silhouette_yaws_deg,
+                             base_weight=cfg.mask_base_weight if path == "mask" else 0.0)
         iou0 = fit.iou_start
         if fit.iou >= cfg.min_silhouette_iou:
             drawn_scale, drawn_yaw = fit.scale, fit.yaw_rad
             ray = P_goal.mean(axis=0) - view.T_world_cam[:3, 3]
-            shift, applied = _weighted_along_and_across(fit.shift, ray, n, cfg.silhouette_weight_along,
-                                                        cfg.silhouette_weight_across), True
+            shift, applied = _weighted_along_and_across(fit.shift, ray, n, w_along, w_across), True
             if cfg.refine == "visible+silhouette" and cfg.visible_refit and len(P_vis) >= 3:
                 shift = _refit_along(shift, fit, base, box_outline(P_goal, n), n, ray, P_vis, task.K,
                                      view.T_world_cam, view.depth, S, shell)
@@ -355,7 +382,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         checks = placement_checks(outline(P_goal), n, float(fp.height_m), goal_mask, task.K, view.T_world_cam,
                                   view.depth, float(iou))
         confidence, failed = judge(checks, cfg.min_outline_iou, cfg.max_mask_scale, cfg.max_unexplained_part,
-                                   cfg.max_base_offset_m)
+                                   cfg.max_base_offset_m, cfg.max_occupied_share, cfg.min_mask_scale)
         ray = P_goal.mean(axis=0) - view.T_world_cam[:3, 3]
         if est and np.isfinite(checks["base_offset_m"]):
             r = _along(np.zeros(3), ray, n)[1]
@@ -364,12 +391,15 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         estimates = _estimates(est, shift, ray, n)
         if failed and cfg.self_check == "refuse":
             raise GroundingInconsistent("the placement does not explain the goal image: " + "; ".join(failed))
+    P_contact = fp.P_contact if path == "depth" else _support_under(P_goal, clouds, n, float(fp.height_m),
+                                                                      fp.P_contact)
     return Placement(T_world_ee=T_world_ee, P_obj_grip=P_grip, T_world_obj_grip=T_world_obj_grip,
                      T_world_obj_goal=T_world_obj_goal, P_obj_goal=P_goal, yaw_correction_rad=yaw,
-                     level_correction_rad=rotation_angle(np.eye(3), R_level),
-                     P_contact=fp.P_contact, grounding=grounding, silhouette_shift=shift,
+                     level_correction_rad=rotation_angle(np.eye(3), R_level), path=path,
+                     P_contact=P_contact, grounding=grounding, silhouette_shift=shift,
                      silhouette_iou=float(iou), silhouette_iou_start=float(iou0), silhouette_applied=applied,
                      visible_shift=v_shift, support_normal=n, support_height_m=float(fp.height_m),
                      drawn_scale=float(drawn_scale), drawn_yaw_rad=float(drawn_yaw),
                      along_disagreement_m=float(disagree), n_completed=len(P_added), visible_surface=drawn_surface,
-                     checks=checks, confidence=confidence, estimates=estimates)
+                     checks=checks, confidence=confidence, estimates=estimates,
+                     overlay=placement_overlay(P_goal, None if masks is None else masks.goal_rgb, goal_mask, task))

@@ -97,8 +97,12 @@ def changed_at(goal: np.ndarray, scene: np.ndarray, H: np.ndarray, uv_scene: np.
 
 
 def register_goal(goal: GoalImage, task: TaskInputs, cfg: RegisterGoalConfig) -> GoalRegistration:
-    """Warp ``goal.rgb`` into the scene camera; raise ``RegistrationFailed`` if it is not the same scene."""
+    """Warp ``goal.rgb`` into the scene camera; raise ``RegistrationFailed`` if it is not the same scene.
+    A goal point's stand-in (``goal.backend`` goal_point) is the scene image itself: the identity."""
     scene = task.scene_view.rgb
+    if goal.backend == "goal_point":
+        return GoalRegistration(H_scene_goal=np.eye(3), model="identity", rgb=scene,
+                                valid=np.ones(scene.shape[:2], bool), n_matches=0, n_inliers=0, reproj_error_px=0.0)
     uv_g, uv_s = match_features(goal.rgb, scene, cfg)
     H, inl = fit_map(uv_g, uv_s, cfg)
     # Refit on inliers by least squares (RANSAC's model comes from a minimal sample).

@@ -5,7 +5,7 @@ above the dominant support plane, refined by colour. Goal image (tasks/segment_g
 onto the scene grid): the changed pixels that look like the object, the best candidate grown into the
 whole outline. ``segment.backend: sam`` then refines both with SAM (tasks/models/masks.py, local weights
 ``segment.sam_weights``), each prompted from its weight-free mask (a user's object mask is kept as is);
-``Masks.method`` records it (``...+sam``).
+``Masks.method`` records it (``...+sam``). A task with a goal point has no goal image: its goal mask is empty.
 """
 
 from __future__ import annotations
@@ -25,6 +25,10 @@ __all__ = ["segment", "segment_object_view", "segment_goal", "fit_support_plane"
 def segment(reg: GoalRegistration, task: TaskInputs, cfg: SegmentConfig) -> Masks:
     """Object mask in the object view and placed-object mask in the registered goal image."""
     obj_mask, obj_conf, obj_method = segment_object_view(task, cfg)
+    if task.goal_point is not None:  # nothing was drawn: the goal mask stays empty (tasks/support_from_mask.py)
+        return Masks(obj_mask=obj_mask, goal_mask=np.zeros(obj_mask.shape, bool), obj_confidence=float(obj_conf),
+                     goal_confidence=float("nan"), method=f"{obj_method}+goal-point",
+                     obj_rgb=task.object_view.rgb, goal_rgb=reg.rgb)
     f_px = float(np.sqrt(task.K[0, 0] * task.K[1, 1]))
     goal_mask, goal_conf = segment_goal(reg, task.object_view.rgb, obj_mask, task.scene_view.rgb, cfg,
                                         area_m2=expected_area_m2(task, obj_mask),

@@ -17,6 +17,9 @@ scene depth for what hides the object), with the placed object's outline project
   lowest point of an object standing on a plane, seen from above, is its base's nearest edge, so this
   measures the distance from the camera directly, independent of the aligned depth. Checked only where
   the scene depth shows the support just under the mask (the base is visible); NaN where it is hidden.
+- ``occupied_share``: of the goal mask's pixels on the placed object, the share where the scene depth is
+  nearer than the object's front: the scene, seen before the placement, already holds something there, so
+  the image cannot show the object there (``occupied_share``).
 
 ``confidence`` is the smallest margin of the checks to their limits, each scaled to [0, 1] (1: the
 evidence agrees exactly; 0: at a limit). Frames: world z up, metres; pixels on the scene grid.
@@ -110,6 +113,42 @@ def base_offset(mask: np.ndarray, outline: np.ndarray, n: np.ndarray, h: float, 
     return float((b - a) @ r / np.linalg.norm(r))
 
 
+def occupied_share(P_outline: np.ndarray, mask: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
+                   depth: np.ndarray, margin_m: float = 0.03, margin_rel: float = 0.02, max_rays: int = 3000,
+                   min_hits: int = 20) -> float:
+    """Share of the goal ``mask``'s pixels on the placed object (the rays through them meet the convex hull of
+    ``P_outline`` (N, 3) world) where the scene depth is nearer than the object's front by more than
+    ``margin_m + margin_rel * depth``: the scene, seen before the placement, already holds something in front of
+    or inside the placed object there, so the image cannot show the object there (a mask on an existing object the
+    editor recoloured; a placement pushed behind it). NaN with fewer than ``min_hits`` such pixels."""
+    from tasks.silhouette import convex_hull, hull_normals
+
+    try:
+        V, F = convex_hull(P_outline)
+    except RuntimeError:
+        return float("nan")
+    N = hull_normals(V, F)
+    c = np.einsum("ij,ij->i", N, V[F[:, 0]])  # faces: N . p = c, outward
+    vs, us = np.nonzero(mask & (depth > 0))
+    if len(vs) > max_rays:
+        keep = np.linspace(0, len(vs) - 1, max_rays).astype(int)
+        vs, us = vs[keep], us[keep]
+    # Rays with camera z = 1, in the world: the ray parameter is the camera z-depth.
+    d = (np.stack([(us - K[0, 2]) / K[0, 0], (vs - K[1, 2]) / K[1, 1], np.ones(len(us))], 1)
+         @ T_world_cam[:3, :3].T)
+    o = T_world_cam[:3, 3]
+    denom = d @ N.T  # (P, F)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (c - N @ o)[None, :] / denom
+    t_in = np.where(denom < 0, t, -np.inf).max(axis=1)
+    t_out = np.where(denom > 0, t, np.inf).min(axis=1)
+    hit = (t_in <= t_out) & (t_in > 0)
+    if hit.sum() < min_hits:
+        return float("nan")
+    z_scene = depth[vs[hit], us[hit]].astype(np.float64)
+    return float(np.mean(z_scene < t_in[hit] - (margin_m + margin_rel * t_in[hit])))
+
+
 def placement_checks(P_outline: np.ndarray, n: np.ndarray, h: float, mask: np.ndarray, K: np.ndarray,
                      T_world_cam: np.ndarray, depth: np.ndarray, outline_iou: float,
                      explained_below: float = 0.25) -> dict[str, float]:
@@ -133,11 +172,13 @@ def placement_checks(P_outline: np.ndarray, n: np.ndarray, h: float, mask: np.nd
     n_parts = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)[0] - 1
     return {"outline_iou": float(outline_iou), "mask_scale": float(np.sqrt(mask.sum() / area)),
             "unexplained_part": unexplained / area, "mask_parts": float(n_parts),
-            "base_offset_m": base_offset(mask, pred, n, h, K, T_world_cam, depth)}
+            "base_offset_m": base_offset(mask, pred, n, h, K, T_world_cam, depth),
+            "occupied_share": occupied_share(P_outline, mask, K, T_world_cam, depth)}
 
 
 def judge(checks: dict[str, float], min_outline_iou: float, max_mask_scale: float, max_unexplained_part: float,
-          max_base_offset_m: float) -> tuple[float, list[str]]:
+          max_base_offset_m: float, max_occupied_share: float = 1.0, min_mask_scale: float = 0.0
+          ) -> tuple[float, list[str]]:
     """(confidence, failures): the smallest margin to a limit in [0, 1], and one phrase per check past its
     limit (with its value). NaN values are not judged."""
     c = checks
@@ -146,13 +187,20 @@ def judge(checks: dict[str, float], min_outline_iou: float, max_mask_scale: floa
                         f"outline IoU with the goal mask {c['outline_iou']:.2f} < {min_outline_iou:.2f}"),
         "mask_scale": (1 - (c["mask_scale"] - 1) / max(max_mask_scale - 1, 1e-9),
                        f"the goal mask is {c['mask_scale']:.2f} times the object's size > {max_mask_scale:.2f}"),
+        "mask_scale_low": ((c["mask_scale"] - min_mask_scale) / max(1 - min_mask_scale, 1e-9),
+                           f"the goal mask is only {c['mask_scale']:.2f} times the object's size < "
+                           f"{min_mask_scale:.2f}: it holds a part of the object, and which part is open"),
         "unexplained_part": (1 - c["unexplained_part"] / max(max_unexplained_part, 1e-9),
                              f"a part of the goal mask {c['unexplained_part']:.2f} times the object's area lies "
                              f"outside it (a second look-alike, or not the object) > {max_unexplained_part:.2f}"),
         "base_offset_m": (1 - abs(c["base_offset_m"]) / max(max_base_offset_m, 1e-9),
                           f"the goal mask's base is {100 * c['base_offset_m']:+.1f} cm along the line of sight from "
                           f"the placed object's (limit {100 * max_base_offset_m:.1f} cm)"),
+        "occupied_share": (1 - c.get("occupied_share", np.nan) / max(max_occupied_share, 1e-9),
+                           f"at {100 * c.get('occupied_share', np.nan):.0f} % of the goal mask on the placed object "
+                           f"the scene already holds something nearer (limit {100 * max_occupied_share:.0f} %): the "
+                           f"mask is on an existing object, or the placement lies behind one"),
     }
-    judged = {k: m for k, m in margins.items() if np.isfinite(c[k])}
+    judged = {k: m for k, m in margins.items() if np.isfinite(c.get(k.removesuffix("_low"), np.nan))}
     confidence = float(np.clip(min((m for m, _ in judged.values()), default=1.0), 0.0, 1.0))
     return confidence, [why for m, why in judged.values() if m < 0]

@@ -41,6 +41,8 @@ def test_sim_backend_takes_the_goal_attempts_candidate():
     assert out.backend == "sim" and out.kind == "metric" and np.all(out.depth_est == 2.0)
 
 
-def test_no_estimate_available_fails():
+def test_no_depth_source_gives_the_empty_none_estimate_and_a_named_file_backend_fails():
+    out = estimate_depth(_reg(np.eye(3)), _goal("file"), tiny_task(), EstimateDepthConfig())
+    assert out.backend == "none" and out.kind == "none" and not out.valid.any()
     with pytest.raises(DepthEstimationFailed, match="no goal_depth"):
-        estimate_depth(_reg(np.eye(3)), _goal("file"), tiny_task(), EstimateDepthConfig())
+        estimate_depth(_reg(np.eye(3)), _goal("file"), tiny_task(), EstimateDepthConfig(backend="file"))

@@ -72,6 +72,8 @@ CASES = {
     "empty_instruction": (lambda t: _edit(t, instruction="   "), "instruction", "empty"),
     "joint_count": (lambda t: _edit(t, gripper__joint_angles=[0.1, 0.2]), "gripper.joint_angles", "expected 3"),
     "missing_field": (lambda t: _edit(t, scene_view__T_world_cam=None), "scene_view.T_world_cam", "missing"),
+    "goal_point_outside": (lambda t: _edit(t, goal_point=[320, 10]), "goal_point", "outside the 320x240"),
+    "goal_point_not_a_pixel": (lambda t: _edit(t, goal_point=[3]), "goal_point", r"must be a pixel \[u, v\]"),
 }
 
 

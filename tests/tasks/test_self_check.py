@@ -36,7 +36,7 @@ def _judge(mask_boxes, placed_xy, occluders=()):
     P = _corners(_box(*placed_xy))
     checks = placement_checks(P, N_UP, 0.0, mask, K_BENCH, CAM, depth, silhouette_iou(P, mask, K_BENCH, CAM, depth))
     return checks, *judge(checks, CFG.min_outline_iou, CFG.max_mask_scale, CFG.max_unexplained_part,
-                          CFG.max_base_offset_m)
+                          CFG.max_base_offset_m, CFG.max_occupied_share, CFG.min_mask_scale)
 
 
 def test_a_correct_placement_passes_with_high_confidence():
@@ -74,6 +74,30 @@ def test_two_same_coloured_blobs_are_refused_never_merged(placed_x):
     assert failed, checks
     if placed_x != 0.0:
         assert checks["mask_parts"] == 2 and any("lies outside it" in f for f in failed), checks
+
+
+def test_a_mask_on_an_object_the_scene_already_holds_is_refused():
+    """The editor recoloured a box standing in the scene and the mask took it: a placement that explains the mask
+    puts the object behind the box's front (here 10 cm behind), where the scene already shows the box."""
+    box = (-0.05, 0.05, -0.04, 0.04, 0.0, 0.14)
+    depth, mask = render_solids(CAM, boxes=[box])  # the box is in the scene itself, and the mask is on it
+    from tasks.silhouette import silhouette_iou
+
+    P = _corners(_box(0.0, 0.10))
+    checks = placement_checks(P, N_UP, 0.0, mask, K_BENCH, CAM, depth, silhouette_iou(P, mask, K_BENCH, CAM, depth))
+    _, failed = judge(checks, CFG.min_outline_iou, CFG.max_mask_scale, CFG.max_unexplained_part,
+                      CFG.max_base_offset_m, CFG.max_occupied_share)
+    assert checks["occupied_share"] > 0.8 and any("already holds something nearer" in f for f in failed), checks
+    # Placed in free space in front of the same scene, the object is not in conflict with it.
+    free = _judge([_box(0.0, -0.2)], (0.0, -0.2), occluders=[box])[0]
+    assert free["occupied_share"] < 0.05, free
+
+
+def test_a_mask_on_a_small_part_of_the_object_is_refused():
+    """The mask holds only a cap on the box's top (a lit patch, say): the box covers it from many places."""
+    part = (-0.025, 0.025, -0.02, 0.02, 0.10, 0.12)
+    checks, _, failed = _judge([part], (0.0, 0.0))
+    assert checks["mask_scale"] < CFG.min_mask_scale and any("holds a part of the object" in f for f in failed), checks
 
 
 def test_a_mask_far_larger_than_the_object_is_refused():
