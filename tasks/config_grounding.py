@@ -189,7 +189,9 @@ class FootprintConfig(Section):
     mask_plane_dist_m: float = Field(0.01, gt=0)
     """... the level plane's inlier distance there, metres (the sensor's noise at a few metres)."""
     mask_min_inlier_share: float = Field(0.5, gt=0, le=1)
-    """... at least this share of those points must lie on it, else NoSupportFound (a wall, an edge)."""
+    """... the support is the lowest level holding at least this share of those points (a tray's floor behind
+    its rim, not the rim), else NoSupportFound (a wall, an edge); for a goal point, the share of the points
+    around it at its own height."""
     base_probe_px: tuple[int, int] = (3, 10)
     """... the rows below each base column, outside the mask, whose scene points tell whether something
     nearer hides the base (first, last, pixels below the lowest mask pixel)."""

@@ -75,13 +75,21 @@ def _lift(task: TaskInputs, region: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return transform_points(sv.T_world_cam, P_cam), uv
 
 
-def _level_plane(P: np.ndarray, dist_m: float) -> tuple[float, np.ndarray]:
-    """Height of the level plane through the most of ``P`` (N, 3) within ``dist_m``, and its inliers (N,)
-    bool; ties go to the higher plane (the support, not the surface under its edge)."""
+def _level_plane(P: np.ndarray, dist_m: float, min_share: float) -> tuple[float, np.ndarray] | None:
+    """Height of the lowest level plane through at least ``min_share`` of ``P`` (N, 3) within ``dist_m`` (at
+    that level's peak), and its inliers (N,) bool; None when no level holds that many.
+
+    The lowest, not the fullest: where the mask's lowest rows run along a nearer rim (a tray's, whose top then
+    fills much of the band), the floor the object stands on shows just behind it, lower; a surface lower than
+    the support cannot show above the base, since the support hides what lies under it."""
     z = np.sort(P[:, 2])
     # Each point's height as a candidate: the count within +-dist of it, by two binary searches.
     counts = np.searchsorted(z, z + dist_m, "right") - np.searchsorted(z, z - dist_m, "left")
-    best = int(np.flatnonzero(counts == counts.max())[-1])
+    full = np.flatnonzero(counts >= min_share * len(z))
+    if not len(full):
+        return None
+    level = (z >= z[full[0]]) & (z <= z[full[0]] + 2 * dist_m)  # the first full level, up to its peak
+    best = int(np.argmax(np.where(level, counts, -1)))
     inl = np.abs(P[:, 2] - z[best]) <= dist_m
     return float(np.median(P[inl, 2])), inl
 
@@ -135,12 +143,12 @@ def support_under_mask(mask: np.ndarray, task: TaskInputs, band_px: int, plane_d
     if len(P) < min_points:
         raise NoSupportFound(f"the scene depth holds {len(P)} valid points along the goal mask's base "
                              f"(need {min_points}): the support there is not measured")
-    h, inl = _level_plane(P, plane_dist_m)
-    share = float(inl.mean())
-    if share < min_inlier_share or inl.sum() < min_points:
+    found = _level_plane(P, plane_dist_m, min_inlier_share)
+    if found is None or found[1].sum() < min_points:
         raise NoSupportFound(
-            f"the scene depth along the goal mask's base lies on no level plane ({int(inl.sum())} of {len(P)} "
-            f"points within {plane_dist_m * 100:.1f} cm of the best one, need {100 * min_inlier_share:.0f} %)")
+            f"the scene depth along the goal mask's base lies on no level plane (no {100 * min_inlier_share:.0f} % "
+            f"of its {len(P)} points within {plane_dist_m * 100:.1f} cm of one height)")
+    h, inl = found
     cols, hidden, ambiguity = occluded_columns(mask, task, h, probe_px, occluded_margin_m)
     occ = float(hidden.mean()) if len(cols) else 0.0
     amb = float(np.median(ambiguity[hidden])) if hidden.any() else 0.0
