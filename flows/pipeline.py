@@ -35,7 +35,7 @@ DEFAULT = register_pipeline(Pipeline("default", (
           version="11"),
     Stage("footprint", footprint, inputs=("lift_clouds", "load_task"), config=("footprint",), version="13"),
     Stage("place_object", place_object, inputs=("footprint", "lift_clouds", "load_task", "segment"),
-          config=("place_object", "grounding"), version="23"),
+          config=("place_object", "grounding"), version="24"),
     Stage("seed_path", seed_path, inputs=("place_object", "lift_clouds", "load_task"), config=("seed_path",),
           version="12"),
     Stage("refine_flow", refine_flow, inputs=("seed_path", "place_object", "lift_clouds", "load_task"),

@@ -326,11 +326,6 @@ class PlaceObjectConfig(Section):
     the cloud lacks), so it is used only beyond this offset (the L-bracket: 1.55-1.73 cm)."""
     silhouette_search_m: float = Field(0.08, gt=0, le=0.3)
     """Half-width of the in-plane square searched by the silhouette fit, metres."""
-    mask_base_weight: float = Field(1.0, ge=0)
-    """Without a goal depth (``estimate_depth.backend: none``) the silhouette fit alone places the object,
-    along the line of sight too; its score then loses this times the distance between the base rows of the
-    drawn outline and of the goal mask over the mask's height (tasks/silhouette.py ``_Scorer``): on the known
-    support the base row fixes the distance, which the IoU confounds with the drawn size. 0: the IoU alone."""
     min_silhouette_iou: float = Field(0.25, ge=0, le=1)
     """The fit is used only when its best IoU reaches this (a poor goal mask says nothing reliable)."""
     self_check: Literal["refuse", "record"] = "refuse"

@@ -55,9 +55,10 @@ where they agree, and a gross error of one moves the answer by at most that thre
 
 With no goal depth (``estimate_depth.backend: none``; ``Placement.path`` ``mask``) the footprint is the level
 support under the goal mask's base and a first guess of the position (tasks/support_from_mask.py); the
-silhouette fit then places the object alone, along the line of sight too (weight 1 both ways), its score
-also asking the drawn outline's base row to meet the mask's (``mask_base_weight``): on the known support the
-base row fixes the distance that the IoU alone trades against the drawn size. For a goal point (``path``
+silhouette fit then places the object alone, along the line of sight too (weight 1 both ways): on the known
+support the outline's base row fixes the distance. (A score term asking the base rows of outline and mask to
+meet measured 2.18 -> 2.04 cm mean on realistic seed 0 but nothing on the fresh seeds 7 and 8, so it went.)
+For a goal point (``path``
 ``goal_point``) the object is stood on the support under the pixel, centred there, and nothing is fitted.
 In both the dense footprint is the scene's support under the placed object.
 
@@ -345,7 +346,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         goal_mask = masks.goal_mask
     has_mask = goal_mask is not None and goal_mask.any()
     # Without a goal depth (tasks/support_from_mask.py) the outline is the only evidence of the position,
-    # along the line of sight too: there the fit's base row fixes the distance on the known plane.
+    # along the line of sight too: there its base row fixes the distance on the known plane.
     path = {"goal_mask_base": "mask", "goal_point": "goal_point"}.get(fp.support_source, "depth")
     w_along = 1.0 if path == "mask" else cfg.silhouette_weight_along
     w_across = 1.0 if path == "mask" else cfg.silhouette_weight_across
@@ -357,8 +358,7 @@ def place_object(fp: ContactFootprint, clouds: Clouds, task: TaskInputs, masks: 
         # (a mug's handle, the noise), so a turn search would fit those (seed 0 0.7282 -> 0.7127 cm without).
         fit = fit_silhouette(outline(P_goal), base, n, goal_mask, task.K, view.T_world_cam,
                              view.depth, search_m=cfg.silhouette_search_m, scales=cfg.silhouette_scales,
-                             yaws_deg=(0.0,) if is_round else cfg.silhouette_yaws_deg,
-                             base_weight=cfg.mask_base_weight if path == "mask" else 0.0)
+                             yaws_deg=(0.0,) if is_round else cfg.silhouette_yaws_deg)
         iou0 = fit.iou_start
         if fit.iou >= cfg.min_silhouette_iou:
             drawn_scale, drawn_yaw = fit.scale, fit.yaw_rad

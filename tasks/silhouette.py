@@ -21,8 +21,8 @@ import numpy as np
 
 from artifacts.geometry import inv_T, pixels_from_points, plane_basis, rotation_about_axis, transform_points
 
-__all__ = ["SilhouetteFit", "base_row", "box_outline", "with_base", "convex_hull", "hull_normals", "hull_outline",
-           "min_area_rect", "fit_silhouette", "silhouette_iou"]
+__all__ = ["SilhouetteFit", "box_outline", "with_base", "convex_hull", "hull_normals", "hull_outline", "min_area_rect",
+           "fit_silhouette", "silhouette_iou"]
 
 
 @dataclass(frozen=True)
@@ -39,30 +39,13 @@ class SilhouetteFit:
     """Turn of the depicted object about the normal at the optimum (not applied)."""
 
 
-def base_row(region: np.ndarray, percentile: float = 90.0) -> float:
-    """Row of the base of ``region`` (H, W) bool: the ``percentile`` of its columns' lowest rows (a stray
-    low pixel moves it little); NaN when empty."""
-    from tasks.support_from_mask import base_rows
-
-    cols, low = base_rows(region)
-    return float(np.percentile(low, percentile)) if len(cols) else float("nan")
-
-
 class _Scorer:
-    """IoU of the hull of projected points with a mask, inside a window around both (fast for many calls).
+    """IoU of the hull of projected points with a mask, inside a window around both (fast for many calls)."""
 
-    ``base_weight`` > 0 subtracts that times the distance between the base rows (``base_row``) of the
-    predicted silhouette and of the mask, over the mask's height: on a known support plane the base row
-    fixes the distance from the camera, which the IoU alone confounds with the drawn size."""
-
-    def __init__(self, mask: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, scene_depth: np.ndarray,
-                 base_weight: float = 0.0):
+    def __init__(self, mask: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, scene_depth: np.ndarray):
         self.mask, self.K, self.T_cam_world, self.depth = mask, K, inv_T(T_world_cam), scene_depth
         ys, xs = np.nonzero(mask)
         self.box = (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1)
-        self.base_weight = base_weight
-        if base_weight > 0:
-            self.base_v, self.height_px = base_row(mask), float(ys.max() - ys.min() + 1)
 
     def __call__(self, P_world: np.ndarray) -> float:
         import cv2
@@ -89,10 +72,7 @@ class _Scorer:
         hidden = (d > 0) & (d < float(P[:, 2].min()) - 0.02) & ~m
         pred &= ~hidden
         union = np.count_nonzero(pred | m)
-        iou = float(np.count_nonzero(pred & m) / union) if union else 0.0
-        if self.base_weight > 0 and pred.any():
-            iou -= self.base_weight * abs(y0 + base_row(pred) - self.base_v) / self.height_px
-        return iou
+        return float(np.count_nonzero(pred & m) / union) if union else 0.0
 
 
 def min_area_rect(Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -184,8 +164,7 @@ def silhouette_iou(P_world: np.ndarray, mask: np.ndarray, K: np.ndarray, T_world
 def fit_silhouette(P_goal: np.ndarray, base: np.ndarray, n: np.ndarray, mask: np.ndarray, K: np.ndarray,
                    T_world_cam: np.ndarray, scene_depth: np.ndarray, search_m: float = 0.06,
                    scales: tuple[float, ...] = (0.8, 0.9, 1.0, 1.1, 1.2),
-                   yaws_deg: tuple[float, ...] = (-10.0, -5.0, 0.0, 5.0, 10.0), max_points: int = 600,
-                   base_weight: float = 0.0) -> SilhouetteFit:
+                   yaws_deg: tuple[float, ...] = (-10.0, -5.0, 0.0, 5.0, 10.0), max_points: int = 600) -> SilhouetteFit:
     """The in-plane shift of ``P_goal`` that best matches ``mask``; see the module docstring.
 
     Coarse to fine: a 1 cm grid over +-``search_m`` at scale 1, then scale x yaw x a 5 mm grid around
@@ -197,12 +176,10 @@ def fit_silhouette(P_goal: np.ndarray, base: np.ndarray, n: np.ndarray, mask: np
         n: (3,) unit support normal.
         mask: (H, W) bool goal mask on the scene grid; K (3, 3); T_world_cam (4, 4) scene camera;
             scene_depth (H, W) metres (0 = invalid).
-        base_weight: weight of the base-row term (``_Scorer``); 0: the IoU alone. ``iou`` and ``iou_start``
-            are the plain IoU either way.
     """
     if len(P_goal) > max_points:  # the hull needs the outline, not every point
         P_goal = P_goal[np.linspace(0, len(P_goal) - 1, max_points).astype(int)]
-    score = _Scorer(mask, K, T_world_cam, scene_depth, base_weight)
+    score = _Scorer(mask, K, T_world_cam, scene_depth)
     e1, e2 = plane_basis(n)
     rel = P_goal - base
     poses = {}
@@ -235,8 +212,5 @@ def fit_silhouette(P_goal: np.ndarray, base: np.ndarray, n: np.ndarray, mask: np
     v, tt = best_on_grid(shaped(s_best, yaw_best), t, 0.004, 0.002)
     if v > iou:
         iou, t = v, tt
-    if base_weight > 0:
-        plain = _Scorer(mask, K, T_world_cam, scene_depth)
-        iou, iou0 = plain(shaped(s_best, yaw_best) + t), plain(P_goal)
     return SilhouetteFit(shift=t, iou=float(iou), iou_start=float(iou0), scale=float(s_best),
                          yaw_rad=float(np.radians(yaw_best)))
