@@ -300,7 +300,7 @@ class ContactFootprint:
         if self.overlay is not None:
             out["over_scene"] = pv.with_legend(self.overlay, [
                 (f"support plane z = {self.height_m:.3f} m (5 cm grid; {self.support_source})", pv.AMBER),
-                ("contact candidates", pv.RED), ("footprint", pv.GREEN), ("centre", (0, 0, 0))])
+                ("contact candidates", pv.BLUE), ("footprint", pv.GREEN), ("centre", (0, 0, 0))])
         return out
 
 

@@ -33,7 +33,7 @@ DEFAULT = register_pipeline(Pipeline("default", (
           version="3"),
     Stage("lift_clouds", lift_clouds, inputs=("align_depth", "segment", "load_task"), config=("lift_clouds",),
           version="11"),
-    Stage("footprint", footprint, inputs=("lift_clouds", "load_task"), config=("footprint",), version="13"),
+    Stage("footprint", footprint, inputs=("lift_clouds", "load_task"), config=("footprint",), version="14"),
     Stage("place_object", place_object, inputs=("footprint", "lift_clouds", "load_task", "segment"),
           config=("place_object", "grounding"), version="24"),
     Stage("seed_path", seed_path, inputs=("place_object", "lift_clouds", "load_task"), config=("seed_path",),

@@ -37,12 +37,12 @@ def _around(P: np.ndarray, task: TaskInputs) -> np.ndarray:
 
 def footprint_overlay(fp: ContactFootprint, task: TaskInputs) -> np.ndarray:
     """(h, w, 3) uint8: the scene image with the fitted support plane as a 5 cm grid (amber), the contact
-    candidates (red) and the footprint on the plane (green), whole and zoomed on them."""
+    candidates (blue, as in the 3-D preview) and the footprint on the plane (green), whole and zoomed on them."""
     sv = task.scene_view
     P = np.concatenate([fp.P_candidates, fp.P_contact])
     half = float(np.clip(np.ptp(P[:, :2], axis=0).max() if len(P) else 0.1, 0.1, 0.3))
     img = pv.plane_grid(sv.rgb, fp.normal, fp.height_m, fp.centre, task.K, sv.T_world_cam, half, 0.05, pv.AMBER)
-    img = pv.points_over(img, fp.P_candidates, task.K, sv.T_world_cam, pv.RED, 1)
+    img = pv.points_over(img, fp.P_candidates, task.K, sv.T_world_cam, pv.BLUE, 1)
     img = pv.points_over(img, fp.P_contact, task.K, sv.T_world_cam, pv.GREEN, 1)
     img = pv.points_over(img, fp.centre[None], task.K, sv.T_world_cam, (0, 0, 0), 3)
     return _panels(img, _around(P, task))

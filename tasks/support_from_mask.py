@@ -3,14 +3,14 @@
 The scene image was taken before the placement, so each pixel of the (registered) goal mask sees, in the
 scene depth, what lies behind the placed object. Along the mask's lower boundary (each column's lowest mask
 pixel, seen from above) the object touches its support: the rays there and a few pixels above meet the
-support right at the base and just behind it (``base_band``). A level plane fitted robustly to those points
-is the support: a shelf board, not the floor under it (the board hides the floor at those pixels); a stack
-top, not the table.
+support right at the base and just behind it (``base_band``). The lowest level plane holding most of those
+points is the support: a shelf board, not the floor under it (the board hides the floor at those pixels); a
+stack top, not the table; a tray's floor seen behind its rim, not the rim.
 
 Just below the boundary, outside the mask, the rays meet the support in front of the base, or, when the
 object stands behind something nearer, that nearer thing: points standing well above the fitted support
-(``occluded_columns``). Where most base columns are so hidden the object's base, and so its distance from
-the camera, is not in the image: the caller refuses (``BaseOccluded``).
+(``occluded_columns``). Where most base columns are so hidden, by something tall enough to leave the base's
+distance from the camera open by more than a limit, the stage refuses (``BaseOccluded``).
 
 Frames: pixels on the scene grid (u right, v down; integer coordinates are pixel centres, as in ``K``);
 points in world metres, z up.
@@ -46,10 +46,6 @@ class MaskSupport:
     """(B, 3) world metres: the scene points the plane was fitted to (inliers first)."""
     n_inliers: int
     """How many of ``P_band``'s first points lie on the plane."""
-    uv_band: np.ndarray
-    """(B, 2) int pixels of ``P_band`` (u, v), same order."""
-    occluded_fraction: float = 0.0
-    """Share of the base columns hidden behind a nearer surface (``occluded_columns``)."""
 
 
 def base_rows(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -139,7 +135,7 @@ def support_under_mask(mask: np.ndarray, task: TaskInputs, band_px: int, plane_d
     a tray's rim just in front of the base hides little, a box in front of it hides where it stands)."""
     if not mask.any():
         raise NoSupportFound("the goal mask is empty: no base to find a support under")
-    P, uv = _lift(task, base_band(mask, band_px))
+    P, _ = _lift(task, base_band(mask, band_px))
     if len(P) < min_points:
         raise NoSupportFound(f"the scene depth holds {len(P)} valid points along the goal mask's base "
                              f"(need {min_points}): the support there is not measured")
@@ -159,8 +155,7 @@ def support_under_mask(mask: np.ndarray, task: TaskInputs, band_px: int, plane_d
             f"the support (z = {h:.3f} m), something nearer covers it; without a goal depth its distance from "
             f"the camera is uncertain by {amb * 100:.0f} cm (limit {max_ambiguity_m * 100:.0f} cm)")
     order = np.argsort(~inl, kind="stable")
-    return MaskSupport(normal=np.array([0.0, 0.0, 1.0]), height_m=h, P_band=P[order], n_inliers=int(inl.sum()),
-                       uv_band=uv[order], occluded_fraction=occ)
+    return MaskSupport(normal=np.array([0.0, 0.0, 1.0]), height_m=h, P_band=P[order], n_inliers=int(inl.sum()))
 
 
 def support_at_pixel(uv: tuple[float, float], task: TaskInputs, radius_px: int, plane_dist_m: float,
@@ -186,5 +181,4 @@ def support_at_pixel(uv: tuple[float, float], task: TaskInputs, radius_px: int, 
             f"(need {100 * min_inlier_share:.0f} %)")
     h = float(np.median(P[on, 2]))
     order = np.argsort(~on, kind="stable")
-    return MaskSupport(normal=np.array([0.0, 0.0, 1.0]), height_m=h, P_band=P[order], n_inliers=int(on.sum()),
-                       uv_band=uv_px[order])
+    return MaskSupport(normal=np.array([0.0, 0.0, 1.0]), height_m=h, P_band=P[order], n_inliers=int(on.sum()))
