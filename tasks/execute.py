@@ -28,17 +28,13 @@ from artifacts.geometry import inv_T, matrix_from_quat_wxyz
 from artifacts.grounding import Clouds, GoalImage
 from artifacts.inputs import TaskInputs
 from tasks.config_io import Section
-from tasks.errors import AeroplaceError
 from tasks.sim.am_model import AMModelConfig
 from tasks.sim.controllers import ControllerConfig
 from tasks.sim.flight import PHASES, FlightConfig, RealismConfig, Telemetry
 from tasks.sim.verdict import Goal, judge_placement
+from tasks.sim.world import NoTrueWorld
 
 __all__ = ["ExecuteConfig", "execute", "simulate_flow", "NoTrueWorld"]
-
-
-class NoTrueWorld(AeroplaceError):
-    """The task has no true MuJoCo world to fly in (``sim/world.json``: benchmark tasks only)."""
 
 
 class ExecuteConfig(Section):
@@ -166,11 +162,6 @@ def execute(flow: ObjectFlow, task: TaskInputs, task_dir, clouds: Clouds | None 
     if len(flow.t) < 2 or np.any(np.diff(flow.t) <= 0):
         raise ValueError("flow.t must be strictly increasing with at least 2 samples")
     robot = load_robot(task.robot)
-    world = None if isinstance(task_dir, dict) else Path(task_dir) / "sim" / "world.json"
-    if world is not None and world.parent.parent.is_dir() and not world.is_file():
-        raise NoTrueWorld(f"{world} not found: the simulator flies in a task's true "
-                          f"world, which only benchmark tasks hold; fly a vehicle with `aeroplace execute RUN "
-                          f"--target mavlink://HOST:PORT`")
     spec = load_world_spec(task_dir)
     T_obj0 = np.asarray(spec["T_world_obj_start"], float)
     xml, assets = world_xml(spec, T_obj0, free_object=True)

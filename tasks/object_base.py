@@ -16,6 +16,7 @@ import numpy as np
 
 from artifacts.geometry import points_from_depth, transform_points
 from tasks.self_check import ray_on_plane
+from tasks.support_from_mask import base_rows
 
 __all__ = ["stand_height", "base_completion"]
 
@@ -27,10 +28,9 @@ def stand_height(mask: np.ndarray, depth: np.ndarray, K: np.ndarray, T_world_cam
     ``band_px`` rows under the ``mask``'s (H, W) bool lowest pixel of each column; None when too few, or
     when they spread more than ``max_spread_m`` (robust sd: the floor beyond a stand's edge, an occluder)."""
     H, W = mask.shape
-    cols = np.flatnonzero(mask.any(axis=0))
+    cols, bottom = base_rows(mask)
     if len(cols) == 0:
         return None
-    bottom = H - 1 - np.argmax(mask[::-1, cols], axis=0)
     probe = np.zeros(mask.shape, bool)
     for u, b in zip(cols, bottom):
         probe[min(b + band_px[0], H):min(b + band_px[1] + 1, H), u] = True
@@ -50,9 +50,7 @@ def base_completion(P_obj: np.ndarray, mask: np.ndarray, depth: np.ndarray, K: n
     z_stand = stand_height(mask, depth, K, T_world_cam)
     if z_stand is None or len(P_obj) == 0 or float(np.percentile(P_obj[:, 2], 2)) - z_stand <= min_gap_m:
         return np.zeros((0, 3))
-    H, W = mask.shape
-    cols = np.flatnonzero(mask.any(axis=0))
-    bottom = H - 1 - np.argmax(mask[::-1, cols], axis=0)
+    cols, bottom = base_rows(mask)
     hits = [ray_on_plane((float(u), float(b)), np.array([0.0, 0.0, 1.0]), z_stand, K, T_world_cam)
             for u, b in zip(cols, bottom)]
     base = np.array([p for p in hits if p is not None]).reshape(-1, 3)

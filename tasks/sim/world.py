@@ -19,10 +19,11 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from artifacts.geometry import R_cv_mjcam, quat_wxyz_from_matrix
+from tasks.errors import AeroplaceError
 from tasks.sim.objects import Geom, ObjectSpec, get_object
 
-__all__ = ["build_world", "world_xml", "procedural_texture_png", "load_world_spec", "object_geoms_scaled",
-           "OBJECT_BODY"]
+__all__ = ["build_world", "world_xml", "procedural_texture_png", "load_world_spec", "NoTrueWorld",
+           "object_geoms_scaled", "OBJECT_BODY"]
 
 OBJECT_BODY = "object"
 
@@ -31,13 +32,21 @@ def _f(v) -> str:
     return " ".join(f"{float(x):.6g}" for x in np.atleast_1d(v))
 
 
+class NoTrueWorld(AeroplaceError):
+    """The task has no true MuJoCo world to fly in (``sim/world.json``: benchmark tasks only)."""
+
+
 def load_world_spec(task_dir_or_spec) -> dict:
-    """The world spec from a task folder (``sim/world.json``), a path to the JSON, or a dict."""
+    """The world spec from a task folder (``sim/world.json``), a path to the JSON, or a dict; ``NoTrueWorld``
+    for a task folder without one (a user's capture)."""
     if isinstance(task_dir_or_spec, dict):
         return task_dir_or_spec
     p = Path(task_dir_or_spec)
     if p.is_dir():
         p = p / "sim" / "world.json"
+        if not p.is_file():
+            raise NoTrueWorld(f"{p} not found: the simulator flies in a task's true world, which only benchmark "
+                              f"tasks hold; fly a vehicle with `aeroplace execute RUN --target mavlink://HOST:PORT`")
     return json.loads(p.read_text())
 
 
