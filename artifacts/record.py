@@ -136,14 +136,18 @@ def content_hash(type_name: str, schema: str, arrays: dict[str, np.ndarray], fie
 
 
 def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
-    """An ``.npz`` archive of ``arrays`` with fixed timestamps, so the bytes depend on content only."""
+    """An ``.npz`` archive of ``arrays`` with fixed timestamps, so the bytes depend on content only.
+
+    Deflate level 1: half the time of the default level for 3 % more bytes on images and depth maps, and
+    writing artifacts was a tenth of a sweep's work. (``ZipFile(compresslevel=)`` does not reach an entry
+    given as a ``ZipInfo``; ``writestr``'s argument does.)"""
     buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
+    with zipfile.ZipFile(buf, "w", allowZip64=True) as zf:
         for key in sorted(arrays):
             info = zipfile.ZipInfo(f"{key}.npy", date_time=_ZIP_EPOCH)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            with zf.open(info, "w", force_zip64=True) as fh:
-                np.lib.format.write_array(fh, np.ascontiguousarray(arrays[key]), allow_pickle=False)
+            npy = io.BytesIO()
+            np.lib.format.write_array(npy, np.ascontiguousarray(arrays[key]), allow_pickle=False)
+            zf.writestr(info, npy.getbuffer(), compress_type=zipfile.ZIP_DEFLATED, compresslevel=1)
     return buf.getvalue()
 
 

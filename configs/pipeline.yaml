@@ -145,7 +145,7 @@ execute:
     after_release_s: 2.0
     max_tilt_rad: 1.0
     max_error_m: 1.0
-    video: true
+    video: full  # full (MP4 + keyframes) | keyframes | none; aeroplace sweep renders keyframes unless told
     video_fps: 10.0
     video_size: [320, 240]
   mcap: true

@@ -61,7 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--summary", type=Path, required=True, help="summary JSON to write")
     s.add_argument("--runs", type=Path, default=Path("runs"))
     s.add_argument("--workers", type=int, default=2)
-    s.add_argument("--runner", choices=["thread", "process", "dask"], default="thread")
+    s.add_argument("--runner", choices=["thread", "process", "dask"], default="process",
+                   help="process (default): a worker process per --workers; thread: one process, whose stages "
+                        "then take turns in Python (the flight's control loop), about 1.4x slower on 2 cores")
     s.add_argument("--address", metavar="tcp://HOST:8786", help="with --runner dask: submit to this running Dask "
                    "scheduler (its workers share the runs folder and Prefect's result storage; README) instead "
                    "of a private LocalCluster")
@@ -69,6 +71,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--config", type=Path)
     s.add_argument("--until", metavar="STAGE")
     s.add_argument("--retry-failed", action="store_true", help="rerun only tasks whose last run failed")
+    s.add_argument("--videos", choices=["full", "keyframes", "none"],
+                   help="the flights' chase camera (default keyframes, unless --config sets execute.flight.video): "
+                        "full renders every MP4 video, keyframes only the start, release and end frames")
 
     ex = sub.add_parser("execute", help="execute a run's object flow: MuJoCo, or a PX4 vehicle over MAVLink")
     ex.add_argument("run_dir", type=Path)
@@ -219,7 +224,7 @@ def cmd_execute(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from flows.sweep import find_tasks, sweep
+    from flows.sweep import find_tasks, sweep, sweep_config
     from tasks.errors import TaskFormatError
 
     _check_stage(args.until)
@@ -233,7 +238,7 @@ def cmd_sweep(args) -> int:
         raise UsageError("--workers must be at least 1")
     if args.address is not None and args.runner != "dask":
         raise UsageError("--address is the address of a Dask scheduler: it needs --runner dask")
-    config = _pipeline_config(args.config)
+    config = sweep_config(args.config, args.videos)
     summary = sweep(args.dataset_dir, args.summary, args.runs, config, workers=args.workers, runner=args.runner,
                     until=_until(args), retry_failed=args.retry_failed, live=None, address=args.address)
     o = summary["overall"]

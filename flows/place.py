@@ -51,10 +51,11 @@ def _from_cache(store: RunStore, key: str) -> ArtifactRef | None:
 
 
 def run_stages(task_dir: str | Path, run_dir: str | Path, config: dict, until: str | None = None,
-               refresh_from: str | None = None, pipeline: str = "default") -> dict:
+               refresh_from: str | None = None, pipeline: str = "default", cached_only: bool = False) -> dict | None:
     """Run (or take from cache) every stage up to ``until``; ``refresh_from`` recomputes that stage and
     everything downstream of it. Writes and returns the run's ``result.json`` content. Must be called
-    inside a Prefect flow or task."""
+    inside a Prefect flow or task. With ``cached_only`` a stage the cache lacks ends it: None, and no
+    ``result.json`` written (a sweep then sends the task to a worker)."""
     task_dir, run_dir = Path(task_dir).resolve(), Path(run_dir).resolve()
     pipe = PIPELINES[pipeline]
     stages = pipe.upto(until)
@@ -77,6 +78,8 @@ def run_stages(task_dir: str | Path, run_dir: str | Path, config: dict, until: s
             status[st.name] = {"status": "cached", "seconds": round(time.perf_counter() - t0, 4)}
             _tell(st.name, status[st.name])
             continue
+        if cached_only:
+            return None
         state = run_stage_task(pipeline, st, run_dir, inputs, config, key,
                                refresh=st.name in refresh, retry=config["retry"])
         if state.is_completed():

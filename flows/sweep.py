@@ -36,11 +36,12 @@ def find_tasks(dataset_dir: Path) -> list[Path]:
 
 
 @task(name="place-task", persist_result=False)
-def place_one(task_dir: str, run_dir: str, config: dict, until: str | None, pipeline: str = "default") -> dict:
+def place_one(task_dir: str, run_dir: str, config: dict, until: str | None, pipeline: str = "default",
+              cached_only: bool = False) -> dict | None:
     """One task of the sweep; its stages run as nested, cached tasks. A crash becomes a failed result
-    so that one task never stops the sweep."""
+    so that one task never stops the sweep. ``cached_only``: as in ``run_stages``."""
     try:
-        return run_stages(task_dir, run_dir, config, until=until, pipeline=pipeline)
+        return run_stages(task_dir, run_dir, config, until=until, pipeline=pipeline, cached_only=cached_only)
     except Exception as e:  # noqa: BLE001 - recorded, not swallowed: it lands in the summary
         return {"task_id": Path(task_dir).name, "task_dir": task_dir, "stages": {}, "failed_stage": "orchestration",
                 "error": f"{type(e).__name__}: {e}", "exit_code": 1}
@@ -49,8 +50,14 @@ def place_one(task_dir: str, run_dir: str, config: dict, until: str | None, pipe
 @flow(name="aeroplace-sweep", persist_result=False, validate_parameters=False)
 def sweep_flow(task_dirs: list[str], run_dirs: list[str], config: dict, until: str | None,
                pipeline: str = "default") -> list[dict]:
-    futures = [place_one.submit(t, r, config, until, pipeline) for t, r in zip(task_dirs, run_dirs)]
-    results = [f.result() for f in futures]
+    # A task the cache holds whole is only read: here, in this process. Sent to a worker process it paid
+    # the submission and the result's trip (a warm 100-task sweep: 40 s on worker processes, 21 s here).
+    futures, done = {}, {}
+    for i, (t, r) in enumerate(zip(task_dirs, run_dirs)):
+        done[i] = place_one.fn(t, r, config, until, pipeline, cached_only=True)
+        if done[i] is None:
+            futures[i] = place_one.submit(t, r, config, until, pipeline)
+    results = [futures[i].result() if i in futures else done[i] for i in range(len(task_dirs))]
     from flows.report import publish_report_artifacts  # here: flows.report imports flows.sweep
 
     publish_report_artifacts(results, run_dirs)
@@ -138,9 +145,12 @@ def summarise(results: list[dict], wall_s: float) -> dict[str, Any]:
 
 
 def sweep(dataset_dir: Path, summary_path: Path, runs_root: Path, config: dict, workers: int = 2,
-          runner: str = "thread", until: str | None = None, retry_failed: bool = False,
+          runner: str = "process", until: str | None = None, retry_failed: bool = False,
           pipeline: str = "default", live: bool | None = False, address: str | None = None) -> dict:
-    """Run every task under ``dataset_dir``; write and return the summary. ``retry_failed`` reuses the
+    """Run every task under ``dataset_dir``; write and return the summary. ``runner``: ``process`` runs
+    each task in one of ``workers`` processes; with ``thread`` they share one process, where the stages'
+    Python loops (the flight's control, the silhouette search) take turns: a cold 10-task sweep with the
+    flights took 93 s on threads and 82 s on processes here. ``retry_failed`` reuses the
     result of each task whose last run succeeded and reruns the others. Progress (flows/progress.py): a
     live panel with ``live=True``, one line per finished task with ``False``, by the terminal with None.
     ``address``: a running Dask scheduler to submit the tasks to (``runner="dask"`` only)."""
@@ -171,12 +181,32 @@ def sweep(dataset_dir: Path, summary_path: Path, runs_root: Path, config: dict, 
     return summary
 
 
+def sweep_config(config_file: Path | None, videos: str | None = None) -> dict:
+    """The pipeline config of a sweep: ``config_file`` over the defaults, with the chase video rendered as
+    ``videos`` (full | keyframes | none). Unless asked (``videos``, or ``execute.flight.video`` in the
+    file), a sweep renders only each flight's keyframes: the full videos were 40 % of a cold sweep's
+    work, the report's rows need the keyframes only, and ``aeroplace run TASK --execute sim`` renders a
+    task's whole video when it is wanted."""
+    from tasks.config import load_config
+    from tasks.config_io import read_yaml
+
+    config = load_config(config_file).model_dump(mode="json")
+    user = read_yaml(config_file) if config_file else {}
+    if videos is None and "video" not in ((user.get("execute") or {}).get("flight") or {}):
+        videos = "keyframes"
+    if videos is not None:
+        if videos not in ("full", "keyframes", "none"):
+            raise ValueError(f"videos: '{videos}' is not one of full, keyframes, none")
+        config["execute"]["flight"]["video"] = videos
+    return config
+
+
 @flow(name="aeroplace-sweep-dataset", persist_result=False)
 def sweep_dataset(dataset_dir: str, summary: str, runs: str = "runs", config_file: str | None = None,
-                  workers: int = 2, until: str | None = None, retry_failed: bool = False) -> dict:
-    """Deployable sweep (``deployments/prefect.yaml``): every task under ``dataset_dir``, summary JSON out."""
-    from tasks.config import load_config
-
-    config = load_config(Path(config_file) if config_file else None).model_dump(mode="json")
-    return sweep(Path(dataset_dir), Path(summary), Path(runs), config, workers=workers, until=until,
+                  workers: int = 2, until: str | None = None, retry_failed: bool = False,
+                  videos: str | None = None, runner: str = "process") -> dict:
+    """Deployable sweep (``deployments/prefect.yaml``): every task under ``dataset_dir``, summary JSON out;
+    ``videos`` as in ``sweep_config``, ``runner`` as ``aeroplace sweep --runner``."""
+    config = sweep_config(Path(config_file) if config_file else None, videos)
+    return sweep(Path(dataset_dir), Path(summary), Path(runs), config, workers=workers, runner=runner, until=until,
                  retry_failed=retry_failed)

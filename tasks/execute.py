@@ -72,18 +72,34 @@ def _video_bytes(frames: list[np.ndarray], fps: float) -> bytes:
         Path(path).unlink(missing_ok=True)
 
 
-def simulate_flow(model, robot, t_ref, Ts_world_ee, T_world_base0, q0, cfg: ExecuteConfig) -> Telemetry:
-    """Fly ``Ts_world_ee`` (T, 4, 4) at times ``t_ref`` (T,) in ``model`` (AM composed in); telemetry."""
+def chase_renderer(model, video_size: tuple[int, int]):
+    """A ``mujoco.Renderer`` for the chase video of ``video_size`` (width, height) px.
+
+    Rendering was most of a flight's CPU time (Mesa, no GPU), about 55 ms a frame; the video looks the
+    same at 23 ms (tasks/bench figures in the commit). It is drawn without multisampling (at this size and
+    after MP4 compression the edges look alike), with a shadow map of about the video's own size rather
+    than the scene camera's 2048, and with the floor and walls drawn as 0.5 m tiles instead of 0.1 m ones:
+    a plane's third size is only its drawing grid (for per-vertex lighting), 86,000 quads a frame here.
+    ``model`` is the flight's own; physics does not read these."""
     import mujoco
 
+    w, h = video_size
+    model.vis.quality.offsamples = 0
+    model.vis.quality.shadowsize = min(int(model.vis.quality.shadowsize), 1 << int(np.ceil(np.log2(max(w, h)))))
+    planes = model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE
+    model.geom_size[planes, 2] = np.maximum(model.geom_size[planes, 2], 0.5)
+    return mujoco.Renderer(model, h, w)
+
+
+def simulate_flow(model, robot, t_ref, Ts_world_ee, T_world_base0, q0, cfg: ExecuteConfig) -> Telemetry:
+    """Fly ``Ts_world_ee`` (T, 4, 4) at times ``t_ref`` (T,) in ``model`` (AM composed in); telemetry."""
     from tasks.sim.flight import AMSim, fly_placement
 
     sim = AMSim(model, robot, cfg.controller, cfg.realism, grip=cfg.model.grip)
     renderer = None
-    if cfg.flight.video:
-        w, h = cfg.flight.video_size
+    if cfg.flight.video != "none":
         try:
-            renderer = mujoco.Renderer(model, h, w)
+            renderer = chase_renderer(model, cfg.flight.video_size)
         except Exception as e:  # no OpenGL here: fly and judge anyway, without the video
             import warnings
 

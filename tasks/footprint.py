@@ -61,11 +61,18 @@ def _match_support(cands: np.ndarray, P_sup: np.ndarray, cfg: FootprintConfig) -
     """Support points matched by any candidate (S,) bool and candidates with a match (C,) bool."""
     matched = np.zeros(len(P_sup), bool)
     has = np.zeros(len(cands), bool)
+    reach = np.array([cfg.search_xy_m, cfg.search_xy_m, cfg.search_dz_m])
     for k in range(0, len(cands), 256):  # chunks bound the (C, S) distance matrices
         c = cands[k:k + 256]
-        dxy = np.linalg.norm(c[:, None, :2] - P_sup[None, :, :2], axis=-1)
-        near = (dxy < cfg.search_xy_m) & (np.abs(c[:, None, 2] - P_sup[None, :, 2]) < cfg.search_dz_m)
-        matched |= near.any(axis=0)
+        # Only the support points in the chunk's box grown by the search reach can match: the exact test
+        # below on those alone (the support cloud is most of the scene, a chunk a few centimetres).
+        idx = np.flatnonzero(np.all((P_sup >= c.min(axis=0) - reach) & (P_sup <= c.max(axis=0) + reach), axis=1))
+        if len(idx) == 0:
+            continue
+        S = P_sup[idx]
+        dxy = np.linalg.norm(c[:, None, :2] - S[None, :, :2], axis=-1)
+        near = (dxy < cfg.search_xy_m) & (np.abs(c[:, None, 2] - S[None, :, 2]) < cfg.search_dz_m)
+        matched[idx] |= near.any(axis=0)
         has[k:k + 256] = near.any(axis=1)
     return matched, has
 

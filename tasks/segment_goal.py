@@ -17,6 +17,7 @@ from artifacts.grounding import GoalRegistration
 from artifacts.inputs import TaskInputs
 from tasks.config import SegmentConfig
 from tasks.errors import SegmentationFailed
+from tasks.memo import memo_on_content
 
 __all__ = ["segment_goal", "fill_holes", "colour_palette", "change_mask", "normalise_colour", "recolour_mask",
            "kept_texture", "drop_outline_parts", "expected_area_m2"]
@@ -281,6 +282,7 @@ def _changed_around(mask: np.ndarray, changed: np.ndarray, max_area_px: float) -
     return part if part is not None and mask.sum() < part.sum() <= max_area_px else mask
 
 
+@memo_on_content()  # foresight's check and the segment stage ask for the accepted image's mask alike
 def segment_goal(reg: GoalRegistration, obj_rgb: np.ndarray, obj_mask: np.ndarray, scene_rgb: np.ndarray,
                  cfg: SegmentConfig, area_m2: float | None = None,
                  scene_depth: np.ndarray | None = None, f_px: float | None = None) -> tuple[np.ndarray, float]:

@@ -14,6 +14,7 @@ from artifacts.geometry import points_from_depth, transform_points
 from artifacts.inputs import TaskInputs
 from tasks.config import SegmentConfig
 from tasks.errors import SegmentationFailed
+from tasks.memo import memo_on_content
 
 __all__ = ["segment_object_view", "fit_support_plane", "horizontal_planes"]
 
@@ -223,6 +224,7 @@ def _with_thin_parts(comp: np.ndarray, plane, P_world: np.ndarray, uv: np.ndarra
     return grown if np.linalg.norm(hi - lo) <= cfg.max_object_extent_m else comp
 
 
+@memo_on_content()  # foresight's check and the segment stage both need it
 def segment_object_view(task: TaskInputs, cfg: SegmentConfig) -> tuple[np.ndarray, float, str]:
     """Object mask (H, W) bool in the object view, its confidence, and the method name.
 

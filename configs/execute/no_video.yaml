@@ -1,6 +1,7 @@
-# A sweep without the chase videos: the flights, their verdicts and their MCAP records are the same, and a
-# MuJoCo flight runs about six times faster on a CPU without rendering (aeroplace bench perf). Use:
-#   aeroplace sweep DATASET --summary S.json --execute sim --config configs/execute/no_video.yaml
+# Flights without the chase camera: the flights, their verdicts and their MCAP records are the same, and a
+# MuJoCo flight runs several times faster on a CPU without rendering (aeroplace bench perf). Use:
+#   aeroplace run TASK --execute sim --config configs/execute/no_video.yaml
+# (a sweep takes --videos none; by default it renders each flight's keyframes only).
 execute:
   flight:
-    video: false
+    video: none

@@ -19,6 +19,7 @@ def real_time_factor(hover_s: float = 4.0, video: bool = False, robot_name: str 
     import mujoco
 
     from artifacts.geometry import make_T
+    from tasks.execute import chase_renderer
     from tasks.robot import T_world_ee_from_joints, load_robot
     from tasks.sim.am_model import AMModelConfig, compose_world, tiny_world_xml
     from tasks.sim.controllers import ControllerConfig
@@ -31,7 +32,7 @@ def real_time_factor(hover_s: float = 4.0, video: bool = False, robot_name: str 
     model = mujoco.MjModel.from_xml_string(compose_world(tiny_world_xml(table_top_z=None), robot, AMModelConfig(),
                                                          T_base))
     fc = FlightConfig(video=video, settle_min_s=1.0, after_release_s=0.5, retreat_s=0.4, open_s=0.1, hold_s=0.2)
-    renderer = mujoco.Renderer(model, fc.video_size[1], fc.video_size[0]) if video else None
+    renderer = chase_renderer(model, fc.video_size) if video else None
     try:
         sim = AMSim(model, robot, ControllerConfig(), RealismConfig())
         t0 = time.perf_counter()

@@ -10,9 +10,10 @@ times); ``tasks.sim.verdict.judge_placement`` turns the telemetry into a verdict
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from artifacts.geometry import make_T, matrix_from_quat_wxyz, quat_wxyz_from_matrix
 from tasks.config_io import Section
@@ -82,12 +83,19 @@ class FlightConfig(Section):
     """Base position error beyond this aborts the flight: controller_diverged."""
     yaw_rate_feedforward: bool = True
     """Feed the reference's yaw rate to the attitude loop, so a turn is flown without a standing lag."""
-    video: bool = True
-    """Render a chase-camera video."""
+    video: Literal["full", "keyframes", "none"] = "full"
+    """The chase camera: ``full`` renders the MP4 video and its keyframes (start, release, end);
+    ``keyframes`` those three frames alone, no video (a tenth of the rendering: ``aeroplace sweep``'s
+    default); ``none`` nothing. ``true`` / ``false`` read as full / none."""
     video_fps: float = Field(10.0, gt=0)
     """Video frame rate, Hz."""
     video_size: tuple[int, int] = (320, 240)
     """Video width, height, pixels."""
+
+    @field_validator("video", mode="before")
+    @classmethod
+    def _video_bool(cls, v):
+        return {True: "full", False: "none"}.get(v, v) if isinstance(v, bool) else v
 
 
 @dataclass
@@ -401,6 +409,8 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
     T_end = None
     active_pairs: set = set()
     step = 0
+    step_release = -1
+    every_frame = fc.video == "full"
     thr = np.zeros(4)
     while True:
         t = d.time
@@ -434,6 +444,7 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
                 if t - t_phase >= fc.hold_s:
                     phase, t_phase = 3, t
                     tel.t_release = float(t)
+                    step_release = step
                     # Open only a little wider than the object: a wall or a neighbour may stand beside it.
                     sim.open_for_release(fc.release_open_m)
             elif phase == 3 and t - t_phase >= fc.open_s:
@@ -475,9 +486,9 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
             tel.sample(sim, t, T_ee_d, thr, q_cmd, phase)
             if rel0 is not None and phase < 3:
                 tel.max_slip_m = max(tel.max_slip_m, float(np.linalg.norm(obj_rel(sim) - rel0)))
-        if renderer is not None and step % n_vid == 0:
+        if renderer is not None and (step % n_vid == 0 if every_frame else step == 0 or step == step_release):
             renderer.update_scene(d, camera="chase")
-            tel.frames.append(renderer.render().copy())
+            (tel.frames if every_frame else tel.keyframes).append(renderer.render().copy())
         if tel.diverged:
             break
         if phase >= 3 and t - tel.t_release >= fc.after_release_s:
@@ -485,6 +496,12 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
         sim.mj.mj_step(m, d)
         step += 1
     tel.finish(sim)
+    if renderer is not None and not every_frame:  # the end state; the release's frame when it never came
+        renderer.update_scene(d, camera="chase")
+        last = renderer.render().copy()
+        if len(tel.keyframes) < 2:  # no release: its frame is the end's, as in a full video
+            tel.keyframes.append(last)
+        tel.keyframes.append(last)
     if tel.frames:
         tr = tel.t_release
         i_rel = len(tel.frames) - 1 if not np.isfinite(tr) else min(len(tel.frames) - 1, int(tr / (n_vid * dt)))

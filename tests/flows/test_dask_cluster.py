@@ -89,7 +89,7 @@ def test_sweep_through_a_dask_scheduler_matches_the_thread_runner(cluster, small
     # The thread runner's sweep keeps result storage of its own, so that neither sweep reads the other's cache.
     thread_env = {**env, "PREFECT_HOME": str(scratch / "thread_home"),
                   "PREFECT_LOCAL_STORAGE_PATH": str(scratch / "thread_home" / "storage")}
-    ref, ref_results, _ = _sweep(bench, scratch / "thread", thread_env)
+    ref, ref_results, _ = _sweep(bench, scratch / "thread", thread_env, "--runner", "thread")
     got, got_results, stdout = _sweep(bench, scratch / "dask", env, "--runner", "dask", "--address", address)
 
     assert len([ln for ln in stdout.splitlines() if ln.startswith("[")]) == 4, stdout

@@ -69,7 +69,8 @@ def swept(small_bench, tmp_path_factory, prefect_harness):
         h, w = cv2.imread(str(p)).shape[:2]
         cv2.imwrite(str(p), np.full((h, w, 3), 128, np.uint8))
     cfg = load_config().model_dump(mode="json")
-    summary = sweep(ds, root / "summary.json", root / "runs", cfg, workers=1, until="place_object", live=False)
+    summary = sweep(ds, root / "summary.json", root / "runs", cfg, workers=1, runner="thread", until="place_object",
+                    live=False)
     return root, summary, bad.name
 
 

@@ -94,3 +94,26 @@ def test_deployment_file_points_at_a_real_flow():
         module, name = d["entrypoint"].split(":")
         fl = getattr(importlib.import_module(module.replace("/", ".").removesuffix(".py")), name)
         assert set(d["parameters"]) <= set(fl.parameters.properties)
+
+
+def test_a_task_the_cache_holds_whole_is_not_sent_to_a_worker(tmp_path, prefect_harness, monkeypatch):
+    import flows.sweep as sweep_mod
+
+    ds = tmp_path / "ds"
+    for i in range(2):
+        write_toy_task(ds / f"t{i}", seed=20 + i)
+    args = ["sweep", str(ds), "--summary", str(tmp_path / "s.json"), "--runs", str(tmp_path / "runs"),
+            "--until", "register_goal", "--runner", "thread"]
+    sent: list[str] = []
+    submit = sweep_mod.place_one.submit
+    monkeypatch.setattr(sweep_mod.place_one, "submit", lambda t, *a: sent.append(Path(t).name) or submit(t, *a))
+    assert main(args) == 0 and sorted(sent) == ["t0", "t1"]
+    first = json.loads((tmp_path / "runs" / "t1" / "result.json").read_text())
+    sent.clear()
+    assert main(args) == 0 and sent == []  # all cached: both read in the sweep's own process
+    again = json.loads((tmp_path / "runs" / "t1" / "result.json").read_text())
+    assert {s["status"] for s in again["stages"].values() if s["status"] != "not_run"} == {"cached"}
+    assert {k: v for k, v in again.items() if k != "stages"} == {k: v for k, v in first.items() if k != "stages"}
+    spec = ds / "t1" / "task.yaml"
+    spec.write_text(spec.read_text().replace("place the red box on the table", "put the red box on the table"))
+    assert main(args) == 0 and sent == ["t1"]  # its task folder changed: computed by a worker

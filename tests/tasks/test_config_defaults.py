@@ -22,4 +22,4 @@ def test_every_shipped_partial_config_loads_over_the_defaults():
     assert len(files) >= 8
     for p in files:
         load_config(p)  # raises ConfigError naming the file and field otherwise
-    assert load_config(root / "execute" / "no_video.yaml").execute.flight.video is False
+    assert load_config(root / "execute" / "no_video.yaml").execute.flight.video == "none"

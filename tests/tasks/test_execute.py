@@ -86,3 +86,27 @@ def test_execute_rejects_bad_flow(relative_task):
     bad = dataclasses.replace(fl, t=fl.t[::-1].copy())
     with pytest.raises(ValueError, match="strictly increasing"):
         execute(bad, load_task(relative_task), relative_task)
+
+
+def test_keyframes_mode_flies_the_same_flight_and_renders_three_frames(relative_task):
+    """``video: keyframes`` (a sweep's default) renders the start, release and end frames and no MP4; the
+    flight, its verdict and its record do not depend on the rendering."""
+    gt = load_ground_truth(relative_task)
+    task = load_task(relative_task)
+    flow = hand_flow(gt)
+    reps = {v: execute(flow, task, relative_task,
+                       cfg=ExecuteConfig(flight=FlightConfig(video=v, video_size=(160, 120), video_fps=5.0)))
+            for v in ("full", "keyframes", "none")}
+    full, key, none = reps["full"], reps["keyframes"], reps["none"]
+    assert key.reason == full.reason == none.reason == "ok"
+    assert np.array_equal(key.base_pose, full.base_pose) and np.array_equal(none.obj_pose, full.obj_pose)
+    assert "flight.mp4" in full.files() and "flight.mp4" not in key.files() and "flight.mp4" not in none.files()
+    assert key.keyframes.shape == full.keyframes.shape == (3, 120, 160, 3) and none.keyframes.shape[0] == 0
+    assert np.array_equal(key.keyframes[0], full.keyframes[0])  # the same state, drawn alike
+    assert not np.array_equal(key.keyframes[0], key.keyframes[1])  # the release is not the start
+
+
+def test_video_setting_reads_booleans():
+    assert FlightConfig(video=True).video == "full" and FlightConfig(video=False).video == "none"
+    with pytest.raises(ValueError):
+        FlightConfig(video="sometimes")

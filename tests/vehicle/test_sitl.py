@@ -263,7 +263,7 @@ def executed(task_dir):
 
     gt = load_ground_truth(task_dir)
     t, Ts = hand_flow(gt)
-    cfg = ExecuteConfig(mcap=False, flight=ExecuteConfig().flight.model_copy(update={"video": False}))
+    cfg = ExecuteConfig(mcap=False, flight=ExecuteConfig().flight.model_copy(update={"video": "none"}))
     return gt, t, Ts, cfg, execute(object_flow(gt, t, Ts), load_task(task_dir), task_dir, cfg=cfg)
 
 
