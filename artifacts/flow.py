@@ -23,7 +23,8 @@ class SeedPath:
     ``Ts_world_obj[0]`` is T_world_obj_grip and ``Ts_world_obj[-1]`` T_world_obj_goal (turned by
     ``goal_turn_rad`` about the support normal when the AM needed that to clear the scene)."""
     planner: str
-    """straight_line | RRTConnect | RRTstar | BITstar."""
+    """straight_line | approach_line (to the pre-goal pose backed out along the arm, then straight in) |
+    RRTConnect | RRTstar | BITstar, or ``<OMPL planner>+approach_line`` (OMPL to the backed-out pose)."""
     planning_time_s: float
     """Planner wall time, seconds."""
     straight_line_valid: bool

@@ -42,6 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--width", type=int, default=640)
     g.add_argument("--height", type=int, default=480)
     g.add_argument("--workers", type=int, default=2, help="rendering processes")
+    g.add_argument("--robot", default="tarot650", help="robot config (configs/robot/NAME.yaml) the tasks are drawn for")
+    g.add_argument("--classes", nargs="+", choices=["tabletop", "relative", "stacking", "shelf"],
+                   help="only these classes' tasks out of the --tasks planned (same task ids)")
 
     pf = bsub.add_parser("perf", help="stage timings and orchestration overhead")
     pf.add_argument("--repeats", type=int, default=3)
@@ -277,7 +280,8 @@ def cmd_bench_generate(args) -> int:
 
     t0 = time.perf_counter()
     info = generate_benchmark(args.out, seed=args.seed, n_tasks=args.tasks, noise=args.noise,
-                              width=args.width, height=args.height, workers=args.workers)
+                              width=args.width, height=args.height, workers=args.workers, robot=args.robot,
+                              classes=args.classes)
     n = info.get("n_tasks", args.tasks) if isinstance(info, dict) else args.tasks
     print(f"wrote {n} tasks to {args.out} in {time.perf_counter() - t0:.1f} s")
     return 0

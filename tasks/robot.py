@@ -58,6 +58,11 @@ class ArmParams(Section):
     """End-effector (gripper centre) position in the last link's frame, metres."""
     nominal_joint_angles: list[float]
     """Configuration used for the AM-body collision envelope and base/arm coordination, radians."""
+    link_masses_kg: list[float] | None = None
+    """Mass of each link (one per joint, the last with the wrist), kg; None: the simulator's defaults
+    (``AMModelConfig.link_mass_kg`` / ``wrist_mass_kg``). Taken out of ``base.mass_kg``."""
+    servo_torque_nm: float | None = Field(None, gt=0)
+    """Torque limit of the arm servos, N m; None: ``AMModelConfig.joint_torque_nm``."""
 
 
 class GripperParams(Section):
@@ -74,6 +79,9 @@ class LimitParams(Section):
     """Largest end-effector acceleration, m/s^2."""
     max_yaw_rate_radps: float = Field(gt=0)
     """Largest yaw rate, rad/s."""
+    max_payload_kg: float = Field(0.45, gt=0)
+    """Heaviest object the AM is sized to carry, kg (the benchmark library's heaviest: 0.45 kg); the static
+    hover check (tasks.sim.statics) holds it at the EE."""
 
 
 class ActuatorParams(Section):
@@ -136,6 +144,8 @@ def load_robot(name: str, config_dir: Path = CONFIG_DIR) -> RobotConfig:
         raise ConfigError(f"{path}: field '{'.'.join(map(str, err['loc']))}': {err['msg']}") from None
     if len(robot.arm.nominal_joint_angles) != len(robot.arm.joints):
         raise ConfigError(f"{path}: field 'arm.nominal_joint_angles': needs {len(robot.arm.joints)} values")
+    if robot.arm.link_masses_kg is not None and len(robot.arm.link_masses_kg) != len(robot.arm.joints):
+        raise ConfigError(f"{path}: field 'arm.link_masses_kg': needs {len(robot.arm.joints)} values")
     if robot.vehicle is not None:
         names = [j.name for j in robot.arm.joints]
         got = [a.joint for a in robot.vehicle.arm_actuators]

@@ -90,6 +90,9 @@ class SeedPathConfig(Section):
     """At most this many object points are used for collision checks."""
     descent_height_m: float = Field(0.10, ge=0)
     """Height of the pre-goal pose above the goal along the support normal, metres."""
+    min_descent_height_m: float = Field(0.03, ge=0)
+    """Where the full descent does not fit (the board above a shelf level), the pre-goal pose is lowered down
+    to this height, metres (``descent_heights``)."""
     descent_poses: int = Field(6, ge=2)
     """Poses of the final descent segment (pre-goal and goal included)."""
     support_grow_m: float = Field(0.03, ge=0)
@@ -115,6 +118,10 @@ class SeedPathConfig(Section):
     tray wall within ``goal_clearance_m`` may press the real object into it. Metres."""
     goal_nudge_max_m: float = Field(0.015, ge=0)
     """Largest such slide, metres (0: none)."""
+    approach_max_m: float = Field(0.6, ge=0)
+    """When the straight line to the pre-goal pose is blocked, the pre-goal pose is backed out level along the
+    arm's axis until the AM is free of the scene, at most this far (metres; 0: never), and the path goes
+    there first and then straight in: how an arm enters a shelf level. OMPL plans only to that pose."""
     goal_yaw_search_deg: tuple[float, ...] = (15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0, 90.0, -90.0,
                                               135.0, -135.0, 180.0)
     """When the goal (or the descent onto it) is in collision, these turns of the object about the support
@@ -398,7 +405,62 @@ def nudge_goal(world: FlowWorld, T_goal: np.ndarray, preferred_m: float, max_m: 
     return shift
 
 
-def _goal_blocked(world: FlowWorld, T_pre: np.ndarray, T_goal: np.ndarray, cfg: SeedPathConfig) -> str | None:
+def descent_heights(cfg: SeedPathConfig) -> np.ndarray:
+    """The pre-goal heights tried above the goal, metres: ``descent_height_m`` first, then down to
+    ``min_descent_height_m`` in three steps."""
+    lo = min(cfg.min_descent_height_m, cfg.descent_height_m)
+    return np.linspace(cfg.descent_height_m, lo, 4) if lo < cfg.descent_height_m else np.array([cfg.descent_height_m])
+
+
+def approach_pose(world: FlowWorld, T_pre: np.ndarray, T_from: np.ndarray, step_m: float,
+                  max_m: float) -> np.ndarray | None:
+    """The pre-goal pose ``T_pre`` (4, 4) backed out level along the arm's horizontal axis (from the EE back
+    towards the base), at most ``max_m``, as long as the carried body stays free of the scene: the first such
+    pose with a free straight line from ``T_from``, else the farthest. None when the first step back is not
+    free, or the body carries no AM (no arm axis)."""
+    level = world.body.level
+    if level is None:
+        return None
+    _, pb = level.poses(T_pre[None])
+    d = (T_pre @ level.T_obj_ee)[:3, 3] - pb[0]
+    d[2] = 0.0
+    if np.linalg.norm(d) < 1e-3:  # the EE right under the base: no axis to back out along
+        return None
+    d /= np.linalg.norm(d)
+    last = None
+    for s in np.arange(4 * step_m, max_m + 1e-9, 4 * step_m):
+        T = T_pre.copy()
+        T[:3, 3] -= s * d
+        if pose_clearance(world, T) < 0:
+            break
+        last = T
+        if _segment_free(world, T_from, T, step_m):
+            break
+    return last
+
+
+def _entry(world: FlowWorld, T_from: np.ndarray, T_pre: np.ndarray, T_goal: np.ndarray, h_pre: float,
+           cfg: SeedPathConfig) -> tuple[np.ndarray, np.ndarray] | None:
+    """(approach pose, pre-goal pose) with the straight entry between them free (``approach_pose`` from
+    ``T_from``): at the pre-goal pose ``T_pre`` (``h_pre`` above ``T_goal``), else at a lower one
+    (``descent_heights``) whose descent is free too; None when no height has such an entry."""
+    if cfg.approach_max_m <= 0:
+        return None
+    for h in descent_heights(cfg):
+        if h > h_pre + 1e-9:
+            continue
+        T = T_pre.copy()
+        T[:3, 3] = T_goal[:3, 3] + h * world.normal
+        if h < h_pre - 1e-9 and _goal_blocked(world, T, T_goal, cfg, h) is not None:
+            continue
+        T_app = approach_pose(world, T, T_from, cfg.check_resolution_m, cfg.approach_max_m)
+        if T_app is not None and _segment_free(world, T_app, T, cfg.check_resolution_m):
+            return T_app, T
+    return None
+
+
+def _goal_blocked(world: FlowWorld, T_pre: np.ndarray, T_goal: np.ndarray, cfg: SeedPathConfig,
+                  height_m: float) -> str | None:
     """Why the final descent ``T_pre`` -> ``T_goal`` is not free, or None when it is."""
     body, step = world.body, cfg.check_resolution_m
     if not _segment_free(world, T_pre, T_goal, step / 2, cfg.goal_clearance_m):
@@ -406,7 +468,7 @@ def _goal_blocked(world: FlowWorld, T_pre: np.ndarray, T_goal: np.ndarray, cfg: 
         parts = body.what_collides(world.scene, bad, cfg.goal_clearance_m)
         return f"{parts} too close to the scene on the final descent"
     if pose_clearance(world, T_pre) < 0:
-        return (f"{body.what_collides(world.scene, T_pre)} too close to the scene {cfg.descent_height_m:.2f} m above "
+        return (f"{body.what_collides(world.scene, T_pre)} too close to the scene {height_m:.2f} m above "
                 f"the goal")
     return None
 
@@ -439,11 +501,18 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
                  if cfg.state_space == "xyz_yaw" else T_turned[:3, :3])
         nudge = nudge_goal(world, T_turned, cfg.goal_preferred_clearance_m, cfg.goal_nudge_max_m)
         # The slid goal first; if the slide itself is what blocks it (the AM swung into a wall), as placed.
+        # Under a board (a shelf level) the full descent may not fit: a lower pre-goal pose before a turn.
         for shift in ((nudge, np.zeros(3)) if nudge.any() else (nudge,)):
             T_goal_k = T_turned.copy()
             T_goal_k[:3, 3] += shift
-            T_pre = make_T(R_pre, T_goal_k[:3, 3] + cfg.descent_height_m * n)
-            why = _goal_blocked(world, T_pre, T_goal_k, cfg)
+            full = None  # the reason given is the full descent's
+            for h_pre in descent_heights(cfg):
+                T_pre = make_T(R_pre, T_goal_k[:3, 3] + h_pre * n)
+                why = _goal_blocked(world, T_pre, T_goal_k, cfg, h_pre)
+                if why is None:
+                    break
+                full = full or why
+            why = why and full
             if why is None:
                 break
         if why is None:
@@ -455,8 +524,6 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
                  f"({len(turns)} turns) did not clear it") if turns else ""
         raise PlanningFailed(f"seed_path: goal in collision ({reasons[0]}){tried}")
     T_goal = T_goal_k
-    # A tilted support leaves a small non-yaw rotation: it is applied during the descent.
-    descent = interp_poses(T_pre, T_goal, cfg.descent_poses)
     escape = [T_start]
     if pose_clearance(world, T_start) < 0:
         why = body.what_collides(world.scene, T_start)
@@ -473,11 +540,22 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
                                  f"{cfg.start_escape_m:.2f} m does not free it")
     T_a = escape[-1]
     straight_ok = cfg.try_straight_line and _segment_free(world, T_a, T_pre, step)
+    entry = None if straight_ok else _entry(world, T_a, T_pre, T_goal, h_pre, cfg)
     if straight_ok:
         middle, planner = [T_a, T_pre], "straight_line"
+    elif entry is not None:
+        # Into a shelf level: along the arm's axis from the open space in front of it, where the sampler
+        # would have to find the narrow passage; OMPL (if needed) only has to reach that open space.
+        T_app, T_pre = entry
+        world.scene.drop_region()
+        head = [T_a, T_app] if _segment_free(world, T_a, T_app, step) else _ompl_plan(world, T_a, T_app, cfg)
+        middle = head + [T_pre]
+        planner = "approach_line" if len(head) == 2 else f"{cfg.planner}+approach_line"
     else:
         world.scene.drop_region()  # the planner samples the whole planning box
         middle, planner = _ompl_plan(world, T_a, T_pre, cfg), cfg.planner
+    # A tilted support leaves a small non-yaw rotation: it is applied during the descent.
+    descent = interp_poses(T_pre, T_goal, cfg.descent_poses)
     Ts = np.stack(escape[:-1] + middle[:-1] + list(descent))
     P_obj = body.P_obj[body.kind == 0]
     clear = world.scene.min_distance(np.concatenate([transform_points(T, P_obj) for T in Ts[len(escape) - 1:]]))

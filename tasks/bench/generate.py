@@ -139,7 +139,8 @@ def _draw_candidate(rng, tk: dict, sc: dict, es) -> tuple[dict, dict]:
     return {"object_pose": T, **kw}, rec
 
 
-def write_task(out_root: Path, seed: int, plan: dict, profile: NoiseProfile, width: int, height: int) -> dict | None:
+def write_task(out_root: Path, seed: int, plan: dict, profile: NoiseProfile, width: int, height: int,
+               robot: str = "tarot650") -> dict | None:
     """Sample, render and write one task folder atomically; returns its dataset entry (None if infeasible)."""
     import cv2
 
@@ -152,7 +153,7 @@ def write_task(out_root: Path, seed: int, plan: dict, profile: NoiseProfile, wid
         p = dict(plan, scene=kind_lo + (plan["scene"] - kind_lo + attempt) % (kind_hi - kind_lo))
         sc = make_scene(seed, p["scene"])
         apply_scene_variant(seed, p, sc, variant)
-        tk = sample_task(seed, p, sc, look=variant, variety=profile.variety)
+        tk = sample_task(seed, p, sc, robot_name=robot, look=variant, variety=profile.variety)
         if tk is not None:
             break
     else:
@@ -257,22 +258,31 @@ def _scene_tile(args) -> bytes:
 
 
 def _task_job(args):
-    out, seed, plan, noise, w, h = args
-    return write_task(Path(out), seed, plan, load_profile(noise), w, h)
+    out, seed, plan, noise, w, h, robot = args
+    return write_task(Path(out), seed, plan, load_profile(noise), w, h, robot)
 
 
 def generate_benchmark(out_dir, seed: int = 0, n_tasks: int = 100, noise: str = "realistic", width: int = 640,
-                       height: int = 480, workers: int = 2, contact_sheet: bool = True) -> dict:
-    """Write ``n_tasks`` task folders, ``dataset.json`` and ``contact_sheet.png`` under ``out_dir``.
+                       height: int = 480, workers: int = 2, contact_sheet: bool = True, robot: str = "tarot650",
+                       classes: list[str] | None = None) -> dict:
+    """Write ``n_tasks`` task folders, ``dataset.json`` and ``contact_sheet.png`` under ``out_dir``, for the
+    robot ``configs/robot/<robot>.yaml`` (its grasps, and the shelf goals it can serve). ``classes``: only
+    the tasks of these classes out of the ``n_tasks`` planned (the same task ids as the whole set).
 
     Returns the dataset index (what ``dataset.json`` holds) plus ``seconds`` (wall time, not written).
     """
     os.environ.setdefault("MUJOCO_GL", "egl")
+    from tasks.robot import load_robot
+    from tasks.sim.statics import check_static_margins
+
+    # Fail before writing: a bad profile name, an unknown robot, or one that cannot hover with its payload.
+    load_profile(noise)
+    check_static_margins(load_robot(robot))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    load_profile(noise)  # fail early on a bad profile name
     t0 = time.perf_counter()
-    jobs = [(str(out), seed, p, noise, width, height) for p in plan_tasks(seed, n_tasks)]
+    jobs = [(str(out), seed, p, noise, width, height, robot) for p in plan_tasks(seed, n_tasks)
+            if classes is None or p["class"] in classes]
     tiles = [(seed, i, 320, 240) for i in range(N_SCENES)] if contact_sheet else []
     if workers > 1:
         import multiprocessing as mp
@@ -292,6 +302,9 @@ def generate_benchmark(out_dir, seed: int = 0, n_tasks: int = 100, noise: str = 
                 for r in range(4)]
         (out / "contact_sheet.png").write_bytes(png_bytes(np.concatenate(rows, 0)))
         del cv2
-    index = {"seed": seed, "noise": noise, "n_tasks": n_tasks, "width": width, "height": height, "tasks": entries}
+    index = {"seed": seed, "noise": noise, "robot": robot, "n_tasks": len(jobs), "width": width, "height": height,
+             "tasks": entries}
+    if classes is not None:  # a part of the plan: which, and of how many
+        index.update(classes=sorted(classes), planned_tasks=n_tasks)
     (out / "dataset.json").write_text(json.dumps(index, indent=1, sort_keys=True) + "\n")
     return {**index, "seconds": time.perf_counter() - t0}

@@ -43,33 +43,37 @@ def box_surface(lo, hi, spacing: float, rng: np.random.Generator) -> tuple[np.nd
     return np.concatenate(P), np.concatenate(N)
 
 
-def _task(T_world_base: np.ndarray) -> TaskInputs:
-    robot = load_robot("tarot650")
+def _task(T_world_base: np.ndarray, robot_name: str = "tarot650") -> TaskInputs:
+    robot = load_robot(robot_name)
     z = np.zeros((4, 4), np.float32)
     view = CameraView(rgb=np.zeros((4, 4, 3), np.uint8), depth=z, T_world_cam=np.eye(4))
     return TaskInputs(task_id="synthetic_flow", instruction="place the box", object_name="box", scene_name="synthetic",
                       K=np.eye(3), width=4, height=4, object_view=view, scene_view=view,
                       gripper=GripperState(T_world_base=T_world_base,
                                            joint_angles=np.array(robot.arm.nominal_joint_angles),
-                                           T_world_ee_grasp=np.eye(4)), robot="tarot650",
+                                           T_world_ee_grasp=np.eye(4)), robot=robot_name,
                       robot_config_sha256="synthetic")
 
 
 def make_case(boxes: list[tuple], p_start, p_goal_bottom, n_obj: int = 2048, size=(0.08, 0.08, 0.10),
-              spacing: float = 0.01, seed: int = 0) -> tuple[Placement, Clouds, TaskInputs]:
+              spacing: float = 0.01, seed: int = 0, robot: str = "tarot650",
+              heading_rad: float = 0.0) -> tuple[Placement, Clouds, TaskInputs]:
     """A synthetic placement: scene ``boxes`` [(lo, hi)], the object box of ``size`` gripped with its centre
-    at ``p_start`` and set with its bottom centre at ``p_goal_bottom`` (the scene's box top there)."""
+    at ``p_start`` and set with its bottom centre at ``p_goal_bottom`` (the scene's box top there), by
+    ``robot`` with its base headed ``heading_rad`` from world x."""
     rng = np.random.default_rng(seed)
     P, N = zip(*[box_surface(lo, hi, spacing, rng) for lo, hi in boxes])
     P_world, N_world = np.concatenate(P), np.concatenate(N)
     half = np.asarray(size) / 2
     P_o, _ = box_surface(-half, half, 0.005, rng)
     P_o = P_o[rng.choice(len(P_o), n_obj, replace=len(P_o) < n_obj)]
-    robot = load_robot("tarot650")
+    robot_cfg = load_robot(robot)
     T_grip = make_T(np.eye(3), p_start)
     # The EE holds the object 3 cm below its top; the base follows from the nominal arm.
-    T_world_ee = make_T(R_EE_DOWN, np.asarray(p_start) + [0, 0, half[2] - 0.03])
-    T_base_ee = T_base_ee_nominal(robot)
+    c, s = np.cos(heading_rad), np.sin(heading_rad)
+    R_ee = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ R_EE_DOWN
+    T_world_ee = make_T(R_ee, np.asarray(p_start) + [0, 0, half[2] - 0.03])
+    T_base_ee = T_base_ee_nominal(robot_cfg)
     T_world_base = T_world_ee @ inv_T(T_base_ee)
     T_goal = make_T(np.eye(3), np.asarray(p_goal_bottom) + [0, 0, half[2]])
     g = np.asarray(p_goal_bottom)
@@ -79,7 +83,7 @@ def make_case(boxes: list[tuple], p_start, p_goal_bottom, n_obj: int = 2048, siz
                    P_contact=contact, grounding="contact")
     cl = Clouds(P_obj=pl.P_obj_grip, P_obj_gen=pl.P_obj_goal, P_world=P_world, N_world=N_world, voxel_m=0.005,
                 world_voxel_m=spacing)
-    return pl, cl, _task(T_world_base)
+    return pl, cl, _task(T_world_base, robot)
 
 
 def shelf_case(n_obj: int = 2048):
@@ -89,6 +93,17 @@ def shelf_case(n_obj: int = 2048):
     boxes = [((-W / 2, 0.0, 0.80 - t), (W / 2, D, 0.80)), ((-W / 2, 0.0, 1.15), (W / 2, D, 1.15 + t)),
              ((-W / 2, 0.0, 0.55 - t), (W / 2, D, 0.55)), ((-W / 2, D, 0.5), (W / 2, D + 0.01, 1.4))]
     return make_case(boxes, (0.0, -0.35, 1.30), (0.0, 0.20, 0.80), n_obj)
+
+
+def inner_shelf_case(n_obj: int = 2048, robot: str = "tarot650_reach", size=(0.08, 0.08, 0.08)):
+    """Goal on the middle level of a 3-level shelf (boards 0.30 m apart, 0.35 m deep, open towards -y),
+    0.18 m inside it; the AM starts 0.5 m in front of the unit, above the goal level, headed into it."""
+    W, D, t = 0.8, 0.35, 0.02
+    boxes = [((-W / 2, 0.0, z - t), (W / 2, D, z)) for z in (0.40, 0.70, 1.00)]
+    boxes += [((-W / 2, D, 0.0), (W / 2, D + 0.01, 1.05)),  # back panel
+              ((-W / 2 - t, 0.0, 0.0), (-W / 2, D, 1.05)), ((W / 2, 0.0, 0.0), (W / 2 + t, D, 1.05))]  # sides
+    return make_case(boxes, (0.0, -0.5, 1.2), (0.0, 0.18, 0.70), n_obj, size=size, robot=robot,
+                     heading_rad=np.pi / 2)
 
 
 def gap_case(n_obj: int = 2048):

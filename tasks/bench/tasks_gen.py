@@ -199,8 +199,10 @@ def grasp_point_obj(obj) -> np.ndarray:
 
 
 def _top_grasp(rng, obj, T_world_obj, robot):
-    """A top grasp: (T_world_ee, T_world_base, q) with FK(T_world_base, q) == T_world_ee."""
-    q = np.array([rng.uniform(0.2, 0.7), rng.uniform(0.5, 1.0), 0.0])
+    """A top grasp: (T_world_ee, T_world_base, q) with FK(T_world_base, q) == T_world_ee; the shoulder and
+    elbow within 0.25 rad of the robot's nominal posture, the last link pointing straight down."""
+    lo = np.asarray(robot.arm.nominal_joint_angles[:2], float) - 0.25
+    q = np.array([rng.uniform(lo[0], lo[0] + 0.5), rng.uniform(lo[1], lo[1] + 0.5), 0.0])
     q[2] = np.pi / 2 - q[0] - q[1]  # the last link points straight down: the gripper approaches from above
     p_obj = grasp_point_obj(obj)
     axis = 0 if obj.grasp_axis == "y" else 1  # the base x axis runs along the object axis the fingers do not close on

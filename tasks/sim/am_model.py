@@ -31,8 +31,8 @@ from pydantic import Field
 from artifacts.geometry import quat_wxyz_from_matrix
 from tasks.config_io import Section
 
-__all__ = ["AMModelConfig", "ROTORS", "allocation_matrix", "am_mjcf", "compose_world", "AM_BASE", "AM_EE",
-           "FINGER_JOINTS", "FINGER_COUPLING", "ARM_JOINTS"]
+__all__ = ["AMModelConfig", "ROTORS", "allocation_matrix", "arm_link_masses", "servo_torque_limit", "am_mjcf",
+           "compose_world", "AM_BASE", "AM_EE", "FINGER_JOINTS", "FINGER_COUPLING", "ARM_JOINTS"]
 
 AM_BASE = "am_base"
 AM_EE = "am_ee"
@@ -77,6 +77,18 @@ def _f(v) -> str:
     return " ".join(f"{float(x):.6g}" for x in np.atleast_1d(v))
 
 
+def arm_link_masses(robot, cfg: AMModelConfig) -> list[float]:
+    """Mass of each arm link, kg (the robot config's ``arm.link_masses_kg``, else ``cfg``'s defaults)."""
+    if robot.arm.link_masses_kg is not None:
+        return [float(v) for v in robot.arm.link_masses_kg]
+    return [cfg.link_mass_kg] * (len(robot.arm.joints) - 1) + [cfg.wrist_mass_kg]
+
+
+def servo_torque_limit(robot, cfg: AMModelConfig) -> float:
+    """The arm servos' torque limit, N m (the robot config's ``arm.servo_torque_nm``, else ``cfg``'s)."""
+    return float(robot.arm.servo_torque_nm or cfg.joint_torque_nm)
+
+
 def rotor_positions(robot) -> np.ndarray:
     """(4, 3) rotor centres in the base frame, metres (order of ``ROTORS``)."""
     a, h = robot.base.rotor_arm_m, robot.base.rotor_height_m
@@ -107,7 +119,8 @@ def am_mjcf(robot, cfg: AMModelConfig, T_world_base: np.ndarray, chase_offset=(-
     inertial is the config mass minus the arm's parts, so the AM weighs ``base.mass_kg`` in total.
     """
     b, arm = robot.base, robot.arm
-    m_arm = 2 * cfg.link_mass_kg + cfg.wrist_mass_kg + 2 * cfg.finger_mass_kg
+    masses = arm_link_masses(robot, cfg)
+    m_arm = sum(masses) + 2 * cfg.finger_mass_kg
     m_base = b.mass_kg - m_arm
     if m_base <= 0:
         raise ValueError(f"arm parts ({m_arm:.3f} kg) outweigh the AM ({b.mass_kg} kg)")
@@ -143,7 +156,6 @@ def am_mjcf(robot, cfg: AMModelConfig, T_world_base: np.ndarray, chase_offset=(-
     out.append('<geom name="am/mount" type="box" size="0.02 0.02 0.02" pos="0 0 0.02" '
                f'rgba="0.3 0.3 0.3 1" mass="0" {am}/>')
     nxt = [j.origin_xyz for j in arm.joints[1:]] + [arm.T_last_ee_xyz]
-    masses = [cfg.link_mass_kg] * (len(arm.joints) - 1) + [cfg.wrist_mass_kg]
     for k, (j, to, mk) in enumerate(zip(arm.joints, nxt, masses)):
         to = np.asarray(to, float)
         last = k == len(arm.joints) - 1
@@ -185,10 +197,11 @@ def am_mjcf(robot, cfg: AMModelConfig, T_world_base: np.ndarray, chase_offset=(-
     for i, (_, spin) in enumerate(ROTORS):
         act.append(f'<general name="am_rotor{i}" site="am_rotor{i}" gear="0 0 1 0 0 {-spin * k_yaw:.6g}" '
                    f'ctrlrange="0 {b.max_thrust_per_rotor_n:.6g}" {dyn}/>')
+    tau = servo_torque_limit(robot, cfg)
     for k, j in enumerate(arm.joints):
         act.append(f'<position name="{ARM_JOINTS[k]}" joint="{ARM_JOINTS[k]}" '
                    f'kp="{cfg.joint_kp:.6g}" kv="{cfg.joint_kv:.6g}" ctrlrange="{_f(j.limits_rad)}" '
-                   f'forcerange="{-cfg.joint_torque_nm:.6g} {cfg.joint_torque_nm:.6g}"/>')
+                   f'forcerange="{-tau:.6g} {tau:.6g}"/>')
     for name in FINGER_JOINTS:
         # Commanding below 0 (the joint's closed stop) saturates the force: a constant squeeze.
         act.append(f'<position name="{name}" joint="{name}" kp="{cfg.finger_kp:.6g}" kv="3" '

@@ -67,3 +67,33 @@ def test_rotors_do_not_fit_under_a_board_but_serve_the_top_of_the_unit():
             assert refused == [True] * 4  # given up after four refusals
         else:
             assert abs(T[2, 3] - s["z"]) < 1e-9
+
+
+def test_the_reach_robot_serves_an_inner_board_from_in_front_of_the_unit():
+    """With tarot650_reach (arm forward, rotors behind the gripper) the generator's reach check accepts a
+    goal on an inner board, where tarot650's rotors cannot go; its rotors stay in front of the unit."""
+    import numpy as np
+
+    from tasks.bench.feasibility import AMClearance
+    from tasks.bench.regions import tabletop_shape
+    from tasks.bench.tasks_gen import SHELF_REACH_CLEARANCE_M, _sample_goal, _top_grasp
+    from tasks.robot import load_robot
+    from tasks.sim.objects import get_object
+    from tasks.sim.scenes import N_TABLE_SCENES, make_scene
+
+    sc = make_scene(0, N_TABLE_SCENES + 2)  # four levels, boards 0.34 m apart
+    sup = sc["supports"]
+    inner = sorted((k for k, v in sup.items() if v["kind"] == "shelf"), key=lambda k: sup[k]["z"])[1]
+    obj = get_object("blue_box")
+    spec = {"version": 1, "scene": sc, "object": {"id": obj.id}}
+    found = {}
+    for name in ("tarot650", "tarot650_reach"):
+        robot = load_robot(name)
+        T_ee, _, _ = _top_grasp(np.random.default_rng(0), obj, np.eye(4), robot)
+        am = AMClearance(spec, robot, T_ee, obj.true_centroid_obj(), frame_clearance_m=SHELF_REACH_CLEARANCE_M)
+        found[name] = _sample_goal(np.random.default_rng(1), spec, sc, obj, inner,
+                                   tabletop_shape(sup[inner]["rect"], "whole", 0.02),
+                                   reachable=lambda T, am=am: am.check(T).feasible, max_unreachable=8)
+    assert found["tarot650"] is None
+    T = found["tarot650_reach"]
+    assert T is not None and abs(T[2, 3] - sup[inner]["z"]) < 1e-9

@@ -184,3 +184,40 @@ def test_same_seed_byte_identical_other_seed_differs(small_bench, tmp_path):
     gt0, gt1 = load_ground_truth(a), load_ground_truth(tmp_path / "s1" / e1["id"])
     assert not np.allclose(gt0.T_world_obj_goal, gt1.T_world_obj_goal)
     assert (tmp_path / "s1" / e1["id"] / "scene_rgb.png").read_bytes() != (a / "scene_rgb.png").read_bytes()
+
+
+def test_a_shelf_only_set_for_the_reach_robot_records_robot_and_classes(tmp_path):
+    """``bench generate --robot tarot650_reach --classes shelf``: the plan's shelf task alone (same id as in the
+    whole set), drawn for that robot (its grasp), with the robot and the classes in dataset.json."""
+    from tasks.bench.generate import generate_benchmark
+
+    out = tmp_path / "reach"
+    generate_benchmark(out, seed=0, n_tasks=4, noise="clean", width=160, height=120, workers=1, contact_sheet=False,
+                       robot="tarot650_reach", classes=["shelf"])
+    disk = json.loads((out / "dataset.json").read_text())
+    shelf_id = next(f"t{p['index']:03d}_shelf" for p in plan_tasks(0, 4) if p["class"] == "shelf")
+    assert (disk["robot"], disk["classes"], disk["planned_tasks"], disk["n_tasks"]) == (
+        "tarot650_reach", ["shelf"], 4, 1)
+    assert [t["id"] for t in disk["tasks"]] == [shelf_id]
+    spec = yaml.safe_load((out / shelf_id / "task.yaml").read_text())
+    robot = load_robot("tarot650_reach")
+    assert spec["robot"] == "tarot650_reach"
+    gt = spec["ground_truth"]
+    T_grasp = T_world_ee_from_joints(np.asarray(gt["T_world_base_grasp"]), np.asarray(gt["q_grasp"]), robot)
+    np.testing.assert_allclose(T_grasp, spec["gripper"]["T_world_ee_grasp"], atol=1e-6)
+    # The grasp posture is the reach robot's (arm forward), not tarot650's folded one.
+    assert np.all(np.abs(np.asarray(gt["q_grasp"])[:2] - robot.arm.nominal_joint_angles[:2]) <= 0.25 + 1e-9)
+
+
+def test_an_unknown_robot_or_one_that_cannot_hover_with_its_payload_is_refused(tmp_path, monkeypatch):
+    from tasks.bench.generate import generate_benchmark
+    from tasks.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="unknown robot 'nope'"):
+        generate_benchmark(tmp_path / "x", n_tasks=4, robot="nope", workers=1)
+    weak = load_robot("tarot650_reach")
+    weak = weak.model_copy(update={"base": weak.base.model_copy(update={"max_thrust_per_rotor_n": 18.0})})
+    monkeypatch.setattr("tasks.robot.load_robot", lambda name: weak)
+    with pytest.raises(ConfigError, match="a rotor needs"):
+        generate_benchmark(tmp_path / "y", n_tasks=4, robot="tarot650_reach", workers=1)
+    assert not (tmp_path / "y").exists()  # refused before anything was written

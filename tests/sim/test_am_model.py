@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from am_support import am_world, level_base
 
 from tasks.robot import T_world_ee_from_joints, load_robot
@@ -19,10 +20,11 @@ def test_allocation_rank_4_and_yaw_signs():
     assert np.allclose(A[0], 1.0) and abs(A[1:3].sum()) < 1e-12
 
 
-def test_mjcf_fk_matches_robot_fk():
+@pytest.mark.parametrize("name", ["tarot650", "tarot650_reach"])
+def test_mjcf_fk_matches_robot_fk(name):
     import mujoco
 
-    robot = load_robot("tarot650")
+    robot = load_robot(name)
     Tb = level_base([0.3, -0.2, 1.5], 0.7)
     m = am_world(robot, Tb)
     d = mujoco.MjData(m)
@@ -41,6 +43,25 @@ def test_mjcf_fk_matches_robot_fk():
     for name, j in zip(ARM_JOINTS, robot.arm.joints):
         assert np.allclose(m.jnt_range[m.joint(name).id], j.limits_rad)
     assert abs(m.body_subtreemass[m.body("am_base").id] - robot.base.mass_kg) < 1e-9
+    if robot.arm.link_masses_kg is not None:  # the config's link masses and servo limit reach the model
+        for k, mk in enumerate(robot.arm.link_masses_kg):
+            assert np.isclose(m.body_mass[m.body(f"am_link{k + 1}").id], mk)
+        assert np.allclose(m.actuator_forcerange[m.actuator(ARM_JOINTS[0]).id], [-robot.arm.servo_torque_nm,
+                                                                                    robot.arm.servo_torque_nm])
+
+
+def test_reach_robot_works_in_front_of_its_rotors_at_body_height():
+    """The reach arm's nominal EE is 0.38 m ahead of the rotor discs' front edge and within 0.2 m of the
+    body's height, the gripper pointing down: it can set an object 0.3 m inside a shelf level while the
+    rotors stay in front of the unit."""
+    from tasks.robot import T_base_ee_nominal
+
+    robot = load_robot("tarot650_reach")
+    T = T_base_ee_nominal(robot)
+    disc_front = robot.base.rotor_arm_m * np.cos(np.pi / 4) + robot.base.rotor_radius_m
+    assert T[0, 3] - disc_front > 0.3 + 0.05
+    assert -0.2 < T[2, 3] < 0.0
+    assert np.allclose(T[:3, 0], [0, 0, -1], atol=1e-4)  # EE x (the approach) points down
 
 
 def test_arm_ik_reaches_target_within_limits():

@@ -225,3 +225,47 @@ def test_a_turn_is_checked_finely_enough_for_the_rotor_tips(monkeypatch):
     P = np.einsum("kab,nb->kna", Ts[:, :3, :3], w.body.P_obj) + Ts[:, None, :3, 3]
     assert np.linalg.norm(np.diff(P, axis=0), axis=2).max() <= cfg.check_resolution_m + 1e-9
     assert len(Ts) > 4 * (0.05 + 0.8 * cfg.yaw_weight_m) / cfg.check_resolution_m  # far more than the metric asks
+
+
+def test_reach_robot_enters_an_inner_shelf_level_with_its_rotors_outside():
+    """#28: a goal on the middle level of a 3-level shelf (boards 0.30 m apart) is planned by backing the
+    pre-goal pose out along the arm and entering straight; the AM's body and rotors keep the configured
+    margin from the scene at every state and between states of the seed and of the refined flow, and stay
+    in front of the unit (y < 0) while the gripper works 0.18 m inside it, the pre-goal pose lowered under the
+    board above."""
+    from tasks.bench.perf_flow import inner_shelf_case
+    from tasks.refine_flow import RefineFlowConfig, refine_flow
+    from tasks.robot import load_robot
+    from tasks.seed_path import flow_world, interp_poses, pose_clearance
+    from tasks.sim.am_model import rotor_positions
+
+    pl, cl, task = inner_shelf_case(512)
+    robot = load_robot(task.robot)
+    cfg = SeedPathConfig()
+    sp = seed_path(pl, cl, task, cfg)
+    assert "approach_line" in sp.planner
+    # The full 10 cm descent does not fit under the board above with the gripper: the pre-goal pose is lowered.
+    h_pre = sp.Ts_world_obj[-sp.n_descent][2, 3] - sp.Ts_world_obj[-1][2, 3]
+    assert cfg.min_descent_height_m - 1e-9 <= h_pre < cfg.descent_height_m - 1e-3
+    rcfg = RefineFlowConfig()
+    rf = refine_flow(sp, pl, cl, task, rcfg)
+    world = flow_world(pl, cl, task, cfg.clearance_m, "full", cfg.envelope_clearance_m, cfg.collision_voxel_m,
+                       cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m,
+                       envelope_spacing_m=cfg.envelope_spacing_m)
+    am = world.body.kind == 2
+    for Ts in (sp.Ts_world_obj, rf.Ts_world_obj):
+        n_desc = sp.n_descent if Ts is sp.Ts_world_obj else rf.n_descent
+        dense = np.concatenate([interp_poses(a, b, 6)[:-1] for a, b in zip(Ts[:-1], Ts[1:])] + [Ts[-1:]])
+        P_am = world.body.points_at(dense)[:, am]
+        d_am = np.stack([world.scene.nearest(P)[0] for P in P_am])
+        assert d_am.min() >= cfg.envelope_clearance_m  # body, rotors and arm links: the margin at every state
+        # The transfer keeps every carried point's margin; the descent the smaller goal clearance for the object.
+        transfer = dense[: -(n_desc - 1) * 5 - 1]
+        worst = min(pose_clearance(world, T) for T in transfer)
+        assert worst >= (-1e-9 if Ts is sp.Ts_world_obj else -rcfg.dense_tol_m)  # the refinement's stated tolerance
+        # The rotor discs and the body in front of the unit's face (y = 0); only the arm goes in.
+        Rb, pb = world.body.level.poses(dense)
+        rotors = pb[:, None] + np.einsum("kij,rj->kri", Rb, rotor_positions(robot))
+        assert rotors[..., 1].max() + robot.base.rotor_radius_m < 0.0
+        assert pb[:, 1].max() + robot.base.body_radius_m < 0.0
+    assert np.linalg.norm(rf.Ts_world_obj[-1][:3, 3] - pl.T_world_obj_goal[:3, 3]) < 0.02

@@ -1,0 +1,45 @@
+# The Tarot 650 frame with a long arm mounted under the front of the body, for shelves (issue #28): at its
+# nominal posture the arm points straight forward and the wrist down, so the gripper works 0.40 m in front
+# of the rotor discs, about as high as the body. A shelf level's object is then set down from in front of
+# the unit, the arm inside the level, the rotors outside it.
+# Frames as tarot650.yaml: base = body FLU (x forward, y left, z up) at the centre of mass.
+# Reach: mount 0.18 + links 0.32 + 0.30 = 0.80 m ahead of the base centre; the rotor discs end 0.42 m ahead.
+# Statics (python -m tasks.sim.statics tarot650_reach, with the library's heaviest object, 0.45 kg, held):
+# the front rotors need 15.25 N (54.5 % of 28 N), the rear ones 3.88 N, the shoulder servo 3.92 N m (49 %).
+# The same arm on tarot650's 22 N rotors would need 69 %, at the 70 % limit: hence the larger rotors.
+name: tarot650_reach
+description: 650 mm quadrotor, long 3-DOF pitch-pitch-pitch arm reaching forward, two-finger gripper
+base:
+  mass_kg: 3.45  # 3.2 kg frame and battery, plus the longer links and the stronger servos
+  inertia_kgm2: [0.07, 0.075, 0.13]
+  rotor_arm_m: 0.325
+  rotor_radius_m: 0.19
+  rotor_height_m: 0.06
+  body_radius_m: 0.12
+  body_height_m: 0.10
+  max_thrust_per_rotor_n: 28.0  # 4114-class motors on 15-inch propellers at 6S
+  yaw_torque_per_thrust_m: 0.016
+arm:
+  T_base_mount_xyz: [0.18, 0.0, -0.04]
+  joints:
+    - {name: shoulder_pitch, axis: [0, 1, 0], origin_xyz: [0.0, 0.0, 0.0], limits_rad: [-0.6, 2.4]}
+    - {name: elbow_pitch, axis: [0, 1, 0], origin_xyz: [0.32, 0.0, 0.0], limits_rad: [-2.4, 2.4]}
+    - {name: wrist_pitch, axis: [0, 1, 0], origin_xyz: [0.30, 0.0, 0.0], limits_rad: [-2.2, 2.2]}
+  T_last_ee_xyz: [0.09, 0.0, 0.0]  # as tarot650: the wrist link stops 1 cm over a held object
+  nominal_joint_angles: [0.0, 0.0, 1.5708]
+  link_masses_kg: [0.10, 0.09, 0.06]  # carbon tubes with the next joint's servo; the wrist with the gripper's
+  servo_torque_nm: 8.0  # the shoulder and elbow servos hold the outstretched arm and the object
+gripper:
+  max_opening_m: 0.14
+  finger_length_m: 0.06
+limits:
+  max_speed_mps: 0.4
+  max_accel_mps2: 0.6
+  max_yaw_rate_radps: 1.0
+vehicle:
+  actuator_set: 0
+  arm_actuators:
+    - {joint: shoulder_pitch, index: 1, angle_at_minus1_rad: -0.6, angle_at_plus1_rad: 2.4}
+    - {joint: elbow_pitch, index: 2, angle_at_minus1_rad: -2.4, angle_at_plus1_rad: 2.4}
+    - {joint: wrist_pitch, index: 3, angle_at_minus1_rad: -2.2, angle_at_plus1_rad: 2.2}
+  gripper_instance: 1
