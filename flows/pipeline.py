@@ -44,5 +44,5 @@ DEFAULT = register_pipeline(Pipeline("default", (
     # the scorers read, so it takes the folder itself as an input. The clouds and the goal image go into the
     # flight record only.
     Stage("execute", execute, inputs=("refine_flow", "load_task", SOURCE, "lift_clouds", "foresight"),
-          config=("execute",), version="5"),
+          config=("execute",), version="6"),
 )))

@@ -104,6 +104,17 @@ class VehicleParams(Section):
     """Gripper instance of ``MAV_CMD_DO_GRIPPER`` (its param 1)."""
 
 
+class ControlParams(Section):
+    """This airframe's own control tuning; each field set replaces ``ControllerConfig``'s generic value."""
+
+    kR: tuple[float, float, float] | None = None
+    """Attitude gains about body x, y, z, N m/rad."""
+    kW: tuple[float, float, float] | None = None
+    """Angular-rate gains about body x, y, z, N m s/rad."""
+    ik_base_tau_s: float | None = Field(None, ge=0)
+    """Low-pass of the base attitude the arm IK works from, s."""
+
+
 class RobotConfig(Section):
     name: str
     """Config name (the file's stem)."""
@@ -119,6 +130,8 @@ class RobotConfig(Section):
     """Motion limits of the end effector."""
     vehicle: VehicleParams | None = None
     """MAVLink actuator mapping of the arm and the gripper (needed to fly a real vehicle)."""
+    control: ControlParams | None = None
+    """Control tuning of this airframe (None: the generic gains, tuned on tarot650)."""
 
 
 def list_robots(config_dir: Path = CONFIG_DIR) -> list[str]:

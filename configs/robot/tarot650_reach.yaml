@@ -36,6 +36,15 @@ limits:
   max_speed_mps: 0.4
   max_accel_mps2: 0.6
   max_yaw_rate_radps: 1.0
+control:
+  # The loaded AM's pitch inertia about the base is 0.19 kg m^2 (0.49 with 0.45 kg held at the gripper),
+  # tarot650's 0.105 (0.25). With tarot650's attitude gains (15, 2.4) the attitude loop (5.6 rad/s loaded)
+  # was no faster than the position loop (3.3 rad/s) and the two rang: 20-47 degrees of tilt in a hover
+  # holding 0.15-0.35 kg, the object shaken loose. kR = J w^2 and kW = 2 z J w with w 12 rad/s, z 0.94 at
+  # the heaviest object: hover within 2.3 degrees with 0.45 kg.
+  kR: [70.0, 70.0, 2.0]
+  kW: [11.0, 11.0, 0.8]
+  ik_base_tau_s: 0.5
 vehicle:
   actuator_set: 0
   arm_actuators:

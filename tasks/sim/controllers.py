@@ -30,7 +30,7 @@ from tasks.config_io import Section
 from tasks.robot import arm_chain, level_base_poses
 
 __all__ = ["ControllerConfig", "SE3Controller", "arm_ik", "base_target_from_ee", "yaw_of",
-           "rot_log", "ReferenceTrajectory"]
+           "rot_log", "ReferenceTrajectory", "AttitudeLowPass", "tuned_for"]
 
 
 class ControllerConfig(Section):
@@ -67,6 +67,41 @@ class ControllerConfig(Section):
     """Integral gain on the arm's joint error (servo sag from gravity), 1/s."""
     ik_limit_margin_rad: float = Field(0.02, ge=0)
     """IK solutions stay this far inside the joint limits, radians."""
+    ik_base_tau_s: float = Field(0.0, ge=0)
+    """Time constant of the low-pass of the base attitude the arm IK works from, s; 0: the estimate itself.
+    An arm that chases the base's fast attitude error pushes back on the base: with the 0.8 m reach arm its
+    servos' reaction (up to 8 N m) outweighs the rotors' pitch authority, and the two loops rang until the
+    object fell. Filtered, the arm takes out the slow base error and moves with the base in between."""
+
+
+def tuned_for(robot, cfg: ControllerConfig) -> ControllerConfig:
+    """``cfg`` with the robot config's own control tuning (``robot.control``, where set) in place."""
+    tune = getattr(robot, "control", None)
+    if tune is None:
+        return cfg
+    return cfg.model_copy(update={k: v for k, v in tune.model_dump().items() if v is not None})
+
+
+class AttitudeLowPass:
+    """First-order low-pass of a rotation on SO(3): ``R_f <- R_f exp(a log(R_f^T R))``, ``a = dt / tau``."""
+
+    def __init__(self, tau_s: float):
+        self.tau, self.R = float(tau_s), None
+
+    def update(self, R: np.ndarray, dt: float) -> np.ndarray:
+        """The filtered attitude (3, 3) after the sample ``R`` (3, 3) ``dt`` seconds after the last."""
+        if self.tau <= 0:
+            return R
+        if self.R is None:
+            self.R = R.copy()
+            return self.R
+        from artifacts.geometry import rotation_about_axis
+
+        w = rot_log(self.R.T @ R) * min(1.0, dt / self.tau)
+        th = float(np.linalg.norm(w))
+        if th > 1e-12:
+            self.R = self.R @ rotation_about_axis(w / th, th)
+        return self.R
 
 
 def yaw_of(R: np.ndarray) -> float:

@@ -18,7 +18,8 @@ from pydantic import Field, field_validator
 from artifacts.geometry import make_T, matrix_from_quat_wxyz, quat_wxyz_from_matrix
 from tasks.config_io import Section
 from tasks.sim.am_model import AM_BASE, AM_EE, ARM_JOINTS, FINGER_COUPLING, FINGER_JOINTS, allocation_matrix
-from tasks.sim.controllers import ControllerConfig, ReferenceTrajectory, SE3Controller, arm_ik, base_target_from_ee
+from tasks.sim.controllers import (AttitudeLowPass, ControllerConfig, ReferenceTrajectory, SE3Controller, arm_ik,
+                                   base_target_from_ee, tuned_for)
 
 __all__ = ["RealismConfig", "FlightConfig", "AMSim", "Telemetry", "fly_placement", "obj_rel", "PHASES", "min_jerk"]
 
@@ -180,6 +181,7 @@ class AMSim:
     def __init__(self, model, robot, ctrl_cfg: ControllerConfig, realism: RealismConfig, grip: str = "contact"):
         import mujoco
 
+        ctrl_cfg = tuned_for(robot, ctrl_cfg)
         self.mj, self.m, self.robot, self.cfg, self.real = mujoco, model, robot, ctrl_cfg, realism
         self.d = mujoco.MjData(model)
         self.grip = grip
@@ -412,6 +414,7 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
     step_release = -1
     every_frame = fc.video == "full"
     thr = np.zeros(4)
+    R_for_ik = AttitudeLowPass(sim.cfg.ik_base_tau_s)
     while True:
         t = d.time
         if step % n_ctrl == 0:
@@ -467,7 +470,7 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
             thr = sim.apply(f, M, n_ctrl * dt)
             if step % n_arm == 0:
                 q_prev = q_new
-                q_cmd = arm_ik(make_T(R, x), q_cmd, T_ee_d, robot, sim.cfg)
+                q_cmd = arm_ik(make_T(R_for_ik.update(R, n_arm * dt), x), q_cmd, T_ee_d, robot, sim.cfg)
                 # Servo integrator on the encoder error: removes the gravity sag of the stiff servos.
                 # It freezes with the base's once the object may meet its support (contact would wind it up).
                 if phase < 2:

@@ -1,0 +1,73 @@
+"""The reach robot's own control tuning: loop separation for an object held 0.8 m ahead (issue #28)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from am_support import am_world, hold, level_base
+
+from artifacts.geometry import matrix_from_quat_wxyz, rotation_about_axis
+from tasks.robot import T_world_ee_from_joints, load_robot
+from tasks.sim.controllers import AttitudeLowPass, ControllerConfig, tuned_for
+from tasks.sim.flight import AMSim, FlightConfig, RealismConfig, fly_placement
+
+FC = FlightConfig(video=False, settle_min_s=0.5, settle_max_s=0.5, after_release_s=0.05, retreat_s=0.1,
+                  open_s=0.05, hold_s=0.05)
+
+
+def test_robot_tuning_replaces_only_the_fields_it_sets():
+    cfg = ControllerConfig(kx=(30.0, 30.0, 30.0))
+    assert tuned_for(load_robot("tarot650"), cfg) is cfg  # no control section: the generic gains
+    reach = load_robot("tarot650_reach")
+    tuned = tuned_for(reach, cfg)
+    assert tuned.kR == reach.control.kR and tuned.kW == reach.control.kW
+    assert tuned.ik_base_tau_s == reach.control.ik_base_tau_s > 0
+    assert tuned.kx == (30.0, 30.0, 30.0) and tuned.kiR == cfg.kiR  # the rest is the caller's
+
+
+def test_attitude_low_pass_passes_through_at_zero_and_lags_a_step_by_its_time_constant():
+    R1 = rotation_about_axis(np.array([0.0, 1.0, 0.0]), 0.2)
+    assert AttitudeLowPass(0.0).update(R1, 0.02) is R1
+    lp = AttitudeLowPass(0.5)
+    lp.update(np.eye(3), 0.02)
+    for _ in range(25):  # 0.5 s of a 0.2 rad step
+        R = lp.update(R1, 0.02)
+    ang = np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))
+    assert 0.2 * (1 - np.exp(-1)) - 0.01 < ang < 0.2 * (1 - np.exp(-1)) + 0.01
+    for _ in range(500):
+        R = lp.update(R1, 0.02)
+    assert np.allclose(R, R1, atol=1e-6)
+
+
+def _hover(robot, box_mass, ctrl=ControllerConfig()):
+    Q0 = np.array(robot.arm.nominal_joint_angles)
+    Tb = level_base([0, 0, 2.0], 0.0)
+    T_ee = T_world_ee_from_joints(Tb, Q0, robot)
+    T_box = np.eye(4)
+    T_box[:3, 3] = T_ee[:3, 3] - [0, 0, 0.05]
+    import mujoco
+
+    from tasks.sim.am_model import AMModelConfig, compose_world, tiny_world_xml
+
+    xml = tiny_world_xml(table_top_z=None, box_pose=T_box, box_mass=box_mass)
+    model = mujoco.MjModel.from_xml_string(compose_world(xml, robot, AMModelConfig(), Tb))
+    tel = fly_placement(AMSim(model, robot, ctrl, RealismConfig()), *hold(T_ee, 3.0), Tb, Q0, FC)
+    A = tel.arrays()
+    sel = A["phase"] == 1
+    tilt = np.degrees([np.arccos(np.clip(matrix_from_quat_wxyz(q)[2, 2], -1, 1)) for q in A["base_pose"][sel, 3:]])
+    return tel, float(tilt.max())
+
+
+@pytest.mark.parametrize("mass", [0.15, 0.35])
+def test_reach_robot_holds_an_object_far_ahead_level(mass):
+    """With tarot650's gains this hover tilted 44-56 degrees and dropped the object (or diverged)."""
+    tel, tilt = _hover(load_robot("tarot650_reach"), mass)
+    print(f"reach hover {mass} kg: tilt max {tilt:.1f} deg, slip {1e3 * tel.max_slip_m:.1f} mm")
+    assert not tel.diverged and tilt < 5.0 and tel.max_slip_m < 0.01
+
+
+def test_reach_robot_with_the_generic_gains_is_not_steady():
+    """The check above can fail: the same hover with the generic gains and no IK filter tilts far."""
+    robot = load_robot("tarot650_reach").model_copy(update={"control": None})
+    tel, tilt = _hover(robot, 0.35)
+    assert tel.diverged or tilt > 20.0
