@@ -91,8 +91,8 @@ place_object: {yaw: keep, anchor: rect_centre, refine: visible+silhouette, silho
   silhouette_yaws_deg: [-90.0, -80.0, -70.0, -60.0, -50.0, -40.0, -30.0, -20.0, -10.0, 0.0, 10.0, 20.0, 30.0, 40.0,
     50.0, 60.0, 70.0, 80.0, 90.0], visible_refit: true,
   silhouette_along_huber_m: 0.025, level: true}
-seed_path: {planner: RRTConnect, state_space: xyz_yaw, try_straight_line: true, time_limit_s: 2.0,
-  simplify_time_s: 0.1, seed: 0, clearance_m: 0.02, goal_clearance_m: 0.005, envelope: full,
+seed_path: {planner: RRTConnect, state_space: xyz_yaw, try_straight_line: true, max_iterations: 400,
+  time_limit_s: 30.0, simplify_iterations: 20, simplify_time_s: 2.0, seed: 0, clearance_m: 0.02, goal_clearance_m: 0.005, envelope: full,
   envelope_clearance_m: 0.03, envelope_spacing_m: 0.035, object_model: box, collision_voxel_m: 0.015,
   max_collision_points: 256, descent_height_m: 0.1, descent_poses: 6, support_grow_m: 0.03, check_resolution_m: 0.01,
   yaw_weight_m: 0.1, yaw_margin_rad: 0.8, bounds_margin_m: 0.6, start_recovery: true,

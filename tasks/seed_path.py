@@ -57,15 +57,21 @@ _SEEDED: int | None = None  # the OMPL seed of this process, once set
 
 class SeedPathConfig(Section):
     planner: Literal["RRTConnect", "RRTstar", "BITstar"] = "RRTConnect"
-    """OMPL planner used when the straight line is blocked (RRTstar / BITstar use the whole time limit)."""
+    """OMPL planner used when the straight line is blocked (RRTstar / BITstar use the whole iteration budget)."""
     state_space: Literal["xyz_yaw", "se3"] = "xyz_yaw"
     """Planned pose: position + yaw about world z, or full SE(3)."""
     try_straight_line: bool = True
     """Keep the paper's straight-line interpolation (plus the descent) when it is collision-free."""
-    time_limit_s: float = Field(2.0, gt=0)
-    """Planner time limit, seconds; no path by then: PlanningFailed (timeout)."""
-    simplify_time_s: float = Field(0.1, ge=0)
-    """Path simplification time, seconds (0 disables it)."""
+    max_iterations: int = Field(400, ge=1)
+    """Planner budget: iterations (checks of its termination condition); no path by then: PlanningFailed.
+    Counted, not timed, so a busy machine plans the same: a 2 s limit failed 2 of 23 shelf entries on a
+    loaded machine that plan in 71 and 175 iterations."""
+    time_limit_s: float = Field(30.0, gt=0)
+    """Wall-clock cap of the planner, seconds: only a machine far slower than this one meets it first."""
+    simplify_iterations: int = Field(20, ge=0)
+    """Path simplification budget, iterations as above (0 disables it)."""
+    simplify_time_s: float = Field(2.0, ge=0)
+    """Wall-clock cap of the simplification, seconds."""
     seed: int = 0
     """OMPL RNG seed, so a rerun (a fresh process) gives the same path; OMPL takes it once per process."""
     clearance_m: float = Field(0.02, ge=0)
@@ -289,6 +295,18 @@ def _BatchMotionValidator(si, space, world: FlowWorld, R0: np.ndarray, w: float,
     return _motion_validator_class()(si, space, world, R0, w, step_m)
 
 
+def _budget(ob, n_iter: int, cap_s: float):
+    """OMPL termination after ``n_iter`` checks of the condition (one per planner iteration), or past
+    ``cap_s`` seconds of wall clock."""
+    t0, n = time.perf_counter(), [0]
+
+    def done() -> bool:
+        n[0] += 1
+        return n[0] > n_iter or time.perf_counter() - t0 > cap_s
+
+    return ob.PlannerTerminationCondition(done)
+
+
 def _ompl_plan(world: FlowWorld, T_a: np.ndarray, T_b: np.ndarray, cfg: SeedPathConfig) -> list[np.ndarray]:
     """OMPL path (list of (4, 4) poses) between two free poses; PlanningFailed on timeout."""
     from ompl import base as ob
@@ -356,12 +374,12 @@ def _ompl_plan(world: FlowWorld, T_a: np.ndarray, T_b: np.ndarray, cfg: SeedPath
     if cfg.planner != "RRTConnect":
         ss.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
     ss.setPlanner(planner)
-    status = ss.solve(cfg.time_limit_s)
+    status = ss.solve(_budget(ob, cfg.max_iterations, cfg.time_limit_s))
     if not (bool(status) and ss.haveExactSolutionPath()):
         raise PlanningFailed(f"seed_path: {cfg.planner} found no collision-free path within "
-                             f"{cfg.time_limit_s:.2f} s (timeout; status {status})")
-    if cfg.simplify_time_s > 0:
-        ss.simplifySolution(cfg.simplify_time_s)
+                             f"{cfg.max_iterations} iterations (cap {cfg.time_limit_s:.0f} s; status {status})")
+    if cfg.simplify_iterations > 0 and cfg.simplify_time_s > 0:
+        ss.simplifySolution(_budget(ob, cfg.simplify_iterations, cfg.simplify_time_s))
     path = ss.getSolutionPath()
     Ts = [to_T(path.getState(i)) for i in range(path.getStateCount())]
     Ts[0], Ts[-1] = T_a, T_b  # exact end poses (the state round trip may lose the last bits)

@@ -41,9 +41,11 @@ control:
   # tarot650's 0.105 (0.25). With tarot650's attitude gains (15, 2.4) the attitude loop (5.6 rad/s loaded)
   # was no faster than the position loop (3.3 rad/s) and the two rang: 20-47 degrees of tilt in a hover
   # holding 0.15-0.35 kg, the object shaken loose. kR = J w^2 and kW = 2 z J w with w 12 rad/s, z 0.94 at
-  # the heaviest object: hover within 2.3 degrees with 0.45 kg.
-  kR: [70.0, 70.0, 2.0]
-  kW: [11.0, 11.0, 0.8]
+  # the heaviest object: hover within 2.3 degrees with 0.45 kg. Yaw is a PID loop, stable only while
+  # kW kR > J kiR: the loaded yaw inertia (0.41-0.53 kg m^2 with 0.25-0.45 kg held) with the generic (2, 0.8) and kiR 10 swung the
+  # heading ever wider in gusts (5 cm sideways at the gripper); kR 5, kW 2.8 hold it (0.4 cm).
+  kR: [70.0, 70.0, 5.0]
+  kW: [11.0, 11.0, 2.8]
   ik_base_tau_s: 0.5
 vehicle:
   actuator_set: 0

@@ -1,7 +1,7 @@
 """The AM flight in MuJoCo: noisy estimation, rotor lag and noise, wind, the placement sequence, telemetry.
 
 Sequence: hover at the start (the object gripped) until settled, track the reference EE trajectory,
-hold at its end, open the gripper (the *release*), retreat upwards, and let ``after_release_s`` pass.
+hold at its end, open the gripper (the *release*), back out along the path, and let ``after_release_s`` pass.
 Control runs at ``control_hz`` (SE(3) base controller), the arm IK at ``arm_hz``, telemetry at
 ``telemetry_hz``. Contacts of the AM or the object with the scene are logged as events (pair start
 times); ``tasks.sim.verdict.judge_placement`` turns the telemetry into a verdict (DESIGN.md section 7).
@@ -73,7 +73,7 @@ class FlightConfig(Section):
     release_clearance_m: float = Field(0.003, ge=0)
     """During the hold the EE aims this far above the trajectory's end (no pressing on the support), metres."""
     retreat_m: float = Field(0.15, ge=0)
-    """Upward retreat of the EE after the release, metres."""
+    """Retreat of the EE after the release, metres: back along the flow's path (``ReferenceTrajectory.back_out``)."""
     retreat_s: float = Field(1.2, gt=0)
     """Duration of the retreat, seconds."""
     after_release_s: float = Field(2.0, gt=0)
@@ -408,7 +408,6 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
     rel0 = obj_rel(sim) if sim.obj >= 0 else None
     phase, t_phase = 0, 0.0
     T_ee_d, p_d, v_d, a_d, yaw_d = T_ee_start, p_b0, np.zeros(3), np.zeros(3), yaw0
-    T_end = None
     active_pairs: set = set()
     step = 0
     step_release = -1
@@ -436,7 +435,7 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
                 T_ee_d, p_d, v_d, a_d, yaw_d = ref.sample(tau)
                 yaw_rate_d = ref.yaw_rate_at(tau) if fc.yaw_rate_feedforward else 0.0
                 if tau >= ref.t1:
-                    phase, t_phase, T_end = 2, t, T_ee_d
+                    phase, t_phase = 2, t
             elif phase == 2:
                 T_ee_d, p_d, v_d, a_d, yaw_d = ref.sample(ref.t1)
                 yaw_rate_d = 0.0
@@ -454,9 +453,8 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
                 phase, t_phase = 4, t
             if phase == 4:
                 s = min_jerk((t - t_phase) / fc.retreat_s)
-                T_ee_d = T_end.copy()
+                T_ee_d = ref.back_out(s * fc.retreat_m)
                 T_ee_d[2, 3] += fc.release_clearance_m
-                T_ee_d[2, 3] += s * fc.retreat_m
                 p_d, yaw_d = base_target_from_ee(T_ee_d, T_base_ee_nom)
                 v_d = a_d = np.zeros(3)
             # -- base control --

@@ -85,7 +85,8 @@ class VehiclePlan:
         if tau < self.t_retreat:
             return Setpoint(HOLD if tau < self.t_release else RELEASE, T, p + up, z, z, yaw)
         s = min_jerk((tau - self.t_retreat) / fc.retreat_s)
-        T[2, 3] += s * fc.retreat_m
+        T = ref.back_out(s * fc.retreat_m)
+        T[:3, 3] += up
         p_d, yaw_d = base_target_from_ee(T, self.T_base_ee_nom)
         return Setpoint(RETREAT if tau < self.t_retreat + fc.retreat_s else AFTER, T, p_d, z, z, yaw_d)
 

@@ -39,7 +39,8 @@ def test_attitude_low_pass_passes_through_at_zero_and_lags_a_step_by_its_time_co
     assert np.allclose(R, R1, atol=1e-6)
 
 
-def _hover(robot, box_mass, ctrl=ControllerConfig()):
+def _hover(robot, box_mass, duration=3.0, ctrl=ControllerConfig()):
+    """Hover at the nominal posture holding a box: (telemetry, tilt max deg, EE error (N, 3) m over time)."""
     Q0 = np.array(robot.arm.nominal_joint_angles)
     Tb = level_base([0, 0, 2.0], 0.0)
     T_ee = T_world_ee_from_joints(Tb, Q0, robot)
@@ -51,17 +52,17 @@ def _hover(robot, box_mass, ctrl=ControllerConfig()):
 
     xml = tiny_world_xml(table_top_z=None, box_pose=T_box, box_mass=box_mass)
     model = mujoco.MjModel.from_xml_string(compose_world(xml, robot, AMModelConfig(), Tb))
-    tel = fly_placement(AMSim(model, robot, ctrl, RealismConfig()), *hold(T_ee, 3.0), Tb, Q0, FC)
+    tel = fly_placement(AMSim(model, robot, ctrl, RealismConfig()), *hold(T_ee, duration), Tb, Q0, FC)
     A = tel.arrays()
     sel = A["phase"] == 1
     tilt = np.degrees([np.arccos(np.clip(matrix_from_quat_wxyz(q)[2, 2], -1, 1)) for q in A["base_pose"][sel, 3:]])
-    return tel, float(tilt.max())
+    return tel, float(tilt.max()), A["ee_pose"][sel, :3] - T_ee[:3, 3]
 
 
 @pytest.mark.parametrize("mass", [0.15, 0.35])
 def test_reach_robot_holds_an_object_far_ahead_level(mass):
     """With tarot650's gains this hover tilted 44-56 degrees and dropped the object (or diverged)."""
-    tel, tilt = _hover(load_robot("tarot650_reach"), mass)
+    tel, tilt, _ = _hover(load_robot("tarot650_reach"), mass)
     print(f"reach hover {mass} kg: tilt max {tilt:.1f} deg, slip {1e3 * tel.max_slip_m:.1f} mm")
     assert not tel.diverged and tilt < 5.0 and tel.max_slip_m < 0.01
 
@@ -69,5 +70,30 @@ def test_reach_robot_holds_an_object_far_ahead_level(mass):
 def test_reach_robot_with_the_generic_gains_is_not_steady():
     """The check above can fail: the same hover with the generic gains and no IK filter tilts far."""
     robot = load_robot("tarot650_reach").model_copy(update={"control": None})
-    tel, tilt = _hover(robot, 0.35)
+    tel, tilt, _ = _hover(robot, 0.35)
     assert tel.diverged or tilt > 20.0
+
+
+def test_reach_robot_heading_holds_in_gusts():
+    """Yaw is a PID loop, J s^3 + kW s^2 + kR s + kiR: stable only while kW kR > J kiR. Loaded, the reach
+    robot's yaw inertia is 0.41 kg m^2 (0.25 kg held); with the generic yaw gains (2, 0.8) and kiR 10
+    the heading swung ever wider in the gusts (3.8 degrees after 6 s), 5.8 cm sideways at the gripper."""
+    tel, _, ee = _hover(load_robot("tarot650_reach"), 0.25, duration=6.0)
+    late = ee[len(ee) // 2:]
+    print(f"reach hover 6 s: lateral EE error max {1e2 * np.abs(late[:, 1]).max():.2f} cm in the last 3 s")
+    assert not tel.diverged and np.abs(late[:, 1]).max() < 0.02
+
+
+def test_retreat_backs_out_along_the_way_in():
+    """A shelf entry: in level at 0.2 m height, 0.3 m straight in along +x, then 5 cm down onto the board.
+    The retreat retraces it (up the 5 cm, then back out), and past the path's start it goes straight up."""
+    from tasks.sim.controllers import ReferenceTrajectory
+
+    P = np.array([[0.0, 0.0, 0.25], [0.3, 0.0, 0.25], [0.3, 0.0, 0.20]])
+    Ts = np.repeat(np.eye(4)[None], 3, axis=0)
+    Ts[:, :3, 3] = P
+    ref = ReferenceTrajectory(np.array([0.0, 3.0, 4.0]), Ts, np.eye(4))
+    assert np.allclose(ref.back_out(0.0)[:3, 3], P[-1], atol=1e-9)
+    assert np.allclose(ref.back_out(0.03)[:3, 3], [0.3, 0.0, 0.23], atol=1e-6)
+    assert np.allclose(ref.back_out(0.15)[:3, 3], [0.2, 0.0, 0.25], atol=1e-6)  # out of the level, not up
+    assert np.allclose(ref.back_out(0.45)[:3, 3], [0.0, 0.0, 0.35], atol=1e-6)  # past the start: up

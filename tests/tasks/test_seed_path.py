@@ -49,7 +49,24 @@ def test_planner_goes_around(case):
 def test_enclosed_goal_fails_with_reason():
     pl, cl, task = enclosed_case(512)
     with pytest.raises(PlanningFailed, match="timeout|no collision-free path"):
-        seed_path(pl, cl, task, SeedPathConfig(envelope="gripper", time_limit_s=0.3))
+        seed_path(pl, cl, task, SeedPathConfig(envelope="gripper", max_iterations=40))
+
+
+def test_planner_budget_is_counted_not_timed():
+    """The budget ends after its count of checks, however slow each iteration is (a busy machine plans the
+    same path); the wall-clock cap still ends a run that never reaches the count."""
+    import time
+
+    from ompl import base as ob
+
+    from tasks.seed_path import _budget
+
+    ptc = _budget(ob, 3, 100.0)
+    assert [ptc() for _ in range(4)] == [False, False, False, True]
+    ptc = _budget(ob, 10**9, 0.05)
+    assert not ptc()
+    time.sleep(0.06)
+    assert ptc()
 
 
 def test_goal_in_collision_named():

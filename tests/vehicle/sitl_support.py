@@ -216,7 +216,8 @@ class PlacementDriver:
                 self.gcs.c.mav.command_long_send(1, 1, M.MAV_CMD_DO_GRIPPER, 0, 1, 0, 0, 0, 0, 0, 0)
             return T_ee, p + [0.0, 0.0, fc.release_clearance_m], z, z, yaw, 0.0
         u = min((tk - fc.hold_s - fc.open_s) / fc.retreat_s, 1.0)
-        T_ee[2, 3] += u ** 3 * (10 - 15 * u + 6 * u * u) * fc.retreat_m
+        T_ee = ref.back_out(u ** 3 * (10 - 15 * u + 6 * u * u) * fc.retreat_m)
+        T_ee[2, 3] += fc.release_clearance_m
         if tk >= fc.hold_s + fc.after_release_s:
             self.done.set()
         p, yaw = base_target_from_ee(T_ee, self.T_nom)
