@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tasks.seed_path import SeedPathConfig
+from tasks.seed_path import SeedPathConfig, descent_heights
 
 __all__ = ["AMClearance", "Feasibility", "check_task", "main"]
 
@@ -51,11 +51,13 @@ class AMClearance:
         frame_clearance_m: the same for the frame (body, rotor arms, rotors), when it needs more room than
             the manipulator, whose palm comes within centimetres of the support by design; None: as
             ``clearance_m``.
-        descent_m: also checked at 0, 1/2 and all of this height above the goal (the final descent).
+        descent_m: the final descent's height above the goal, checked at 1/2 and all of it (the goal itself
+            always); None: the planner's pre-goal heights (``seed_path.descent_heights``), the first whose
+            descent is clear counts, as the planner takes the first that fits under the board above.
     """
 
     def __init__(self, spec: dict, robot, T_obj_ee: np.ndarray, c_obj, clearance_m: float = 0.03,
-                 descent_m: float = 0.10, frame_clearance_m: float | None = None):
+                 descent_m: float | None = None, frame_clearance_m: float | None = None):
         import mujoco
 
         from artifacts.geometry import make_T
@@ -86,7 +88,8 @@ class AMClearance:
         self._m, self._d = m, d
         self.T_obj_ee = np.asarray(T_obj_ee, float)
         self.c_obj = np.asarray(c_obj, float)
-        self.descent_m = float(descent_m)
+        self.descents_m = (descent_heights(SeedPathConfig()) if descent_m is None
+                           else np.array([float(descent_m)]))
 
     def blocked(self, T_world_obj_goal: np.ndarray, T_obj_ee: np.ndarray | None = None) -> list[str]:
         """``"am_part|scene_geom"`` pairs closer than the clearance with the object at the goal or above it,
@@ -96,21 +99,32 @@ class AMClearance:
         from artifacts.geometry import quat_wxyz_from_matrix, rotation_about_axis
         from tasks.sim.controllers import base_target_from_ee
 
-        m, d, qa, out = self._m, self._d, self._qa, set()
+        m, d, qa = self._m, self._d, self._qa
         T_obj_ee = self.T_obj_ee if T_obj_ee is None else np.asarray(T_obj_ee, float)
-        for dz in np.linspace(0.0, self.descent_m, 3):
+
+        def near(dz: float) -> set[str]:
             T_ee = T_world_obj_goal @ T_obj_ee
             T_ee[2, 3] += dz
             p, yaw = base_target_from_ee(T_ee, self._T_base_ee)
             d.qpos[qa:qa + 3] = p
             d.qpos[qa + 3:qa + 7] = quat_wxyz_from_matrix(rotation_about_axis(UP, yaw))
             mujoco.mj_kinematics(m, d)
+            out = set()
             for a in self._am_geoms:
                 c = float(self._margin[a])
                 for g in self._scene_geoms:
                     if mujoco.mj_geomDistance(m, d, int(a), int(g), c, None) < c:
                         out.add(f"{self._names[a]}|{self._names[g]}")
-        return sorted(out)
+            return out
+
+        hit = near(0.0)
+        if hit:
+            return sorted(hit)
+        for h in self.descents_m:  # the first descent that is clear, as the planner's pre-goal
+            hit = near(h / 2) | near(h)
+            if not hit:
+                return []
+        return sorted(hit)
 
     def check(self, T_world_obj_goal: np.ndarray, turns_deg=DEFAULT_TURNS, T_obj_ee: np.ndarray | None = None
               ) -> Feasibility:
@@ -130,7 +144,7 @@ class AMClearance:
         return Feasibility(False, None, ", ".join(first or []))
 
 
-def check_task(task_dir, turns_deg=DEFAULT_TURNS, clearance_m: float = 0.03, descent_m: float = 0.10,
+def check_task(task_dir, turns_deg=DEFAULT_TURNS, clearance_m: float = 0.03, descent_m: float | None = None,
                frame_clearance_m: float | None = None) -> Feasibility:
     """Whether the AM at its nominal arm posture can hold the object at the task's true goal (see module)."""
     import yaml

@@ -97,3 +97,32 @@ def test_the_reach_robot_serves_an_inner_board_from_in_front_of_the_unit():
     assert found["tarot650"] is None
     T = found["tarot650_reach"]
     assert T is not None and abs(T[2, 3] - sup[inner]["z"]) < 1e-9
+
+
+def test_a_low_level_is_served_with_the_planners_lowered_pre_goal():
+    """A 12 cm can on the bottom board of a unit with 0.29 m between boards: 10 cm above the goal the reach
+    arm's forearm (9 cm over the gripper) meets the board above, 3 cm above it clears. The planner lowers its
+    pre-goal that far (``seed_path.descent_heights``), so the check does too; a fixed 10 cm descent refuses."""
+    import numpy as np
+
+    from tasks.bench.feasibility import AMClearance
+    from tasks.bench.regions import tabletop_shape
+    from tasks.bench.tasks_gen import SHELF_REACH_CLEARANCE_M, _sample_goal, _top_grasp
+    from tasks.robot import load_robot
+    from tasks.sim.objects import get_object
+    from tasks.sim.scenes import N_TABLE_SCENES, make_scene
+
+    sc = make_scene(0, N_TABLE_SCENES + 6)
+    sup = sc["supports"]
+    assert 0.27 < sup["shelf_0"]["clearance"] < 0.30
+    obj, robot = get_object("yellow_can"), load_robot("tarot650_reach")
+    spec = {"version": 1, "scene": sc, "object": {"id": obj.id}}
+    T_ee, _, _ = _top_grasp(np.random.default_rng(0), obj, np.eye(4), robot)
+    kw = dict(frame_clearance_m=SHELF_REACH_CLEARANCE_M)
+    lowered = AMClearance(spec, robot, T_ee, obj.true_centroid_obj(), **kw)
+    fixed = AMClearance(spec, robot, T_ee, obj.true_centroid_obj(), descent_m=0.10, **kw)
+    T = _sample_goal(np.random.default_rng(1), spec, sc, obj, "shelf_0",
+                     tabletop_shape(sup["shelf_0"]["rect"], "whole", 0.02), reachable=lambda T: lowered.check(T).feasible)
+    assert T is not None
+    assert lowered.check(T).feasible and not fixed.check(T).feasible
+    assert "am/link2|shelf/1" in fixed.blocked(T)  # the forearm meets the board above
