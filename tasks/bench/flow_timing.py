@@ -24,24 +24,34 @@ __all__ = ["time_flows", "main"]
 
 def time_flows(runs: Path, repeats: int = 3, solvers: tuple[str | None, ...] = (None,)) -> dict:
     """Per-task median seconds: ``{"tasks": [...], "seed_path": [...], "refine_flow": {solver: [...]},
-    "failed": {solver: [task, ...]}}`` (solver None: the run's configured one)."""
+    "failed": {solver: [task, ...]}, "seed_failed": [task, ...]}`` (solver None: the run's configured one).
+
+    A task whose plan fails in some repeat is listed in ``seed_failed`` (OMPL draws this process's later
+    samples, not the sweep worker's); the failures are timed too, and a task with no plan at all is left out."""
     import time
 
     from artifacts.store import load_artifact
     from tasks.config import PipelineConfig
+    from tasks.errors import PlanningFailed
     from tasks.refine_flow import refine_flow
     from tasks.seed_path import seed_path
 
     out: dict = {"tasks": [], "seed_path": [], "refine_flow": {s: [] for s in solvers},
-                 "failed": {s: [] for s in solvers}}
+                 "failed": {s: [] for s in solvers}, "seed_failed": []}
     for d in sorted(p for p in Path(runs).iterdir() if (p / "refine_flow" / "artifact.json").is_file()):
         cfg = PipelineConfig.model_validate(json.loads((d / "config.json").read_text()))
         task, clouds, placement = (load_artifact(d / s) for s in ("load_task", "lift_clouds", "place_object"))
-        secs = []
+        secs, seed = [], None
         for _ in range(repeats):
             t0 = time.perf_counter()
-            seed = seed_path(placement, clouds, task, cfg.seed_path)
+            try:
+                seed = seed_path(placement, clouds, task, cfg.seed_path)
+            except PlanningFailed:
+                if d.name not in out["seed_failed"]:
+                    out["seed_failed"].append(d.name)
             secs.append(time.perf_counter() - t0)
+        if seed is None:
+            continue
         out["tasks"].append(d.name)
         out["seed_path"].append(float(np.median(secs)))
         for s in solvers:
@@ -74,7 +84,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     sp = np.array(r["seed_path"])
     print(f"{len(sp)} tasks, median of {args.repeats} runs each")
-    print(f"seed_path: p50 {np.percentile(sp, 50):.4f} s, p95 {np.percentile(sp, 95):.4f} s")
+    print(f"seed_path: p50 {np.percentile(sp, 50):.4f} s, p95 {np.percentile(sp, 95):.4f} s; "
+          f"a plan failed in some repeat: {len(r['seed_failed'])} {r['seed_failed']}")
     for s, v in r["refine_flow"].items():
         both = sp + np.array(v)
         print(f"refine_flow [{s or 'configured'}]: p50 {np.percentile(v, 50):.4f} s, p95 {np.percentile(v, 95):.4f} s; "

@@ -248,15 +248,14 @@ class ReferenceTrajectory:
         ker = np.ones(n) / n
         a = np.stack([np.convolve(a[:, k], ker, mode="same") for k in range(3)], axis=1)
         self.a_base = np.clip(a, -a_max, a_max)
+        seg = np.linalg.norm(np.diff(self.p_ee, axis=0), axis=1)
+        self._back_len = np.r_[np.cumsum(seg[::-1])[::-1], 0.0]  # path length from each grid point to the end
 
     def back_out(self, d: float) -> np.ndarray:
         """The EE pose (4, 4) ``d`` metres back from the end along the path (then straight up past its start).
 
         The retreat after the release goes this way: the way in was planned clear of the scene, and inside a
         shelf level straight up is the board above (the reach arm's forearm met it 5 times in 11 flows)."""
-        if not hasattr(self, "_back_len"):
-            seg = np.linalg.norm(np.diff(self.p_ee, axis=0), axis=1)
-            self._back_len = np.r_[np.cumsum(seg[::-1])[::-1], 0.0]  # arc length from each grid point to the end
         L = self._back_len
         if d >= L[0]:
             p = self.p_ee[0] + np.array([0.0, 0.0, d - L[0]])
