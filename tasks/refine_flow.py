@@ -37,8 +37,8 @@ from tasks.carried import unobserved_fraction
 from tasks.config_io import Section
 from tasks.envelope import ENVELOPE_SPACING_M
 from tasks.errors import PlanningFailed, UnsafeTrajectory
+from tasks.flow_world import FlowWorld, flow_world, interp_poses, motion_steps, yaw_between
 from tasks.robot import load_robot
-from tasks.seed_path import FlowWorld, flow_world, interp_poses, motion_steps, yaw_between
 from tasks.time_param import time_stamps
 
 __all__ = ["RefineFlowConfig", "refine_flow", "resample_seed", "dense_check"]

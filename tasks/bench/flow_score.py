@@ -20,7 +20,7 @@ from artifacts.flow import ObjectFlow
 from artifacts.geometry import inv_T, quat_wxyz_from_matrix
 from artifacts.grounding import Placement
 from tasks.bench.scoring import T_world_obj_grip_true, in_goal_region, load_ground_truth
-from tasks.seed_path import interp_poses
+from tasks.flow_world import interp_poses
 
 __all__ = ["flow_success", "true_poses"]
 

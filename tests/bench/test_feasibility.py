@@ -121,8 +121,9 @@ def test_a_low_level_is_served_with_the_planners_lowered_pre_goal():
     kw = dict(frame_clearance_m=SHELF_REACH_CLEARANCE_M)
     lowered = AMClearance(spec, robot, T_ee, obj.true_centroid_obj(), **kw)
     fixed = AMClearance(spec, robot, T_ee, obj.true_centroid_obj(), descent_m=0.10, **kw)
-    T = _sample_goal(np.random.default_rng(1), spec, sc, obj, "shelf_0",
-                     tabletop_shape(sup["shelf_0"]["rect"], "whole", 0.02), reachable=lambda T: lowered.check(T).feasible)
+    shape = tabletop_shape(sup["shelf_0"]["rect"], "whole", 0.02)
+    T = _sample_goal(np.random.default_rng(1), spec, sc, obj, "shelf_0", shape,
+                     reachable=lambda T: lowered.check(T).feasible)
     assert T is not None
     assert lowered.check(T).feasible and not fixed.check(T).feasible
     assert "am/link2|shelf/1" in fixed.blocked(T)  # the forearm meets the board above

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from am_support import am_world, hold, level_base
+from am_support import hold, level_base
 
 from artifacts.geometry import matrix_from_quat_wxyz, rotation_about_axis
 from tasks.robot import T_world_ee_from_joints, load_robot

@@ -7,9 +7,10 @@ import pytest
 
 from artifacts.geometry import inv_T
 from tasks.bench.perf_flow import gap_case, make_case, shelf_case
+from tasks.flow_world import flow_world, interp_poses, pose_clearance
 from tasks.refine_flow import RefineFlowConfig, dense_check, refine_flow
 from tasks.robot import load_robot
-from tasks.seed_path import SeedPathConfig, flow_world, interp_poses, pose_clearance, seed_path
+from tasks.seed_path import SeedPathConfig, seed_path
 from tasks.time_param import time_stamps
 
 SCFG, RCFG = SeedPathConfig(envelope="gripper"), RefineFlowConfig(envelope="gripper")

@@ -8,7 +8,8 @@ import pytest
 from artifacts.geometry import make_T
 from tasks.bench.perf_flow import enclosed_case, gap_case, make_case, shelf_case, table_case
 from tasks.errors import PlanningFailed
-from tasks.seed_path import SeedPathConfig, flow_world, pose_clearance, seed_path
+from tasks.flow_world import flow_world, pose_clearance
+from tasks.seed_path import SeedPathConfig, seed_path
 
 CFG = SeedPathConfig(envelope="gripper")
 
@@ -16,7 +17,7 @@ CFG = SeedPathConfig(envelope="gripper")
 def _segment_ok(pl, cl, task, Ts, cfg=CFG, step=0.005):
     w = flow_world(pl, cl, task, cfg.clearance_m, cfg.envelope, cfg.envelope_clearance_m, cfg.collision_voxel_m,
                    cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m)
-    from tasks.seed_path import interp_poses
+    from tasks.flow_world import interp_poses
 
     n_d = cfg.descent_poses
     for k, (a, b) in enumerate(zip(Ts[:-1], Ts[1:])):
@@ -59,11 +60,11 @@ def test_planner_budget_is_counted_not_timed():
 
     from ompl import base as ob
 
-    from tasks.seed_path import _budget
+    from tasks.ompl_plan import planner_budget
 
-    ptc = _budget(ob, 3, 100.0)
+    ptc = planner_budget(ob, 3, 100.0)
     assert [ptc() for _ in range(4)] == [False, False, False, True]
-    ptc = _budget(ob, 10**9, 0.05)
+    ptc = planner_budget(ob, 10**9, 0.05)
     assert not ptc()
     time.sleep(0.06)
     assert ptc()
@@ -109,7 +110,8 @@ def test_se3_state_space():
 def test_batched_motion_validator_answers_as_ompl_discrete_one():
     from ompl import base as ob
 
-    from tasks.seed_path import Rz, _BatchMotionValidator, _poses_free
+    from tasks.flow_world import Rz, poses_free
+    from tasks.ompl_plan import batch_motion_validator
 
     pl, cl, task = gap_case(512)
     w = flow_world(pl, cl, task, CFG.clearance_m, CFG.envelope, CFG.envelope_clearance_m, CFG.collision_voxel_m,
@@ -131,7 +133,7 @@ def test_batched_motion_validator_answers_as_ompl_discrete_one():
         si.setStateValidityChecker(lambda s: pose_clearance(w, to_T(s)) >= 0)
         si.setStateValidityCheckingResolution(CFG.check_resolution_m / space.getMaximumExtent())
         if batched:
-            si.setMotionValidator(_BatchMotionValidator(si, space, w, R0, yw, step_m))
+            si.setMotionValidator(batch_motion_validator(si, space, w, R0, yw, step_m))
         si.setup()
         return si
 
@@ -148,7 +150,7 @@ def test_batched_motion_validator_answers_as_ompl_discrete_one():
         ref = si_ref.checkMotion(s1, s2)
         assert si_new.checkMotion(s1, s2) == ref
         assert ref or not si_fine.checkMotion(s1, s2)  # it checks OMPL's states and more
-        assert _poses_free(w, to_T(s2)[None]) == (pose_clearance(w, to_T(s2)) >= 0)
+        assert poses_free(w, to_T(s2)[None]) == (pose_clearance(w, to_T(s2)) >= 0)
         answers.append(ref)
     assert any(answers) and not all(answers)  # both outcomes exercised
 
@@ -206,7 +208,7 @@ def test_support_plane_is_the_footprints_and_a_strip_of_contacts_does_not_tilt_i
     then counted as support. The footprint's own plane is used; without it, a strip gives a level plane."""
     import dataclasses
 
-    from tasks.seed_path import support_plane
+    from tasks.flow_world import support_plane
 
     pl, _, _ = table_case(256)
     rng = np.random.default_rng(0)
@@ -225,8 +227,8 @@ def test_a_turn_is_checked_finely_enough_for_the_rotor_tips(monkeypatch):
     """Turning the object turns the AM about it: the rotor tips, 0.6 m out, move six times as far as the
     yaw-weighted metric (0.1 m/rad) says. The segment check samples the turn so that no carried point moves
     more than the check resolution between two checked poses."""
-    import tasks.seed_path as sp_mod
-    from tasks.seed_path import Rz, _segment_free
+    import tasks.flow_world as fw_mod
+    from tasks.flow_world import Rz, segment_free
 
     cfg = SeedPathConfig()
     pl, cl, task = table_case(512)
@@ -236,8 +238,8 @@ def test_a_turn_is_checked_finely_enough_for_the_rotor_tips(monkeypatch):
     Ta = pl.T_world_obj_grip
     Tb = make_T(Rz(0.8) @ Ta[:3, :3], Ta[:3, 3] + [0.05, 0.0, 0.0])
     seen = []
-    monkeypatch.setattr(sp_mod, "_poses_free", lambda world, Ts, m=None: seen.append(Ts) or True)
-    assert _segment_free(w, Ta, Tb, cfg.check_resolution_m)
+    monkeypatch.setattr(fw_mod, "poses_free", lambda world, Ts, m=None: seen.append(Ts) or True)
+    assert segment_free(w, Ta, Tb, cfg.check_resolution_m)
     Ts = seen[0]
     P = np.einsum("kab,nb->kna", Ts[:, :3, :3], w.body.P_obj) + Ts[:, None, :3, 3]
     assert np.linalg.norm(np.diff(P, axis=0), axis=2).max() <= cfg.check_resolution_m + 1e-9
@@ -251,9 +253,9 @@ def test_reach_robot_enters_an_inner_shelf_level_with_its_rotors_outside():
     in front of the unit (y < 0) while the gripper works 0.18 m inside it, the pre-goal pose lowered under the
     board above."""
     from tasks.bench.perf_flow import inner_shelf_case
+    from tasks.flow_world import flow_world, interp_poses, pose_clearance
     from tasks.refine_flow import RefineFlowConfig, refine_flow
     from tasks.robot import load_robot
-    from tasks.seed_path import flow_world, interp_poses, pose_clearance
     from tasks.sim.am_model import rotor_positions
 
     pl, cl, task = inner_shelf_case(512)
