@@ -60,9 +60,11 @@ def batch_motion_validator(si, space, world: FlowWorld, R0: np.ndarray, w: float
     return _motion_validator_class()(si, space, world, R0, w, step_m)
 
 
-def planner_budget(ob, n_iter: int, cap_s: float):
+def planner_budget(n_iter: int, cap_s: float):
     """OMPL termination after ``n_iter`` checks of the condition (one per planner iteration), or past
     ``cap_s`` seconds of wall clock."""
+    from ompl import base as ob
+
     t0, n = time.perf_counter(), [0]
 
     def done() -> bool:
@@ -139,12 +141,12 @@ def ompl_plan(world: FlowWorld, T_a: np.ndarray, T_b: np.ndarray, cfg: SeedPathC
     if cfg.planner != "RRTConnect":
         ss.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
     ss.setPlanner(planner)
-    status = ss.solve(planner_budget(ob, cfg.max_iterations, cfg.time_limit_s))
+    status = ss.solve(planner_budget(cfg.max_iterations, cfg.time_limit_s))
     if not (bool(status) and ss.haveExactSolutionPath()):
         raise PlanningFailed(f"seed_path: {cfg.planner} found no collision-free path within "
                              f"{cfg.max_iterations} iterations (cap {cfg.time_limit_s:.0f} s; status {status})")
     if cfg.simplify_iterations > 0 and cfg.simplify_time_s > 0:
-        ss.simplifySolution(planner_budget(ob, cfg.simplify_iterations, cfg.simplify_time_s))
+        ss.simplifySolution(planner_budget(cfg.simplify_iterations, cfg.simplify_time_s))
     path = ss.getSolutionPath()
     Ts = [to_T(path.getState(i)) for i in range(path.getStateCount())]
     Ts[0], Ts[-1] = T_a, T_b  # exact end poses (the state round trip may lose the last bits)

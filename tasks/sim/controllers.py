@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from artifacts.geometry import make_T
+from artifacts.geometry import make_T, rotation_about_axis
 from tasks.config_io import Section
 from tasks.robot import arm_chain, level_base_poses
 
@@ -76,10 +76,9 @@ class ControllerConfig(Section):
 
 def tuned_for(robot, cfg: ControllerConfig) -> ControllerConfig:
     """``cfg`` with the robot config's own control tuning (``robot.control``, where set) in place."""
-    tune = getattr(robot, "control", None)
-    if tune is None:
+    if robot.control is None:
         return cfg
-    return cfg.model_copy(update={k: v for k, v in tune.model_dump().items() if v is not None})
+    return cfg.model_copy(update={k: v for k, v in robot.control.model_dump().items() if v is not None})
 
 
 class AttitudeLowPass:
@@ -95,8 +94,6 @@ class AttitudeLowPass:
         if self.R is None:
             self.R = R.copy()
             return self.R
-        from artifacts.geometry import rotation_about_axis
-
         w = rot_log(self.R.T @ R) * min(1.0, dt / self.tau)
         th = float(np.linalg.norm(w))
         if th > 1e-12:

@@ -58,13 +58,11 @@ def test_planner_budget_is_counted_not_timed():
     same path); the wall-clock cap still ends a run that never reaches the count."""
     import time
 
-    from ompl import base as ob
-
     from tasks.ompl_plan import planner_budget
 
-    ptc = planner_budget(ob, 3, 100.0)
+    ptc = planner_budget(3, 100.0)
     assert [ptc() for _ in range(4)] == [False, False, False, True]
-    ptc = planner_budget(ob, 10**9, 0.05)
+    ptc = planner_budget(10**9, 0.05)
     assert not ptc()
     time.sleep(0.06)
     assert ptc()
