@@ -16,7 +16,7 @@ __all__ = ["SeedPath", "ObjectFlow", "path_views"]
 class SeedPath:
     """``seed_path``: a collision-free path of the object pose, start (gripper) to goal."""
 
-    SCHEMA = "4"
+    SCHEMA = "5"
 
     Ts_world_obj: np.ndarray
     """(K, 4, 4) float64 object poses along the path, world frame: [start escape], transfer, final descent;
@@ -45,6 +45,9 @@ class SeedPath:
     goal_shift: np.ndarray = field(default_factory=lambda: np.zeros(3))
     """(3,) float64 world metres: the slide of the goal over its support away from walls and neighbours
     (``goal_preferred_clearance_m``); zeros when none was needed or allowed."""
+    joint_angles: np.ndarray | None = None
+    """(J,) float64 radians: the arm posture the path was planned at (the robot's nominal one unless it was
+    blocked; ``arm.postures``); the AM's base is level at that posture's offset from the EE."""
 
     def previews(self) -> dict[str, np.ndarray]:
         """The seed path of the object origin over the scene, front and top."""
@@ -60,9 +63,10 @@ class SeedPath:
 @register_artifact
 @dataclass(frozen=True)
 class ObjectFlow:
-    """``refine_flow``: the object flow P[T, N, 3] and the end-effector trajectory realising it."""
+    """``refine_flow``: the object flow P[T, N, 3], the end-effector trajectory realising it and the AM's whole
+    body along it (base poses, joint angles)."""
 
-    SCHEMA = "3"
+    SCHEMA = "4"
 
     P: np.ndarray
     """(T, N, 3) float64 world metres: object points at each time step."""
@@ -95,15 +99,24 @@ class ObjectFlow:
     envelope_unobserved_fraction: float = 0.0
     """Fraction of the AM envelope's samples, at the waypoints within ``unobserved_radius_m`` of the goal,
     outside the scene camera's field of view: there an obstacle is unseen and the clearance unchecked."""
+    Ts_world_base: np.ndarray | None = None
+    """(T, 4, 4) float64 base poses at each time step, world: level, at the arm posture's offset from the EE
+    (the executor's base reference)."""
+    joint_angles: np.ndarray | None = None
+    """(T, J) float64 radians: the arm's joint angles at each time step (the posture ``seed_path`` planned at;
+    ``T_world_ee_from_joints(Ts_world_base[k], joint_angles[k]) == Ts_world_ee[k]`` up to the wrist's tilt a level
+    base cannot follow)."""
 
     def previews(self) -> dict[str, np.ndarray]:
-        """The object flow over the scene, front and top: the object at its start and end, the seed path and
-        the refined path of its origin."""
+        """The object flow over the scene, front and top: the object at its start and end, the seed path, the
+        refined path of its origin and the AM base's path."""
         from artifacts import previews as pv
 
         ok = "valid" if self.flow_valid else "NOT valid"
-        views = pv.path_views(self.P_world_preview, [(self.p_seed, pv.BLUE, "seed path"),
-                                                     (self.Ts_world_obj[:, :3, 3], pv.RED, "object flow")],
+        paths = [(self.p_seed, pv.BLUE, "seed path"), (self.Ts_world_obj[:, :3, 3], pv.RED, "object flow")]
+        if self.Ts_world_base is not None:
+            paths.append((self.Ts_world_base[:, :3, 3], pv.GREEN, "AM base"))
+        views = pv.path_views(self.P_world_preview, paths,
                               [(self.P[0], pv.PURPLE, "object at start"), (self.P[-1], pv.ORANGE, "object at end")],
                               margin_m=0.4)
         return {"flow": pv.stack_v(views, pv.caption(views.shape[1], (

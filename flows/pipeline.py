@@ -37,12 +37,12 @@ DEFAULT = register_pipeline(Pipeline("default", (
     Stage("place_object", place_object, inputs=("footprint", "lift_clouds", "load_task", "segment"),
           config=("place_object", "grounding"), version="24"),
     Stage("seed_path", seed_path, inputs=("place_object", "lift_clouds", "load_task"), config=("seed_path",),
-          version="14"),
+          version="15"),
     Stage("refine_flow", refine_flow, inputs=("seed_path", "place_object", "lift_clouds", "load_task"),
-          config=("refine_flow",), version="13"),
+          config=("refine_flow",), version="14"),
     # The simulator is "reality": it reads the task folder's true world (sim/world.json), never the truth
     # the scorers read, so it takes the folder itself as an input. The clouds and the goal image go into the
     # flight record only.
     Stage("execute", execute, inputs=("refine_flow", "load_task", SOURCE, "lift_clouds", "foresight"),
-          config=("execute",), version="7"),
+          config=("execute",), version="8"),
 )))

@@ -90,7 +90,7 @@ def fly_run(rf: RunFlight, target: str, config: dict, out_dir: Path, *, dry_run:
     T_b0 = np.asarray(rf.task.gripper.T_world_base, float)
     q0 = np.asarray(rf.task.gripper.joint_angles, float)
     plan = VehiclePlan(rf.flow.t, rf.flow.Ts_world_ee, T_b0, T_world_ee_from_joints(T_b0, q0, robot), robot,
-                       cfg.execute.flight)
+                       cfg.execute.flight, joint_angles=rf.flow.joint_angles, q0=q0)
     # The record's clock is the vehicle's (its time_boot_ms, so a SITL's faster clock replays at its own
     # pace), offset to the wall-clock time the flight began.
     rec = None

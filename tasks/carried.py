@@ -1,7 +1,7 @@
 """The collision points carried with the object: the object, the gripper and the AM envelope.
 
 The (downsampled) object itself and the gripper are rigid with the object; the conservative envelope of
-the AM (body, rotor discs, arm links at the nominal joint angles; tasks.envelope) follows the level base
+the AM (body, rotor discs, arm links at the flow's arm posture; tasks.envelope) follows the level base
 the controller flies, not the wrist's tilt (``LevelBase``). Each point has its own clearance margin,
 metres, against the scene index (tasks.collision).
 """
@@ -13,7 +13,7 @@ import numpy as np
 from artifacts.geometry import inv_T, rotations_about_z, transform_points
 from tasks.collision import SceneIndex, voxel_downsample
 from tasks.envelope import ENVELOPE_SPACING_M, am_envelope_ee
-from tasks.robot import RobotConfig, T_base_ee_nominal, level_base_poses
+from tasks.robot import RobotConfig, T_base_ee_at, level_base_poses
 
 __all__ = ["HEADING_RATE", "LevelBase", "CarriedBody", "carried_body", "gripper_points_ee", "unobserved_fraction"]
 
@@ -24,9 +24,10 @@ of the base's x axis, which stays within 48 deg of horizontal while the EE point
 
 
 class LevelBase:
-    """Where the AM's body is while the EE is at a pose: level, at the nominal arm offset, headed as the EE
+    """Where the AM's body is while the EE is at a pose: level, at the arm posture's offset, headed as the EE
     (the controller's base reference, tasks.sim.controllers.base_target_from_ee), so the body and rotors
-    do not tilt with the wrist. ``T_obj_ee`` (4, 4) the grasp; ``T_base_ee`` (4, 4) the nominal arm."""
+    do not tilt with the wrist. ``T_obj_ee`` (4, 4) the grasp; ``T_base_ee`` (4, 4) the EE in the base frame at
+    the flow's arm posture (nominal unless planned otherwise)."""
 
     def __init__(self, T_obj_ee: np.ndarray, T_base_ee: np.ndarray):
         self.T_obj_ee = np.asarray(T_obj_ee, np.float64)
@@ -127,14 +128,16 @@ def gripper_points_ee(robot: RobotConfig, half_width_m: float, spacing: float) -
 
 def carried_body(P_obj_grip: np.ndarray, T_world_obj_grip: np.ndarray, T_world_ee: np.ndarray, robot: RobotConfig,
                  voxel_m: float, max_points: int, clearance_m: float, envelope: str, envelope_clearance_m: float,
-                 envelope_spacing_m: float = ENVELOPE_SPACING_M, object_model: str = "box") -> CarriedBody:
+                 envelope_spacing_m: float = ENVELOPE_SPACING_M, object_model: str = "box",
+                 joint_angles=None) -> CarriedBody:
     """The collision points carried with the object, in the object frame.
 
     ``object_model``: ``box`` adds the surface of the object's bounding box (minimum-area rectangle in the
     horizontal plane x its height; it stands upright in the gripper) to its one-sided cloud: the side
     the object view did not see is still the object. ``cloud``: the cloud alone.
 
-    ``envelope``: ``full`` (gripper + AM body, rotors, arm), ``gripper`` or ``none``. The gripper's margins
+    ``envelope``: ``full`` (gripper + AM body, rotors, arm; the arm at ``joint_angles`` (J,), None: at its
+    nominal posture, the base level at that posture's offset), ``gripper`` or ``none``. The gripper's margins
     add the largest gap between its samples (spacing / sqrt 2 on a square grid); the AM's add each sample's
     measured cover (tasks.envelope), so an obstacle between samples still keeps ``envelope_clearance_m``.
     """
@@ -163,8 +166,8 @@ def carried_body(P_obj_grip: np.ndarray, T_world_obj_grip: np.ndarray, T_world_e
         kind.append(np.ones(len(G), np.int8))
     level = P_base = None
     if envelope == "full":
-        E_ee, cover = am_envelope_ee(robot, envelope_spacing_m)
-        level = LevelBase(T_obj_ee, T_base_ee_nominal(robot))
+        E_ee, cover = am_envelope_ee(robot, envelope_spacing_m, joint_angles)
+        level = LevelBase(T_obj_ee, T_base_ee_at(robot, joint_angles))
         P_base = transform_points(level.T_base_ee, E_ee)
         parts.append(transform_points(T_obj_world, level.points_at_grip(T_world_obj_grip, P_base)))
         marg.append(envelope_clearance_m + cover)

@@ -23,7 +23,7 @@ from functools import lru_cache
 import numpy as np
 
 from artifacts.geometry import inv_T, make_T, rotation_about_axis, transform_points
-from tasks.robot import RobotConfig, T_base_ee_nominal
+from tasks.robot import RobotConfig, T_base_ee_at
 
 __all__ = ["ENVELOPE_SPACING_M", "ROTOR_HALF_THICKNESS_M", "LINK_RADIUS_M", "DENSE_STEP_M", "cylinder_samples",
            "capsule_samples", "am_envelope_ee"]
@@ -120,13 +120,15 @@ def capsule_samples(p0: np.ndarray, p1: np.ndarray, radius: float, spacing: floa
     return S, np.full(n, np.hypot(radius, L / (n - 1) / 2))
 
 
-def am_envelope_ee(robot: RobotConfig, spacing: float) -> tuple[np.ndarray, np.ndarray]:
-    """The AM at its nominal arm posture, EE frame: samples (K, 3) and their covers (K,), metres.
+def am_envelope_ee(robot: RobotConfig, spacing: float, joint_angles=None) -> tuple[np.ndarray, np.ndarray]:
+    """The AM with its arm at ``joint_angles`` (J,) (None: the nominal posture), EE frame: samples (K, 3) and
+    their covers (K,), metres.
 
     Rotor slabs (X layout, ``ROTOR_HALF_THICKNESS_M``), the body cylinder, the rotor arms and the arm links
     (capsules of ``LINK_RADIUS_M``; the last link stops at the palm, which the gripper model covers)."""
     b = robot.base
-    T_base_ee = T_base_ee_nominal(robot)
+    q_arm = robot.arm.nominal_joint_angles if joint_angles is None else np.asarray(joint_angles, float)
+    T_base_ee = T_base_ee_at(robot, q_arm)
     S_rot, c_rot = cylinder_samples(b.rotor_radius_m, ROTOR_HALF_THICKNESS_M, spacing, spacing / 2)
     S_body, c_body = cylinder_samples(b.body_radius_m, b.body_height_m / 2, spacing, spacing)
     parts, covers = [S_body], [c_body]
@@ -139,10 +141,10 @@ def am_envelope_ee(robot: RobotConfig, spacing: float) -> tuple[np.ndarray, np.n
         S, c = capsule_samples(np.array([0.0, 0.0, p[2] / 2]), np.r_[p[:2], p[2] / 2], LINK_RADIUS_M, spacing)
         parts.append(S)
         covers.append(c)
-    # Arm links: joint origins at the nominal angles.
+    # Arm links: joint origins at the posture's angles.
     T = make_T(t=robot.arm.T_base_mount_xyz)
     pts = [T[:3, 3]]
-    for q, j in zip(robot.arm.nominal_joint_angles, robot.arm.joints):
+    for q, j in zip(q_arm, robot.arm.joints):
         T = T @ make_T(t=j.origin_xyz) @ make_T(R=rotation_about_axis(np.array(j.axis), q))
         pts.append(T[:3, 3])
     for p0, p1 in zip(pts[:-1], pts[1:]):

@@ -91,8 +91,10 @@ def chase_renderer(model, video_size: tuple[int, int]):
     return mujoco.Renderer(model, h, w)
 
 
-def simulate_flow(model, robot, t_ref, Ts_world_ee, T_world_base0, q0, cfg: ExecuteConfig) -> Telemetry:
-    """Fly ``Ts_world_ee`` (T, 4, 4) at times ``t_ref`` (T,) in ``model`` (AM composed in); telemetry."""
+def simulate_flow(model, robot, t_ref, Ts_world_ee, T_world_base0, q0, cfg: ExecuteConfig,
+                  joint_angles=None) -> Telemetry:
+    """Fly ``Ts_world_ee`` (T, 4, 4) at times ``t_ref`` (T,) in ``model`` (AM composed in), the arm at the flow's
+    ``joint_angles`` (T, J) (None: the nominal posture); telemetry."""
     from tasks.sim.flight import AMSim, fly_placement
 
     sim = AMSim(model, robot, cfg.controller, cfg.realism, grip=cfg.model.grip)
@@ -107,7 +109,7 @@ def simulate_flow(model, robot, t_ref, Ts_world_ee, T_world_base0, q0, cfg: Exec
                           stacklevel=2)
     try:
         return fly_placement(sim, np.asarray(t_ref, float), np.asarray(Ts_world_ee, float), T_world_base0, q0,
-                             cfg.flight, renderer)
+                             cfg.flight, renderer, joint_angles)
     finally:
         if renderer is not None:
             renderer.close()
@@ -184,7 +186,7 @@ def execute(flow: ObjectFlow, task: TaskInputs, task_dir, clouds: Clouds | None 
     T_base0 = np.asarray(task.gripper.T_world_base, float)
     model = mujoco.MjModel.from_xml_string(compose_world(xml, robot, cfg.model, T_base0), assets)
     tel = simulate_flow(model, robot, flow.t, flow.Ts_world_ee, T_base0, np.asarray(task.gripper.joint_angles, float),
-                        cfg)
+                        cfg, flow.joint_angles)
     # The planned goal of the object as simulated: the flow's rigid motion (start to end, in the pipeline's
     # object frame) applied to the object's true start pose, the frame MuJoCo reports it in.
     Ts_obj = np.asarray(flow.Ts_world_obj, float)

@@ -49,16 +49,18 @@ def flow_world(placement: Placement, clouds: Clouds, task: TaskInputs, clearance
                envelope_clearance_m: float, voxel_m: float, max_points: int, support_grow_m: float,
                grid_res_m: float, extra_flag_m: float = 0.06, region_poses: np.ndarray | None = None,
                region_grow_m: float = 0.05, preview: bool = True, object_model: str = "box",
-               envelope_spacing_m: float = ENVELOPE_SPACING_M) -> FlowWorld:
+               envelope_spacing_m: float = ENVELOPE_SPACING_M, joint_angles=None) -> FlowWorld:
     """Scene index (without the goal's support patch) and carried body of a placement.
 
     ``region_poses`` (K, 4, 4): object poses the queries will be near; the scene index then holds the scene
     around the carried body at those poses (grown by ``region_grow_m``) and the rest only on demand
-    (tasks.collision.SceneIndex, same answers). ``preview``: also the downsampled scene for the previews."""
+    (tasks.collision.SceneIndex, same answers). ``preview``: also the downsampled scene for the previews.
+    ``joint_angles`` (J,): the arm posture the AM flies at (None: nominal)."""
     n, h = support_plane(placement)
     body = carried_body(placement.P_obj_grip, placement.T_world_obj_grip, placement.T_world_ee,
                         load_robot(task.robot), voxel_m, max_points, clearance_m, envelope, envelope_clearance_m,
-                        envelope_spacing_m=envelope_spacing_m, object_model=object_model)
+                        envelope_spacing_m=envelope_spacing_m, object_model=object_model,
+                        joint_angles=joint_angles)
     # The goal may be turned about the support normal (goal_yaw_search_deg): the support under every turned
     # footprint is the object's own, so the patch is that of the footprint swept through a full turn.
     P_goal = np.asarray(placement.P_obj_goal, np.float64)

@@ -38,7 +38,7 @@ from tasks.config_io import Section
 from tasks.envelope import ENVELOPE_SPACING_M
 from tasks.errors import PlanningFailed, UnsafeTrajectory
 from tasks.flow_world import FlowWorld, flow_world, interp_poses, motion_steps, yaw_between
-from tasks.robot import load_robot
+from tasks.robot import T_base_ee_at, level_base_poses, load_robot
 from tasks.time_param import time_stamps
 
 __all__ = ["RefineFlowConfig", "refine_flow", "resample_seed", "dense_check"]
@@ -439,7 +439,8 @@ def refine_flow(seed: SeedPath, placement: Placement, clouds: Clouds, task: Task
     world = flow_world(placement, clouds, task, cfg.clearance_m, cfg.envelope, cfg.envelope_clearance_m,
                        cfg.collision_voxel_m, cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m,
                        extra_flag_m=cfg.activation_m + 0.01, region_poses=Ts0, region_grow_m=0.1, preview=False,
-                       object_model=cfg.object_model, envelope_spacing_m=cfg.envelope_spacing_m)
+                       object_model=cfg.object_model, envelope_spacing_m=cfg.envelope_spacing_m,
+                       joint_angles=seed.joint_angles)
     prob = _Problem(world, Ts0, n_esc, cfg.descent_waypoints, cfg)
     y, iters, converged = _scp(prob)
     Ts = prob.poses(y)
@@ -458,7 +459,8 @@ def refine_flow(seed: SeedPath, placement: Placement, clouds: Clouds, task: Task
                              f"(worst {prob.merit(y)[1] * 100:.1f} cm inside the margin)")
     T_obj_ee = inv_T(placement.T_world_obj_grip) @ placement.T_world_ee
     Ts_ee = Ts @ T_obj_ee
-    lim = load_robot(task.robot).limits
+    robot = load_robot(task.robot)
+    lim = robot.limits
     t = time_stamps(Ts_ee[:, :3, 3], y[:, 3] / cfg.yaw_weight_m, lim.max_speed_mps, lim.max_accel_mps2,
                     lim.max_yaw_rate_radps)
     P_o = transform_points(inv_T(placement.T_world_obj_grip), placement.P_obj_grip)
@@ -473,8 +475,14 @@ def refine_flow(seed: SeedPath, placement: Placement, clouds: Clouds, task: Task
     V = np.vstack([np.zeros(3), np.diff(Ts[:, :3, 3], axis=0) / dt[:, None], np.zeros(3)])
     tau = np.r_[dt[0] / 2, 0.5 * (dt[:-1] + dt[1:]), dt[-1] / 2]
     acc = np.diff(V, axis=0) / tau[:, None]
+    # The whole body along the flow: the arm at the seed's posture, the base level at that posture's offset.
+    q = np.asarray(robot.arm.nominal_joint_angles if seed.joint_angles is None else seed.joint_angles, np.float64)
+    yaw_b, p_b = level_base_poses(Ts_ee, T_base_ee_at(robot, q))
+    Ts_base = np.tile(np.eye(4), (len(Ts), 1, 1))
+    Ts_base[:, :3, :3], Ts_base[:, :3, 3] = rotations_about_z(yaw_b), p_b
     return ObjectFlow(P=P, Ts_world_obj=Ts, Ts_world_ee=Ts_ee, t=t, min_clearance_m=float(clear),
                       smoothness_cost=float(((acc ** 2).sum(axis=1) * tau).sum()), n_iterations=iters,
                       solver=cfg.solver, converged=bool(converged), flow_valid=bool(worst <= cfg.dense_tol_m),
                       n_fixed_start=n_esc, n_descent=cfg.descent_waypoints, p_seed=seed.Ts_world_obj[:, :3, 3],
-                      P_world_preview=seed.P_world_preview, envelope_unobserved_fraction=unobserved)
+                      P_world_preview=seed.P_world_preview, envelope_unobserved_fraction=unobserved,
+                      Ts_world_base=Ts_base, joint_angles=np.tile(q, (len(Ts), 1)))

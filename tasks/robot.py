@@ -13,7 +13,7 @@ from tasks.config_io import CONFIG_DIR, Section, read_yaml
 from tasks.errors import ConfigError
 
 __all__ = ["RobotConfig", "list_robots", "load_robot", "robot_config_path", "T_world_ee_from_joints", "arm_chain",
-           "T_base_ee_nominal", "level_base_poses"]
+           "T_base_ee_nominal", "T_base_ee_at", "arm_postures", "level_base_poses"]
 
 
 
@@ -58,6 +58,10 @@ class ArmParams(Section):
     """End-effector (gripper centre) position in the last link's frame, metres."""
     nominal_joint_angles: list[float]
     """Configuration used for the AM-body collision envelope and base/arm coordination, radians."""
+    postures: list[list[float]] = []
+    """Other arm postures (joint angles, radians) a flow may be flown at, in order of preference: where the
+    nominal posture's AM meets the scene, ``seed_path`` tries them (e.g. the base raised over an obstacle in
+    front of a shelf, the arm reaching down into the level). Empty: the nominal posture only."""
     link_masses_kg: list[float] | None = None
     """Mass of each link (one per joint, the last with the wrist), kg; None: the simulator's defaults
     (``AMModelConfig.link_mass_kg`` / ``wrist_mass_kg``). Taken out of ``base.mass_kg``."""
@@ -157,6 +161,11 @@ def load_robot(name: str, config_dir: Path = CONFIG_DIR) -> RobotConfig:
         raise ConfigError(f"{path}: field '{'.'.join(map(str, err['loc']))}': {err['msg']}") from None
     if len(robot.arm.nominal_joint_angles) != len(robot.arm.joints):
         raise ConfigError(f"{path}: field 'arm.nominal_joint_angles': needs {len(robot.arm.joints)} values")
+    for k, q in enumerate(robot.arm.postures):
+        lims = [j.limits_rad for j in robot.arm.joints]
+        if len(q) != len(lims) or any(not lo <= v <= hi for v, (lo, hi) in zip(q, lims)):
+            raise ConfigError(f"{path}: field 'arm.postures.{k}': needs {len(lims)} joint angles within the joint "
+                              f"limits {lims}")
     if robot.arm.link_masses_kg is not None and len(robot.arm.link_masses_kg) != len(robot.arm.joints):
         raise ConfigError(f"{path}: field 'arm.link_masses_kg': needs {len(robot.arm.joints)} values")
     if robot.vehicle is not None:
@@ -181,6 +190,18 @@ def T_base_ee_nominal(robot: RobotConfig) -> np.ndarray:
     """(4, 4) the EE in the base frame with the arm at its nominal joint angles (where the envelope, the planner's
     level base and the controller's base reference put the arm)."""
     return T_world_ee_from_joints(np.eye(4), np.array(robot.arm.nominal_joint_angles, np.float64), robot)
+
+
+def arm_postures(robot: RobotConfig) -> np.ndarray:
+    """(P, J) joint angles of the postures a flow may be flown at: the nominal one first, then ``arm.postures``."""
+    return np.array([robot.arm.nominal_joint_angles, *robot.arm.postures], np.float64)
+
+
+def T_base_ee_at(robot: RobotConfig, joint_angles) -> np.ndarray:
+    """(4, 4) the EE in the base frame with the arm at ``joint_angles`` (J,) (None: the nominal posture)."""
+    if joint_angles is None:
+        return T_base_ee_nominal(robot)
+    return T_world_ee_from_joints(np.eye(4), np.asarray(joint_angles, np.float64), robot)
 
 
 def arm_chain(T_world_base: np.ndarray, q: np.ndarray,

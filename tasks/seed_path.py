@@ -35,11 +35,13 @@ from artifacts.geometry import (
 )
 from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import TaskInputs
+from tasks.carried import carried_body
 from tasks.config_io import Section
 from tasks.envelope import ENVELOPE_SPACING_M
 from tasks.errors import PlanningFailed
 from tasks.flow_world import FlowWorld, Rz, flow_world, interp_poses, pose_clearance, segment_free, yaw_between
 from tasks.ompl_plan import ompl_plan
+from tasks.robot import arm_postures, load_robot
 
 __all__ = ["SeedPathConfig", "seed_path", "descent_heights", "approach_pose", "turn_about_normal", "nudge_goal"]
 
@@ -52,6 +54,8 @@ class SeedPathConfig(Section):
     """OMPL planner used when the straight line is blocked (RRTstar / BITstar use the whole iteration budget)."""
     state_space: Literal["xyz_yaw", "se3"] = "xyz_yaw"
     """Planned pose: position + yaw about world z, or full SE(3)."""
+    try_postures: bool = True
+    """Where the nominal arm posture plans no path, try the robot's other postures (``arm.postures``) in turn."""
     try_straight_line: bool = True
     """Keep the paper's straight-line interpolation (plus the descent) when it is collision-free."""
     max_iterations: int = Field(400, ge=1)
@@ -232,8 +236,48 @@ def _goal_blocked(world: FlowWorld, T_pre: np.ndarray, T_goal: np.ndarray, cfg: 
 
 
 def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedPathConfig) -> SeedPath:
-    """Plan the object pose from ``T_world_obj_grip`` to ``T_world_obj_goal`` (see the module docstring)."""
+    """Plan the object pose from ``T_world_obj_grip`` to ``T_world_obj_goal`` (see the module docstring): at the
+    arm's nominal posture, else at the robot's other postures (``arm.postures``) in turn; the first that
+    plans is the flow's. Raises the nominal posture's ``PlanningFailed`` when none does."""
     t0 = time.perf_counter()
+    robot = load_robot(task.robot)
+    postures = arm_postures(robot) if cfg.envelope == "full" and cfg.try_postures else arm_postures(robot)[:1]
+    first = None
+    for k, q in enumerate(postures):
+        try:
+            if k > 0:
+                _reconfiguration_check(placement, clouds, task, cfg, np.asarray(task.gripper.joint_angles, float), q)
+            return _plan_at(placement, clouds, task, cfg, q, t0)
+        except PlanningFailed as e:
+            first = first or e
+    if len(postures) > 1:
+        raise PlanningFailed(f"{first} (nor at the robot's {len(postures) - 1} other arm postures)")
+    raise first
+
+
+def _reconfiguration_check(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedPathConfig,
+                           q_from: np.ndarray, q_to: np.ndarray, n: int = 6) -> None:
+    """Raise ``PlanningFailed`` unless the AM can change its arm from ``q_from`` (the start's joints) to ``q_to``
+    (J,) at the start, the EE held still and the base level and moving (the executor's settle): its envelope
+    at the joint blends is free."""
+    T_start = np.asarray(placement.T_world_obj_grip, np.float64)
+    world = flow_world(placement, clouds, task, cfg.clearance_m, "full", cfg.envelope_clearance_m,
+                       cfg.collision_voxel_m, cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m,
+                       extra_flag_m=0.005, region_poses=T_start[None], preview=False, object_model=cfg.object_model,
+                       envelope_spacing_m=cfg.envelope_spacing_m, joint_angles=q_to)
+    robot = load_robot(task.robot)
+    for s in np.linspace(0.0, 1.0, n)[1:]:
+        body = carried_body(placement.P_obj_grip, T_start, placement.T_world_ee, robot, cfg.collision_voxel_m,
+                            cfg.max_collision_points, cfg.clearance_m, "full", cfg.envelope_clearance_m,
+                            cfg.envelope_spacing_m, cfg.object_model, joint_angles=(1 - s) * q_from + s * q_to)
+        if (body.violations(world.scene, T_start)[body.kind == 2] > 0).any():
+            raise PlanningFailed(f"seed_path: the AM meets the scene while its arm moves to the posture "
+                                 f"{np.round(q_to, 2).tolist()} at the start")
+
+
+def _plan_at(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedPathConfig, q_arm: np.ndarray,
+             t0: float) -> SeedPath:
+    """``seed_path`` with the AM's arm at ``q_arm`` (J,) throughout."""
     T_start = np.asarray(placement.T_world_obj_grip, np.float64)
     T_goal = np.asarray(placement.T_world_obj_goal, np.float64)
     # Index the scene around the straight line (start escape and descent heights included); an OMPL plan
@@ -247,7 +291,8 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
     world = flow_world(placement, clouds, task, cfg.clearance_m, cfg.envelope, cfg.envelope_clearance_m,
                        cfg.collision_voxel_m, cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m,
                        extra_flag_m=0.005,  # validity needs exact distances only up to the largest margin
-                       region_poses=region, object_model=cfg.object_model, envelope_spacing_m=cfg.envelope_spacing_m)
+                       region_poses=region, object_model=cfg.object_model, envelope_spacing_m=cfg.envelope_spacing_m,
+                       joint_angles=q_arm)
     n = world.normal
     body, step = world.body, cfg.check_resolution_m
     reasons = []
@@ -321,4 +366,4 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
                     np.radians(turn_deg)), goal_shift=T_goal[:3, 3] - T_turned[:3, 3],
                     straight_line_valid=bool(straight_ok and len(escape) == 1), min_clearance_m=clear,
                     n_escape=len(escape) - 1, n_descent=len(descent), descent_normal=n,
-                    P_world_preview=world.P_world_preview)
+                    P_world_preview=world.P_world_preview, joint_angles=np.asarray(q_arm, np.float64))

@@ -27,6 +27,13 @@ arm:
     - {name: wrist_pitch, axis: [0, 1, 0], origin_xyz: [0.30, 0.0, 0.0], limits_rad: [-2.2, 2.2]}
   T_last_ee_xyz: [0.09, 0.0, 0.0]  # as tarot650: the wrist link stops 1 cm over a held object
   nominal_joint_angles: [0.0, 0.0, 1.5708]
+  # Where the nominal posture's AM meets the scene, a flow may fly at one of these (in this order): the
+  # upper arm pitched by 0.35 or 0.7 rad and the forearm level again, so the forearm still enters a shelf
+  # level straight while the base flies 0.11 m higher (0.21 m), or 0.11 m lower; the reach drops 2 (7.5) cm.
+  postures:
+    - [0.35, -0.35, 1.5708]
+    - [-0.35, 0.35, 1.5708]
+    - [0.7, -0.7, 1.5708]
   link_masses_kg: [0.10, 0.09, 0.06]  # carbon tubes with the next joint's servo; the wrist with the gripper's
   servo_torque_nm: 8.0  # the shoulder and elbow servos hold the outstretched arm and the object
 gripper:

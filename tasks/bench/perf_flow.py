@@ -19,7 +19,7 @@ from artifacts.grounding import Clouds, Placement
 from artifacts.inputs import CameraView, GripperState, TaskInputs
 from tasks.robot import T_base_ee_nominal, load_robot
 
-__all__ = ["box_surface", "make_case", "shelf_case", "gap_case", "enclosed_case", "table_case", "main"]
+__all__ = ["box_surface", "make_case", "shelf_case", "counter_case", "gap_case", "enclosed_case", "table_case", "main"]
 
 R_EE_DOWN = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # EE x axis down (nominal arm)
 
@@ -104,6 +104,18 @@ def inner_shelf_case(n_obj: int = 2048, robot: str = "tarot650_reach", size=(0.0
               ((-W / 2 - t, 0.0, 0.0), (-W / 2, D, 1.05)), ((W / 2, 0.0, 0.0), (W / 2 + t, D, 1.05))]  # sides
     return make_case(boxes, (0.0, -0.5, 1.2), (0.0, 0.18, 0.70), n_obj, size=size, robot=robot,
                      heading_rad=np.pi / 2)
+
+
+def counter_case(n_obj: int = 2048, counter_top_m: float = 0.80, robot: str = "tarot650_reach"):
+    """``inner_shelf_case`` with a counter in front of the unit (0.2 m clear of its face, ``counter_top_m``
+    high): at the nominal arm posture the AM's body, level with the gripper, meets its top on the way in, so
+    the flow has to fly the base higher, the arm reaching down into the level (``arm.postures``)."""
+    pl, cl, task = inner_shelf_case(n_obj, robot)
+    rng = np.random.default_rng(1)
+    P, N = box_surface((-0.9, -1.3, 0.0), (0.9, -0.2, counter_top_m), 0.01, rng)
+    cl = Clouds(P_obj=cl.P_obj, P_obj_gen=cl.P_obj_gen, P_world=np.concatenate([cl.P_world, P]),
+                N_world=np.concatenate([cl.N_world, N]), voxel_m=cl.voxel_m, world_voxel_m=cl.world_voxel_m)
+    return pl, cl, task
 
 
 def gap_case(n_obj: int = 2048):

@@ -14,10 +14,10 @@ z-down NED). Gravity is ``-g e3``; the rotors push along the body's ``+b3``. Wit
 (In NED the paper has ``f = -F_des . R e3`` with ``-m g e3``; flipping z flips both signs.) The
 integral terms absorb the unknown object mass and the arm's centre-of-mass offset.
 
-Coordination: the base tracks the EE trajectory at the arm's nominal offset,
-``T_world_base_d = T_world_ee_d @ inv(T_base_ee_nominal)`` reduced to position + yaw (a quadrotor
-cannot hold roll/pitch), and the arm's IK, run on the *estimated* base pose, removes the residual
-(tracking error and the tilt the base needs to accelerate).
+Coordination: the base tracks the EE trajectory at the offset of the flow's arm posture (the nominal one
+unless ``seed_path`` planned another), ``T_world_base_d = T_world_ee_d @ inv(T_base_ee)`` reduced to
+position + yaw (a quadrotor cannot hold roll/pitch), and the arm's IK, run on the *estimated* base pose,
+removes the residual (tracking error and the tilt the base needs to accelerate).
 """
 
 from __future__ import annotations
@@ -211,14 +211,15 @@ def base_target_from_ee(T_world_ee_d: np.ndarray, T_base_ee_nom: np.ndarray) -> 
 
 
 class ReferenceTrajectory:
-    """A time-parameterised EE trajectory resampled on a fine grid, with the coordinated base reference.
+    """A time-parameterised EE trajectory resampled on a fine grid, with the coordinated base reference (the
+    base level at the arm posture's offset ``T_base_ee`` from the EE).
 
     Positions are interpolated linearly, orientations by slerp; the base velocity and acceleration
     feed-forward are finite differences of the base reference, the acceleration smoothed over
     ``smooth_s`` and clipped to ``a_max`` (linear interpolation has corners).
     """
 
-    def __init__(self, t: np.ndarray, Ts_world_ee: np.ndarray, T_base_ee_nom: np.ndarray, dt: float = 0.01,
+    def __init__(self, t: np.ndarray, Ts_world_ee: np.ndarray, T_base_ee: np.ndarray, dt: float = 0.01,
                  smooth_s: float = 0.2, a_max: float = 3.0):
         from artifacts.geometry import slerp_batch
 
@@ -235,7 +236,20 @@ class ReferenceTrajectory:
         for k in np.unique(idx):  # one batched slerp per waypoint segment
             m = idx == k
             self.R_ee[m] = slerp_batch(Ts_world_ee[k][:3, :3], Ts_world_ee[k + 1][:3, :3], s[m])
-        pb, yaw = zip(*[base_target_from_ee(make_T(R, p), T_base_ee_nom) for R, p in zip(self.R_ee, self.p_ee)])
+        # The arm's posture along the flow: one (4, 4) EE-in-base for the whole flow, or one per waypoint
+        # (T, 4, 4), interpolated as the EE is; the base flies level at its offset.
+        Tb = np.asarray(T_base_ee, float)
+        if Tb.ndim == 3 and np.ptp(Tb, axis=0).max() == 0.0:
+            Tb = Tb[0]
+        if Tb.ndim == 2:
+            Tb_grid = [Tb] * len(self.grid)
+        else:
+            pos = np.stack([np.interp(self.grid, t, Tb[:, k, 3]) for k in range(3)], axis=1)
+            Tb_grid = [make_T(slerp_batch(Tb[k][:3, :3], Tb[k + 1][:3, :3], np.array([w]))[0], p)
+                       for k, w, p in zip(idx, s, pos)]
+        self.T_base_ee_end = Tb_grid[-1]
+        """(4, 4) the arm's posture at the flow's end (held through the hold, release and retreat)."""
+        pb, yaw = zip(*[base_target_from_ee(make_T(R, p), T) for R, p, T in zip(self.R_ee, self.p_ee, Tb_grid)])
         self.p_base = np.asarray(pb)
         self.yaw = np.unwrap(np.asarray(yaw))
         self.yaw_rate = np.convolve(np.gradient(self.yaw, self.grid), np.ones(5) / 5, mode="same")

@@ -154,8 +154,14 @@ def min_jerk(s: float) -> float:
 
 
 def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_world_base0: np.ndarray,
-                  q0: np.ndarray, fc: FlightConfig, renderer=None) -> Telemetry:
-    """Run the whole placement sequence (module docstring) and return its telemetry."""
+                  q0: np.ndarray, fc: FlightConfig, renderer=None, joint_angles_ref: np.ndarray | None = None
+                  ) -> Telemetry:
+    """Run the whole placement sequence (module docstring) and return its telemetry.
+
+    ``joint_angles_ref`` (T, J): the flow's arm posture at each waypoint (``ObjectFlow.joint_angles``; None:
+    the nominal posture). The base flies level at that posture's offset from the EE reference; the settle
+    phase takes the arm there from ``q0``, the IK warm-started on the joint blend, so it reaches the
+    planned branch (from a straight arm the IK alone may bend the elbow either way)."""
     import time
 
     m, d, robot = sim.m, sim.d, sim.robot
@@ -169,17 +175,22 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
     n_arm = max(n_ctrl, int(round(1.0 / (fc.arm_hz * dt)) // n_ctrl * n_ctrl))
     n_tel = max(1, int(round(1.0 / (fc.telemetry_hz * dt))))
     n_vid = max(1, int(round(1.0 / (fc.video_fps * dt))))
-    from tasks.robot import T_base_ee_nominal
+    from tasks.robot import T_base_ee_at, T_base_ee_nominal
 
-    T_base_ee_nom = T_base_ee_nominal(robot)
-    ref = ReferenceTrajectory(t_ref, Ts_world_ee_ref, T_base_ee_nom)
+    q_nom = np.asarray(robot.arm.nominal_joint_angles, float)
+    Q_ref = None if joint_angles_ref is None else np.asarray(joint_angles_ref, float)
+    if Q_ref is None or np.all(Q_ref == q_nom):
+        Q_ref, Ts_base_ee = None, T_base_ee_nominal(robot)
+    else:
+        Ts_base_ee = np.stack([T_base_ee_at(robot, q) for q in Q_ref])
+    ref = ReferenceTrajectory(t_ref, Ts_world_ee_ref, Ts_base_ee)
     T_ee_start = sim.T_world_ee()
-    p_b_nom, yaw_nom = base_target_from_ee(T_ee_start, T_base_ee_nom)
+    p_b_nom, yaw_nom = base_target_from_ee(T_ee_start, Ts_base_ee if Q_ref is None else Ts_base_ee[0])
     from tasks.sim.controllers import yaw_of
 
     p_b0, yaw0 = T_world_base0[:3, 3].copy(), yaw_of(T_world_base0[:3, :3])
     tel = Telemetry()
-    q_cmd = np.asarray(q0, float).copy()
+    q_cmd = q_cmd0 = np.asarray(q0, float).copy()
     q_int = np.zeros_like(q_cmd)
     q_prev = q_new = q_cmd.copy()
     rel0 = obj_rel(sim) if sim.obj >= 0 else None
@@ -232,7 +243,7 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
                 s = min_jerk((t - t_phase) / fc.retreat_s)
                 T_ee_d = ref.back_out(s * fc.retreat_m)
                 T_ee_d[2, 3] += fc.release_clearance_m
-                p_d, yaw_d = base_target_from_ee(T_ee_d, T_base_ee_nom)
+                p_d, yaw_d = base_target_from_ee(T_ee_d, ref.T_base_ee_end)
                 v_d = a_d = np.zeros(3)
             # -- base control --
             # Feed-forward of the arm's own gravity moment about the base origin.
@@ -245,7 +256,10 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
             thr = sim.apply(f, M, n_ctrl * dt)
             if step % n_arm == 0:
                 q_prev = q_new
-                q_cmd = arm_ik(make_T(R_for_ik.update(R, n_arm * dt), x), q_cmd, T_ee_d, robot, sim.cfg)
+                q_ws = q_cmd
+                if phase == 0 and Q_ref is not None:  # the settle takes the arm to the flow's posture
+                    q_ws = q_cmd0 + min_jerk(t / max(fc.settle_min_s, 1e-6)) * (Q_ref[0] - q_cmd0)
+                q_cmd = arm_ik(make_T(R_for_ik.update(R, n_arm * dt), x), q_ws, T_ee_d, robot, sim.cfg)
                 # Servo integrator on the encoder error: removes the gravity sag of the stiff servos.
                 # It freezes with the base's once the object may meet its support (contact would wind it up).
                 if phase < 2:

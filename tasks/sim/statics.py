@@ -86,37 +86,46 @@ def static_hover(robot, joint_angles=None, payload_kg: float | None = None, cfg=
 
 
 def check_static_margins(robot, max_thrust_share: float = 0.7, max_torque_share: float = 0.8, cfg=None) -> StaticLoad:
-    """``static_hover`` at the nominal posture with the robot's payload; ``ConfigError`` (with the figures)
-    past either share: the vehicle would have no thrust left to manoeuvre, or the arm would sag."""
-    s = static_hover(robot, cfg=cfg)
-    if s.rotor_thrust_n.min() < 0:
-        raise ConfigError(f"robot '{robot.name}': hovering with {robot.limits.max_payload_kg} kg held, a rotor would "
-                          f"need negative thrust (thrusts {np.round(s.rotor_thrust_n, 1).tolist()} N): the centre of "
-                          f"mass {np.round(s.com_base_m, 3).tolist()} m is beyond the rotors")
-    if s.thrust_share > max_thrust_share:
-        raise ConfigError(f"robot '{robot.name}': hovering with {robot.limits.max_payload_kg} kg held, a rotor needs "
-                          f"{s.thrust_share:.0%} of its {robot.base.max_thrust_per_rotor_n} N (limit "
-                          f"{max_thrust_share:.0%}; thrusts {np.round(s.rotor_thrust_n, 1).tolist()} N, centre of mass "
-                          f"{np.round(s.com_base_m, 3).tolist()} m)")
-    if s.torque_share > max_torque_share:
-        raise ConfigError(f"robot '{robot.name}': holding {robot.limits.max_payload_kg} kg, an arm servo needs "
-                          f"{s.torque_share:.0%} of its torque (limit {max_torque_share:.0%}; torques "
-                          f"{np.round(s.servo_torque_nm, 2).tolist()} N m)")
-    return s
+    """``static_hover`` at every posture a flow may fly (``arm_postures``) with the robot's payload; returns the
+    nominal posture's. ``ConfigError`` (with the figures) past either share: the vehicle would have no thrust
+    left to manoeuvre, or the arm would sag."""
+    from tasks.robot import arm_postures
+
+    out = None
+    for k, q in enumerate(arm_postures(robot)):
+        s = static_hover(robot, q, cfg=cfg)
+        out = out or s
+        at = "" if k == 0 else f" at the arm posture {np.round(q, 2).tolist()}"
+        if s.rotor_thrust_n.min() < 0:
+            raise ConfigError(f"robot '{robot.name}': hovering with {robot.limits.max_payload_kg} kg held{at}, a rotor "
+                              f"would need negative thrust (thrusts {np.round(s.rotor_thrust_n, 1).tolist()} N): the "
+                              f"centre of mass {np.round(s.com_base_m, 3).tolist()} m is beyond the rotors")
+        if s.thrust_share > max_thrust_share:
+            raise ConfigError(f"robot '{robot.name}': hovering with {robot.limits.max_payload_kg} kg held{at}, a rotor "
+                              f"needs {s.thrust_share:.0%} of its {robot.base.max_thrust_per_rotor_n} N (limit "
+                              f"{max_thrust_share:.0%}; thrusts {np.round(s.rotor_thrust_n, 1).tolist()} N, centre of "
+                              f"mass {np.round(s.com_base_m, 3).tolist()} m)")
+        if s.torque_share > max_torque_share:
+            raise ConfigError(f"robot '{robot.name}': holding {robot.limits.max_payload_kg} kg{at}, an arm servo needs "
+                              f"{s.torque_share:.0%} of its torque (limit {max_torque_share:.0%}; torques "
+                              f"{np.round(s.servo_torque_nm, 2).tolist()} N m)")
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
-    from tasks.robot import list_robots, load_robot
+    from tasks.robot import arm_postures, list_robots, load_robot
 
     names = (argv if argv is not None else sys.argv[1:]) or list_robots()
     for name in names:
         r = load_robot(name)
-        s = static_hover(r)
-        print(f"{name}: {s.mass_kg:.2f} kg with {r.limits.max_payload_kg} kg held at the nominal posture; "
-              f"centre of mass {np.round(s.com_base_m, 3).tolist()} m; rotors "
-              f"{np.round(s.rotor_thrust_n, 2).tolist()} N = {s.thrust_share:.1%} of {r.base.max_thrust_per_rotor_n} N "
-              f"at most; servos "
-              f"{np.round(s.servo_torque_nm, 2).tolist()} N m = {s.torque_share:.1%} of the limit at most")
+        for k, q in enumerate(arm_postures(r)):
+            s = static_hover(r, q)
+            at = "the nominal posture" if k == 0 else f"the posture {np.round(q, 2).tolist()}"
+            print(f"{name}: {s.mass_kg:.2f} kg with {r.limits.max_payload_kg} kg held at {at}; "
+                  f"centre of mass {np.round(s.com_base_m, 3).tolist()} m; rotors "
+                  f"{np.round(s.rotor_thrust_n, 2).tolist()} N = {s.thrust_share:.1%} of "
+                  f"{r.base.max_thrust_per_rotor_n} N at most; servos "
+                  f"{np.round(s.servo_torque_nm, 2).tolist()} N m = {s.torque_share:.1%} of the limit at most")
     return 0
 
 

@@ -1,8 +1,8 @@
 """The placement sequence a vehicle flies, as a pure function of time: the executor's phases, for the base.
 
 Phases are those of ``tasks.sim.flight.fly_placement`` (settle, track, hold, release, retreat) plus the
-hover after the release, with the same base/arm split: the base flies the EE reference at the arm's
-nominal offset (``ReferenceTrajectory``), the arm's IK (on the vehicle's reported pose) removes the
+hover after the release, with the same base/arm split: the base flies the EE reference at the offset of
+the flow's arm posture (``ReferenceTrajectory``), the arm's IK (on the vehicle's reported pose) removes the
 rest. The plan's clock ``tau`` is seconds since tracking started; the settle phase is ``tau < 0`` and is
 left when the caller sees the vehicle settled (as the executor does).
 """
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tasks.robot import T_base_ee_nominal
+from tasks.robot import T_base_ee_at, T_base_ee_nominal
 from tasks.sim.controllers import ReferenceTrajectory, base_target_from_ee, yaw_of
 from tasks.sim.flight import FlightConfig, min_jerk
 
@@ -41,20 +41,33 @@ class Setpoint:
     """Base heading (world, from +x counter-clockwise), radians."""
     yaw_rate: float = 0.0
     """Feed-forward of the heading's rate about world +z, rad/s (the executor's: only while tracking)."""
+    q_warm: np.ndarray | None = None
+    """(J,) where the arm's IK starts (the settle's joint blend to a planned posture), or None: from its last
+    command."""
 
 
 class VehiclePlan:
     """The whole placement sequence of a flow ``Ts_world_ee`` (T, 4, 4) timed by ``t`` (T,), from the AM's
-    start (``T_world_base0`` (4, 4), arm at ``q0``, EE at ``T_world_ee0``)."""
+    start (``T_world_base0`` (4, 4), arm at ``q0``, EE at ``T_world_ee0``), the base at the offset of the
+    flow's arm posture ``joint_angles`` (T, J) (None: the nominal one)."""
 
-    def __init__(self, t, Ts_world_ee, T_world_base0, T_world_ee0, robot, fc: FlightConfig):
+    def __init__(self, t, Ts_world_ee, T_world_base0, T_world_ee0, robot, fc: FlightConfig, joint_angles=None,
+                 q0=None):
         self.fc = fc
-        self.T_base_ee_nom = T_base_ee_nominal(robot)
-        self.ref = ReferenceTrajectory(np.asarray(t, float), np.asarray(Ts_world_ee, float), self.T_base_ee_nom)
+        # A planned posture other than the nominal one is reached in the settle on the joint blend from ``q0``.
+        q_nom = np.asarray(robot.arm.nominal_joint_angles, float)
+        if joint_angles is not None and np.all(np.asarray(joint_angles, float) == q_nom):
+            joint_angles = None
+        self.q_blend = None if joint_angles is None or q0 is None else (
+            np.asarray(q0, float), np.asarray(joint_angles, float)[0])
+        Ts_base_ee = (T_base_ee_nominal(robot) if joint_angles is None
+                      else np.stack([T_base_ee_at(robot, q) for q in np.asarray(joint_angles, float)]))
+        self.ref = ReferenceTrajectory(np.asarray(t, float), np.asarray(Ts_world_ee, float), Ts_base_ee)
         self.T_ee0 = np.asarray(T_world_ee0, float)
         self.p_b0 = np.asarray(T_world_base0, float)[:3, 3].copy()
         self.yaw0 = yaw_of(np.asarray(T_world_base0, float)[:3, :3])
-        self.p_b_nom, self.yaw_nom = base_target_from_ee(self.T_ee0, self.T_base_ee_nom)
+        self.p_b_nom, self.yaw_nom = base_target_from_ee(self.T_ee0, Ts_base_ee if Ts_base_ee.ndim == 2
+                                                          else Ts_base_ee[0])
         d = self.ref.t1 - self.ref.t0
         self.t_hold = d
         self.t_release = d + fc.hold_s
@@ -64,11 +77,12 @@ class VehiclePlan:
         """``tau`` at which the sequence is over: ``after_release_s`` after the release, as the executor's."""
 
     def settle(self, elapsed: float) -> Setpoint:
-        """The settle phase ``elapsed`` seconds after it began: the base eases to the nominal offset."""
+        """The settle phase ``elapsed`` seconds after it began: the base eases to the posture's offset."""
         s = min_jerk(elapsed / max(self.fc.settle_min_s, 1e-6))
         z = np.zeros(3)
+        q = None if self.q_blend is None else self.q_blend[0] + s * (self.q_blend[1] - self.q_blend[0])
         return Setpoint(SETTLE, self.T_ee0, (1 - s) * self.p_b0 + s * self.p_b_nom, z, z,
-                        self.yaw0 + s * (self.yaw_nom - self.yaw0))
+                        self.yaw0 + s * (self.yaw_nom - self.yaw0), q_warm=q)
 
     def sample(self, tau: float) -> Setpoint:
         """The setpoint ``tau`` seconds after tracking began (``tau >= 0``)."""
@@ -87,7 +101,7 @@ class VehiclePlan:
         s = min_jerk((tau - self.t_retreat) / fc.retreat_s)
         T = ref.back_out(s * fc.retreat_m)
         T[:3, 3] += up
-        p_d, yaw_d = base_target_from_ee(T, self.T_base_ee_nom)
+        p_d, yaw_d = base_target_from_ee(T, self.ref.T_base_ee_end)
         return Setpoint(RETREAT if tau < self.t_retreat + fc.retreat_s else AFTER, T, p_d, z, z, yaw_d)
 
     def base_path(self, dt: float = 0.05) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -97,3 +97,51 @@ def test_retreat_backs_out_along_the_way_in():
     assert np.allclose(ref.back_out(0.03)[:3, 3], [0.3, 0.0, 0.23], atol=1e-6)
     assert np.allclose(ref.back_out(0.15)[:3, 3], [0.2, 0.0, 0.25], atol=1e-6)  # out of the level, not up
     assert np.allclose(ref.back_out(0.45)[:3, 3], [0.0, 0.0, 0.35], atol=1e-6)  # past the start: up
+
+
+@pytest.mark.parametrize("posture", [0, None])
+def test_the_flight_tracks_the_flows_arm_posture(posture):
+    """#28 whole body: a flow planned at another arm posture (upper arm down, forearm level) is flown at it.
+    The settle takes the straight nominal arm there with the EE held still, on the planned elbow branch
+    (from a straight arm the IK alone bent the elbow the other way), and the base flies the posture's
+    0.11 m higher while the EE follows a line. Without the flow's joint angles (None) the same flight stays at
+    the nominal posture, so the check can fail."""
+    from am_support import line
+
+    from tasks.robot import T_base_ee_at
+
+    robot = load_robot("tarot650_reach")
+    Q0 = np.array(robot.arm.nominal_joint_angles)
+    q_post = np.asarray(robot.arm.postures[0])
+    Tb = level_base([0, 0, 2.0], 0.0)
+    T_ee = T_world_ee_from_joints(Tb, Q0, robot)
+    T_box = np.eye(4)
+    T_box[:3, 3] = T_ee[:3, 3] - [0, 0, 0.05]
+    import mujoco
+
+    from tasks.sim.am_model import AMModelConfig, compose_world, tiny_world_xml
+
+    xml = tiny_world_xml(table_top_z=None, box_pose=T_box, box_mass=0.15)
+    model = mujoco.MjModel.from_xml_string(compose_world(xml, robot, AMModelConfig(), Tb))
+    T1 = T_ee.copy()
+    T1[:3, 3] += [0.3, 0.0, -0.1]
+    t, Ts = line(T_ee, T1, 3.0)
+    fc = FC.model_copy(update={"settle_min_s": 2.0, "settle_max_s": 3.0})
+    Q = None if posture is None else np.tile(q_post, (len(t), 1))
+    tel = fly_placement(AMSim(model, robot, ControllerConfig(), RealismConfig()), t, Ts, Tb, Q0, fc,
+                        joint_angles_ref=Q)
+    A = tel.arrays()
+    track = A["phase"] == 1
+    q_err = np.median(np.abs(A["joints"][track] - q_post), axis=0)  # the arm also takes the base's lag
+    dz = A["base_pose"][track, 2] - A["ee_pose"][track, 2]  # the base above the EE
+    dz_nom = -T_base_ee_at(robot, None)[2, 3]
+    lift = T_base_ee_at(robot, None)[2, 3] - T_base_ee_at(robot, q_post)[2, 3]
+    ee_err = np.linalg.norm(A["ee_pose"][track, :3] - A["ee_target"][track, :3], axis=1)
+    print(f"posture {posture}: joint error median {np.round(q_err, 3)} rad, base over EE {dz.mean():.3f} m "
+          f"(nominal {dz_nom:.3f}), EE error max {100 * ee_err.max():.2f} cm, slip {1e3 * tel.max_slip_m:.1f} mm")
+    assert not tel.diverged and tel.max_slip_m < 0.01 and ee_err.max() < 0.03
+    if posture is None:
+        assert q_err.max() > 0.3 and abs(dz.mean() - dz_nom) < 0.03
+    else:
+        assert q_err.max() < 0.1 and abs(dz.mean() - dz_nom - lift) < 0.03
+        assert A["joints"][track, 1].max() < 0.0  # the planned elbow branch throughout

@@ -42,3 +42,35 @@ def test_a_robot_past_its_thrust_margin_is_refused_with_the_figures():
     heavier = robot.model_copy(update={"limits": robot.limits.model_copy(update={"max_payload_kg": 1.5})})
     with pytest.raises(ConfigError, match="would need negative thrust"):
         check_static_margins(heavier, max_thrust_share=1.0)
+
+
+def test_every_posture_a_flow_may_fly_is_checked_and_a_bad_one_refused():
+    """The margins hold at the reach robot's other arm postures too. tarot650 carrying 0.8 kg passes at its
+    nominal posture (servos 62 %), but listing the arm stretched straight forward as a posture it may fly
+    (servos 93 %) is refused, naming that posture."""
+    reach = load_robot("tarot650_reach")
+    assert len(reach.arm.postures) >= 1
+    for q in reach.arm.postures:
+        assert static_hover(reach, q).thrust_share < 0.7
+    robot = load_robot("tarot650")
+    heavy = robot.model_copy(update={"limits": robot.limits.model_copy(update={"max_payload_kg": 0.8})})
+    assert check_static_margins(heavy).torque_share < 0.8
+    stretched = heavy.model_copy(update={"arm": heavy.arm.model_copy(update={"postures": [[0.0, 0.0, 1.5708]]})})
+    with pytest.raises(ConfigError, match=r"0.8 kg at the arm posture \[0.0, 0.0, 1.57\], an arm servo needs 9\d%"):
+        check_static_margins(stretched)
+
+
+def test_a_posture_outside_the_joint_limits_is_refused_naming_the_field(tmp_path):
+    import shutil
+
+    from tasks.robot import CONFIG_DIR
+
+    (tmp_path / "robot").mkdir()
+    src = (CONFIG_DIR / "robot" / "tarot650_reach.yaml").read_text()
+    assert "    - [0.35, -0.35, 1.5708]" in src
+    bad = src.replace("    - [0.35, -0.35, 1.5708]", "    - [3.0, -0.35, 1.5708]")
+    bad = bad.replace("name: tarot650_reach", "name: bad")
+    (tmp_path / "robot" / "bad.yaml").write_text(bad)
+    with pytest.raises(ConfigError, match=r"bad.yaml: field 'arm.postures.0'"):
+        load_robot("bad", tmp_path)
+    shutil.rmtree(tmp_path / "robot")

@@ -286,3 +286,59 @@ def test_reach_robot_enters_an_inner_shelf_level_with_its_rotors_outside():
         assert rotors[..., 1].max() + robot.base.rotor_radius_m < 0.0
         assert pb[:, 1].max() + robot.base.body_radius_m < 0.0
     assert np.linalg.norm(rf.Ts_world_obj[-1][:3, 3] - pl.T_world_obj_goal[:3, 3]) < 0.02
+
+
+def test_reach_robot_flies_a_raised_posture_over_a_counter_in_front_of_the_shelf():
+    """#28 whole body: with a counter in front of the unit the nominal posture's body meets it, so the flow is
+    planned at the robot's first other posture (upper arm down, forearm level, base 0.11 m higher). The
+    ObjectFlow carries that base/arm split at every step: the FK of its base poses and joint angles is its EE
+    path, and the AM at that posture keeps its margin from the scene, the counter included, at every state."""
+    from tasks.bench.perf_flow import counter_case
+    from tasks.flow_world import interp_poses
+    from tasks.refine_flow import RefineFlowConfig, refine_flow
+    from tasks.robot import T_base_ee_at, T_world_ee_from_joints, load_robot
+
+    pl, cl, task = counter_case(512)
+    robot = load_robot(task.robot)
+    with pytest.raises(PlanningFailed, match="AM body/rotor envelope"):
+        seed_path(pl, cl, task, SeedPathConfig(try_postures=False))
+    cfg = SeedPathConfig()
+    sp = seed_path(pl, cl, task, cfg)
+    q = np.asarray(robot.arm.postures[0])
+    assert np.allclose(sp.joint_angles, q)
+    rf = refine_flow(sp, pl, cl, task, RefineFlowConfig())
+    assert rf.flow_valid and np.allclose(rf.joint_angles, q)
+    for Tb, qk, Te in zip(rf.Ts_world_base, rf.joint_angles, rf.Ts_world_ee):
+        assert np.allclose(T_world_ee_from_joints(Tb, qk, robot)[:3, 3], Te[:3, 3], atol=1e-9)
+    lift = T_base_ee_at(robot, None)[2, 3] - T_base_ee_at(robot, q)[2, 3]
+    assert 0.10 < lift < 0.12
+    world = flow_world(pl, cl, task, cfg.clearance_m, "full", cfg.envelope_clearance_m, cfg.collision_voxel_m,
+                       cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m,
+                       envelope_spacing_m=cfg.envelope_spacing_m, joint_angles=q)
+    Ts = rf.Ts_world_obj
+    dense = np.concatenate([interp_poses(a, b, 6)[:-1] for a, b in zip(Ts[:-1], Ts[1:])] + [Ts[-1:]])
+    am = world.body.kind == 2
+    d_am = np.stack([world.scene.nearest(P)[0] for P in world.body.points_at(dense)[:, am]])
+    assert d_am.min() >= cfg.envelope_clearance_m
+    # The envelope's base is the flow's: level at the posture's offset.
+    _, pb = world.body.level.poses(Ts)
+    assert np.allclose(pb, rf.Ts_world_base[:, :3, 3], atol=1e-9)
+    assert np.linalg.norm(rf.Ts_world_obj[-1][:3, 3] - pl.T_world_obj_goal[:3, 3]) < 0.02
+
+
+def test_nominal_posture_stays_the_flow_where_it_is_free():
+    """The robot's other postures are only tried where the nominal one plans nothing: without the counter the
+    same goal is flown at the nominal posture, and the flow's base/arm split says so."""
+    from tasks.bench.perf_flow import inner_shelf_case
+    from tasks.refine_flow import RefineFlowConfig, refine_flow
+    from tasks.robot import T_world_ee_from_joints, load_robot
+
+    pl, cl, task = inner_shelf_case(512)
+    robot = load_robot(task.robot)
+    sp = seed_path(pl, cl, task, SeedPathConfig())
+    assert np.allclose(sp.joint_angles, robot.arm.nominal_joint_angles)
+    rf = refine_flow(sp, pl, cl, task, RefineFlowConfig())
+    assert np.allclose(rf.joint_angles, robot.arm.nominal_joint_angles)
+    k = len(rf.t) // 2
+    assert np.allclose(T_world_ee_from_joints(rf.Ts_world_base[k], rf.joint_angles[k], robot)[:3, 3],
+                       rf.Ts_world_ee[k][:3, 3], atol=1e-9)

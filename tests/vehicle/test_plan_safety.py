@@ -75,3 +75,29 @@ def test_vehicle_checks_refuse_a_vehicle_elsewhere_landing_low_on_battery_or_on_
         assert first_failure(vehicle_checks(st, TB0[:3, 3], SafetyConfig(), 1.0, 1.0)).name == name
     # A client told the vehicle runs 4x while it runs at real time would stream its flow 4x too fast.
     assert first_failure(vehicle_checks(good, TB0[:3, 3], SafetyConfig(), 4.0, 1.0)).name == "clock"
+
+
+def test_a_flow_planned_at_another_arm_posture_is_flown_at_it():
+    """The base keeps the offset of the flow's posture (the reach robot's upper arm down: the base 0.11 m
+    higher over the EE), and the settle leads the IK along the joint blend to it from the start's joints."""
+    from tasks.robot import T_base_ee_at
+
+    reach = load_robot("tarot650_reach")
+    q0 = np.array(reach.arm.nominal_joint_angles)
+    q = np.array(reach.arm.postures[0])
+    T0 = T_world_ee_from_joints(TB0, q0, reach)
+    s = np.linspace(0, 1, 40)
+    Ts = np.repeat(T0[None], len(s), axis=0).copy()
+    Ts[:, 0, 3] += 0.5 * s
+    fc = FlightConfig()
+    plan = VehiclePlan(s * 4.0, Ts, TB0, T0, reach, fc, joint_angles=np.tile(q, (len(s), 1)), q0=q0)
+    off = -T_base_ee_at(reach, q)[:3, 3]  # base minus EE, heading +x
+    assert np.allclose(plan.settle(0.0).p_world, TB0[:3, 3]) and np.allclose(plan.settle(0.0).q_warm, q0)
+    end = plan.settle(fc.settle_min_s)
+    assert np.allclose(end.q_warm, q) and np.allclose(end.p_world - T0[:3, 3], off, atol=1e-9)
+    for tau in (0.0, 2.0, plan.t_retreat + fc.retreat_s / 2):
+        sp = plan.sample(tau)
+        assert sp.q_warm is None and np.allclose(sp.p_world - sp.T_world_ee[:3, 3], off, atol=1e-6)
+    assert off[2] - (-T_base_ee_at(reach, None)[2, 3]) > 0.1
+    nominal = VehiclePlan(s * 4.0, Ts, TB0, T0, reach, fc, joint_angles=np.tile(q0, (len(s), 1)), q0=q0)
+    assert nominal.settle(1.0).q_warm is None  # the nominal posture: the IK from its last command, as before
