@@ -102,7 +102,7 @@ refine_flow: {n_waypoints: 64, descent_waypoints: 8, max_iterations: 15, solver:
   clearance_m: 0.02, goal_clearance_m: 0.005, envelope: full, envelope_clearance_m: 0.03, envelope_spacing_m: 0.035,
   object_model: box, collision_voxel_m: 0.015, max_collision_points: 256, support_grow_m: 0.03, grid_res_m: 0.02,
   activation_m: 0.04, constraints_per_waypoint: 12, w_accel: 1.0, w_jerk: 0.0001,
-  penalty: 100.0, yaw_weight_m: 0.1, trust_init_m: 0.03, trust_min_m: 0.0001, trust_max_m: 0.2,
+  penalty: 100.0, yaw_weight_m: null, trust_init_m: 0.03, trust_min_m: 0.0001, trust_max_m: 0.2,
   rel_tol: 0.001, dense_step_m: 0.005, dense_tol_m: 0.002, unobserved_radius_m: 0.3}
 execute:
   target: sim

@@ -39,7 +39,7 @@ DEFAULT = register_pipeline(Pipeline("default", (
     Stage("seed_path", seed_path, inputs=("place_object", "lift_clouds", "load_task"), config=("seed_path",),
           version="15"),
     Stage("refine_flow", refine_flow, inputs=("seed_path", "place_object", "lift_clouds", "load_task"),
-          config=("refine_flow",), version="14"),
+          config=("refine_flow",), version="15"),
     # The simulator is "reality": it reads the task folder's true world (sim/world.json), never the truth
     # the scorers read, so it takes the folder itself as an input. The clouds and the goal image go into the
     # flight record only.

@@ -1,10 +1,10 @@
 """``refine_flow``: TrajOpt-style sequential convex refinement of the seed path into the object flow.
 
 Variables: T waypoints of the object position and yaw, ``y_k = (p_k, w * yaw_k)`` (yaw scaled by
-``yaw_weight_m`` so everything is metres); the rotation is ``Rz(yaw_k) @ Q_k`` with ``Q_k`` the seed's
-orientation less its yaw, so a full SE(3) seed keeps its tilt. Each iteration solves one sparse QP
-(CasADi ``conic``, PIQP by default; Hessian and descent rows built once per shape, a conic kept per
-sparsity):
+``yaw_weight``, how far a radian of yaw moves the AM's base, so everything is metres); the rotation is
+``Rz(yaw_k) @ Q_k`` with ``Q_k`` the seed's orientation less its yaw, so a full SE(3) seed keeps its tilt.
+Each iteration solves one sparse QP (CasADi ``conic``, PIQP by default; Hessian and descent rows built
+once per shape, a conic kept per sparsity):
 
 - cost: squared accelerations and jerks of ``y`` over a unit-time path, plus ``penalty`` times the
   slack of each clearance row (exact l1 penalty: the QP is always feasible);
@@ -86,8 +86,12 @@ class RefineFlowConfig(Section):
     """Weight of the squared jerk (unit-time path)."""
     penalty: float = Field(100.0, gt=0)
     """l1 penalty per metre of clearance violation."""
-    yaw_weight_m: float = Field(0.1, gt=0)
-    """Metres per radian of yaw in the cost and the trust region."""
+    yaw_weight_m: float | None = Field(None, gt=0)
+    """Metres per radian of yaw in the cost, the trust region and the waypoint spacing; None: how far a radian
+    of yaw moves the AM's base, its horizontal offset from the EE at the flow's arm posture (0.36 m for
+    tarot650, 0.80 m for tarot650_reach), at least 0.1 (``yaw_weight``). At 0.1 the refinement bought
+    clearance by swinging the reach robot's base 8-15 degrees (median; up to 55) off the seed's constant
+    heading and back, which with a heavy object 0.8 m ahead its rotors' small yaw authority could not follow."""
     trust_init_m: float = Field(0.03, gt=0)
     """Initial trust-region half width, metres."""
     trust_min_m: float = Field(1e-4, gt=0)
@@ -430,9 +434,19 @@ def dense_check(world: FlowWorld, Ts: np.ndarray, checked: np.ndarray, marg_desc
     return worst, best
 
 
+def yaw_weight(cfg: RefineFlowConfig, robot, joint_angles) -> float:
+    """``cfg.yaw_weight_m``, or where None the horizontal offset of the base from the EE with the arm at
+    ``joint_angles`` (J,) (None: nominal), at least 0.1 m: how far a radian of yaw moves the AM's base."""
+    if cfg.yaw_weight_m is not None:
+        return float(cfg.yaw_weight_m)
+    return max(0.1, float(np.hypot(*T_base_ee_at(robot, joint_angles)[:2, 3])))
+
+
 def refine_flow(seed: SeedPath, placement: Placement, clouds: Clouds, task: TaskInputs, cfg: RefineFlowConfig
                 ) -> ObjectFlow:
     """Refine ``seed`` into the object flow (module docstring); PlanningFailed / UnsafeTrajectory on failure."""
+    robot = load_robot(task.robot)
+    cfg = cfg.model_copy(update={"yaw_weight_m": yaw_weight(cfg, robot, seed.joint_angles)})
     Ts0, n_esc = resample_seed(seed, cfg.n_waypoints, cfg.descent_waypoints, cfg.yaw_weight_m)
     # The scene is indexed around the seed's sweep (grown by the usual distance the SCP moves it); iterates
     # leaving it are answered exactly all the same (tasks.collision.SceneIndex).
@@ -459,7 +473,6 @@ def refine_flow(seed: SeedPath, placement: Placement, clouds: Clouds, task: Task
                              f"(worst {prob.merit(y)[1] * 100:.1f} cm inside the margin)")
     T_obj_ee = inv_T(placement.T_world_obj_grip) @ placement.T_world_ee
     Ts_ee = Ts @ T_obj_ee
-    robot = load_robot(task.robot)
     lim = robot.limits
     t = time_stamps(Ts_ee[:, :3, 3], y[:, 3] / cfg.yaw_weight_m, lim.max_speed_mps, lim.max_accel_mps2,
                     lim.max_yaw_rate_radps)

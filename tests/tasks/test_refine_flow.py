@@ -118,8 +118,8 @@ def _dense_reference(world, Ts, checked, desc_from, cfg):
         if checked[k + 1]:
             a, b = Ts[k], Ts[k + 1]
             ang = np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2, -1, 1))
-            n = max(int(np.ceil((np.linalg.norm(b[:3, 3] - a[:3, 3]) + cfg.yaw_weight_m * ang) / cfg.dense_step_m))
-                    + 1, 2)
+            n = max(int(np.ceil((np.linalg.norm(b[:3, 3] - a[:3, 3]) + world.body.reach_m * ang) / cfg.dense_step_m))
+                    + 1, 2)  # as densely as dense_check interpolates (no carried point moves more than a step)
             poses.append(interp_poses(a, b, n)[1:])
             desc += [k + 1 >= desc_from] * (n - 1)
     Tp = np.concatenate(poses)

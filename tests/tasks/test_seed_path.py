@@ -342,3 +342,26 @@ def test_nominal_posture_stays_the_flow_where_it_is_free():
     k = len(rf.t) // 2
     assert np.allclose(T_world_ee_from_joints(rf.Ts_world_base[k], rf.joint_angles[k], robot)[:3, 3],
                        rf.Ts_world_ee[k][:3, 3], atol=1e-9)
+
+
+def test_the_refinement_keeps_the_heading_a_heavy_arm_far_ahead_cannot_swing():
+    """refine_flow measures yaw by how far it moves the AM's base (0.8 m per radian for the reach robot), so
+    it no longer buys clearance by swinging the base off the seed's constant heading and back: within 0.5
+    degrees here, where at the old 0.1 m per radian it swung 3.8 degrees (8-15 degrees median on the
+    benchmark's shelf flows)."""
+    from tasks.bench.perf_flow import inner_shelf_case
+    from tasks.refine_flow import RefineFlowConfig, refine_flow, yaw_weight
+    from tasks.robot import load_robot
+
+    pl, cl, task = inner_shelf_case(512)
+    sp = seed_path(pl, cl, task, SeedPathConfig())
+    assert yaw_weight(RefineFlowConfig(), load_robot(task.robot), sp.joint_angles) == pytest.approx(0.8, abs=1e-6)
+    assert yaw_weight(RefineFlowConfig(), load_robot("tarot650"), None) == pytest.approx(0.363, abs=1e-3)
+    swing = {}
+    for w in (None, 0.1):
+        fl = refine_flow(sp, pl, cl, task, RefineFlowConfig(yaw_weight_m=w))
+        assert fl.flow_valid
+        yaw = np.degrees(np.unwrap(np.arctan2(fl.Ts_world_base[:, 1, 0], fl.Ts_world_base[:, 0, 0])))
+        swing[w] = float(np.ptp(yaw))
+    print(f"heading swing: {swing[None]:.2f} deg (base lever), {swing[0.1]:.2f} deg (0.1 m/rad)")
+    assert swing[None] < 0.5 < 2.0 < swing[0.1]
