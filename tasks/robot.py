@@ -13,7 +13,7 @@ from tasks.config_io import CONFIG_DIR, Section, read_yaml
 from tasks.errors import ConfigError
 
 __all__ = ["RobotConfig", "list_robots", "load_robot", "robot_config_path", "T_world_ee_from_joints", "arm_chain",
-           "T_base_ee_nominal", "T_base_ee_at", "arm_postures", "level_base_poses"]
+           "T_base_ee_nominal", "T_base_ee_at", "arm_postures", "posture_offsets", "level_base_poses"]
 
 
 
@@ -215,6 +215,16 @@ def arm_chain(T_world_base: np.ndarray, q: np.ndarray,
         origins.append(T[:3, 3].copy())
         T = T @ make_T(R=rotation_about_axis(np.asarray(joint.axis, dtype=np.float64), qi))
     return T @ make_T(t=robot.arm.T_last_ee_xyz), axes, origins
+
+
+def posture_offsets(robot: RobotConfig, joint_angles) -> tuple[np.ndarray | None, np.ndarray]:
+    """A flow's arm posture ``joint_angles`` (T, J) (None: nominal) as the executor flies it: (the postures, or
+    None where they are all the nominal one, and the EE in the base frame, (4, 4) for the nominal posture,
+    else (T, 4, 4) per waypoint)."""
+    Q = None if joint_angles is None else np.asarray(joint_angles, np.float64)
+    if Q is None or np.all(Q == np.asarray(robot.arm.nominal_joint_angles, np.float64)):
+        return None, T_base_ee_nominal(robot)
+    return Q, np.stack([T_base_ee_at(robot, q) for q in Q])
 
 
 def level_base_poses(Ts_world_ee: np.ndarray, T_base_ee: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

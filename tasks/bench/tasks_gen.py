@@ -229,6 +229,30 @@ def _scene_tops(sc) -> list[tuple[float, float, float, float, float]]:
     return out
 
 
+HELD_START_GROW_M = 0.15
+"""A scene body whose footprint comes this close to the held object's at the start counts as beside it."""
+HELD_START_ABOVE_M = 0.10
+"""The held object starts at least this far above the top of every body beside it (``held_object_lift``)."""
+
+
+def held_object_lift(tops, T_world_obj: np.ndarray, obj) -> float:
+    """How far (metres, >= 0) the AM must rise so that the object it holds at ``T_world_obj`` (4, 4) starts
+    ``HELD_START_ABOVE_M`` above every scene body of ``tops`` (``_scene_tops``) whose footprint comes within
+    ``HELD_START_GROW_M`` of the object's.
+
+    The start is drawn above the bodies near the *base*. The reach arm holds the object 0.8 m ahead of it,
+    next to a shelf unit that neighbourhood misses: 4 cm in front of the unit's face, under the front edge of
+    the board above, a start the planner refuses (in contact, and no rise frees it)."""
+    lo, hi = obj.bounds()
+    C = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    P = C @ T_world_obj[:3, :3].T + T_world_obj[:3, 3]
+    (x0, y0, z0), (x1, y1, _) = P.min(axis=0), P.max(axis=0)
+    g = HELD_START_GROW_M
+    need = [zt + HELD_START_ABOVE_M - z0 for (a0, a1, b0, b1, zt) in tops
+            if a0 - g < x1 and x0 < a1 + g and b0 - g < y1 and y0 < b1 + g]
+    return max([0.0] + need)
+
+
 def sample_task(seed: int, plan: dict, sc: dict, robot_name: str = "tarot650", look: dict | None = None,
                 variety=None) -> dict | None:
     """Draw task ``plan`` in scene ``sc``: instruction, poses, region, cameras, gripper; None if infeasible.
@@ -288,13 +312,19 @@ def sample_task(seed: int, plan: dict, sc: dict, robot_name: str = "tarot650", l
         th = -np.pi / 2 + float(rng.uniform(-0.6, 0.6))
         d = float(rng.uniform(0.6, 1.2))
         xy = g[:2] + d * np.array([np.cos(th), np.sin(th)])
-        near = [t[4] for t in tops if t[0] - 0.6 < xy[0] < t[1] + 0.6 and t[2] - 0.6 < xy[1] < t[3] + 0.6]
+        near_base = [t[0] - 0.6 < xy[0] < t[1] + 0.6 and t[2] - 0.6 < xy[1] < t[3] + 0.6 for t in tops]
+        near = [t[4] for t, nb in zip(tops, near_base) if nb]
         z = max([g[2] + 0.5] + [zt + 0.55 for zt in near]) + float(rng.uniform(0.0, 0.2))
         yaw = float(np.arctan2(g[1] - xy[1], g[0] - xy[0]) + rng.uniform(-0.3, 0.3))
         T_base_start = make_T(rotation_about_axis(np.array([0, 0, 1.0]), yaw), [xy[0], xy[1], z])
         q_start = np.clip(q_grasp + rng.uniform(-0.1, 0.1, 3), lims[:, 0], lims[:, 1])
         T_ee_start = T_world_ee_from_joints(T_base_start, q_start, robot)
         T_obj_start = T_ee_start @ inv_T(T_ee_grasp) @ T_view
+        lift = held_object_lift([t for t, nb in zip(tops, near_base) if not nb], T_obj_start, obj)
+        if lift > 0:
+            T_base_start[2, 3] += lift
+            T_ee_start = T_world_ee_from_joints(T_base_start, q_start, robot)
+            T_obj_start = T_ee_start @ inv_T(T_ee_grasp) @ T_view
         if contacts_ok(spec, T_obj_start, allow_touch=False):
             break
     else:

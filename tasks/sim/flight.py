@@ -175,14 +175,9 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
     n_arm = max(n_ctrl, int(round(1.0 / (fc.arm_hz * dt)) // n_ctrl * n_ctrl))
     n_tel = max(1, int(round(1.0 / (fc.telemetry_hz * dt))))
     n_vid = max(1, int(round(1.0 / (fc.video_fps * dt))))
-    from tasks.robot import T_base_ee_at, T_base_ee_nominal
+    from tasks.robot import posture_offsets
 
-    q_nom = np.asarray(robot.arm.nominal_joint_angles, float)
-    Q_ref = None if joint_angles_ref is None else np.asarray(joint_angles_ref, float)
-    if Q_ref is None or np.all(Q_ref == q_nom):
-        Q_ref, Ts_base_ee = None, T_base_ee_nominal(robot)
-    else:
-        Ts_base_ee = np.stack([T_base_ee_at(robot, q) for q in Q_ref])
+    Q_ref, Ts_base_ee = posture_offsets(robot, joint_angles_ref)
     ref = ReferenceTrajectory(t_ref, Ts_world_ee_ref, Ts_base_ee)
     T_ee_start = sim.T_world_ee()
     p_b_nom, yaw_nom = base_target_from_ee(T_ee_start, Ts_base_ee if Q_ref is None else Ts_base_ee[0])

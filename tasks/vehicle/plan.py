@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tasks.robot import T_base_ee_at, T_base_ee_nominal
+from tasks.robot import posture_offsets
 from tasks.sim.controllers import ReferenceTrajectory, base_target_from_ee, yaw_of
 from tasks.sim.flight import FlightConfig, min_jerk
 
@@ -55,13 +55,8 @@ class VehiclePlan:
                  q0=None):
         self.fc = fc
         # A planned posture other than the nominal one is reached in the settle on the joint blend from ``q0``.
-        q_nom = np.asarray(robot.arm.nominal_joint_angles, float)
-        if joint_angles is not None and np.all(np.asarray(joint_angles, float) == q_nom):
-            joint_angles = None
-        self.q_blend = None if joint_angles is None or q0 is None else (
-            np.asarray(q0, float), np.asarray(joint_angles, float)[0])
-        Ts_base_ee = (T_base_ee_nominal(robot) if joint_angles is None
-                      else np.stack([T_base_ee_at(robot, q) for q in np.asarray(joint_angles, float)]))
+        Q, Ts_base_ee = posture_offsets(robot, joint_angles)
+        self.q_blend = None if Q is None or q0 is None else (np.asarray(q0, float), Q[0])
         self.ref = ReferenceTrajectory(np.asarray(t, float), np.asarray(Ts_world_ee, float), Ts_base_ee)
         self.T_ee0 = np.asarray(T_world_ee0, float)
         self.p_b0 = np.asarray(T_world_base0, float)[:3, 3].copy()

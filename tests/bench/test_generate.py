@@ -221,3 +221,23 @@ def test_an_unknown_robot_or_one_that_cannot_hover_with_its_payload_is_refused(t
     with pytest.raises(ConfigError, match="a rotor needs"):
         generate_benchmark(tmp_path / "y", n_tasks=4, robot="tarot650_reach", workers=1)
     assert not (tmp_path / "y").exists()  # refused before anything was written
+
+
+def test_the_held_object_starts_above_the_bodies_beside_it():
+    """The reach arm holds the object 0.8 m ahead of the base. A shelf unit beside the object, which the base's
+    neighbourhood misses, lifts the start until the object's lowest corner is ``HELD_START_ABOVE_M`` above its
+    top; a body farther than ``HELD_START_GROW_M`` from the object leaves the start as drawn."""
+    from artifacts.geometry import make_T
+    from tasks.bench.tasks_gen import HELD_START_ABOVE_M, HELD_START_GROW_M, held_object_lift
+    from tasks.sim.objects import get_object, object_ids
+
+    obj = get_object(object_ids()[0])
+    lo, hi = obj.bounds()
+    T = make_T(np.eye(3), [0.0, 0.0, 0.37])  # the object's frame sits on its base
+    unit = (-0.06, 0.70, hi[1] + 0.04, 0.61, 0.78)  # x0, x1, y0, y1, top: 4 cm beside the object's far side
+    lift = held_object_lift([unit], T, obj)
+    assert lift == pytest.approx(0.78 + HELD_START_ABOVE_M - (0.37 + lo[2]), abs=1e-9)
+    far = (-0.06, 0.70, hi[1] + HELD_START_GROW_M + 0.01, 0.61, 0.78)
+    assert held_object_lift([far], T, obj) == 0.0
+    low = (-0.06, 0.70, hi[1] + 0.04, 0.61, 0.37 + lo[2] - HELD_START_ABOVE_M - 0.01)  # already below it
+    assert held_object_lift([low], T, obj) == 0.0
