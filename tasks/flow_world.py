@@ -15,7 +15,7 @@ from tasks.envelope import ENVELOPE_SPACING_M
 from tasks.robot import load_robot
 
 __all__ = ["FlowWorld", "flow_world", "support_plane", "Rz", "yaw_between", "pose_clearance", "object_clearance",
-           "interp_poses", "motion_steps", "poses_free", "segment_free"]
+           "interp_poses", "motion_steps", "poses_free", "segment_free", "dense_check"]
 
 
 class FlowWorld:
@@ -139,3 +139,77 @@ def segment_free(world: FlowWorld, Ta: np.ndarray, Tb: np.ndarray, step_m: float
     than ``step_m`` between checked poses (a turn swings the rotor tips, 0.6 m out, six times as far as the
     0.1 m/rad yaw weight of the planner's metric says)."""
     return poses_free(world, interp_poses(Ta, Tb, motion_steps(Ta, Tb, world.body.reach_m, step_m)), object_margin)
+
+
+def dense_check(world: FlowWorld, Ts: np.ndarray, checked: np.ndarray, marg_desc_from: int, cfg
+                ) -> tuple[float, float]:
+    """Worst margin violation (metres) and smallest object clearance over poses densely interpolated between
+    waypoints ``Ts`` (T, 4, 4) (no carried point moving more than ``dense_step_m`` between two interpolated
+    poses: a turn swings the rotor tips far more than the object); segment k is checked when
+    ``checked[k + 1]``; object margin ``cfg.goal_clearance_m`` from waypoint ``marg_desc_from`` on (``cfg``: a
+    ``RefineFlowConfig``, whose ``dense_step_m`` is the step).
+
+    The clearance is exact; the violation is exact when positive (else an upper bound <= 0). Between two
+    waypoints a carried point moves at most ``D = |dt| + angle * reach`` (linear position, slerp rotation;
+    ``CarriedBody.reach``: its distance from the object origin for a rigid point, the level base's bound for
+    the AM envelope), and the distance to the scene is 1-Lipschitz, so at fraction s it is at least
+    ``max(d_a - s D, d_b - (1 - s) D)``: only points this bound cannot clear of their margin (or of the
+    smallest object clearance found so far) are queried at the interpolated poses.
+    """
+    body, scene = world.body, world.scene
+    P, obj, flag = body.P_obj, body.kind == 0, scene.flag_radius
+    segs = np.array([k for k in range(len(Ts) - 1) if checked[k + 1]], np.int64)
+    if not len(segs):
+        return -np.inf, np.inf
+    ends = np.unique(np.r_[segs, segs + 1])
+    Pw = np.zeros((len(Ts), len(P), 3))
+    Pw[ends] = body.points_at(Ts[ends])
+    d_wp = np.full((len(Ts), len(P)), np.inf)
+    d_wp[ends] = scene.distances(Pw[ends].reshape(-1, 3)).reshape(len(ends), -1)
+    lb_wp = np.minimum(d_wp, flag)  # a distance read beyond the flag radius is only known to exceed it
+    marg = np.tile(body.margins, (len(Ts), 1))
+    marg[marg_desc_from:, body.kind <= 1] = cfg.goal_clearance_m  # set-down, as in seed_path
+    worst = float((marg[segs + 1] - d_wp[segs + 1]).max())
+    best = float(d_wp[segs + 1][:, obj].min())  # upper bound of the object clearance (reads are never low)
+    rn = body.reach
+    Qs, Ms, Os = [], [], []
+    for k in segs:
+        a, b = Ts[k], Ts[k + 1]
+        ang = rotation_angle(a[:3, :3], b[:3, :3])
+        dt = float(np.linalg.norm(b[:3, 3] - a[:3, 3]))
+        n = motion_steps(a, b, body.reach_m, cfg.dense_step_m)
+        if n <= 2:
+            continue  # no interpolated pose between the two waypoints
+        s = np.arange(1, n - 1) / (n - 1)
+        D = dt + ang * rn
+        lb = np.maximum(lb_wp[k] - s[:, None] * D, lb_wp[k + 1] - (1 - s[:, None]) * D)  # (n - 2, M)
+        mk = marg[k + 1]
+        need = (lb < mk) | (obj & (lb < best))
+        if not need.any():
+            worst = max(worst, float((mk - lb).max()))
+            continue
+        worst = max(worst, float(np.where(need, -np.inf, mk - lb).max()))
+        i, j = np.nonzero(need)
+        ui = np.unique(i)
+        Tp = np.zeros((len(ui), 4, 4))
+        Tp[:, :3, :3] = slerp_batch(a[:3, :3], b[:3, :3], s[ui])
+        Tp[:, :3, 3] = (1 - s[ui, None]) * a[:3, 3] + s[ui, None] * b[:3, 3]
+        Tp[:, 3, 3] = 1.0
+        Qs.append(body.points_at(Tp)[np.searchsorted(ui, i), j])
+        Ms.append(mk[j])
+        Os.append(obj[j])
+    if Qs:
+        Q, marg_q, is_obj = np.concatenate(Qs), np.concatenate(Ms), np.concatenate(Os)
+        d = scene.distances(Q)
+        worst = max(worst, float((marg_q - d).max()))
+        if is_obj.any():
+            best = min(best, float(d[is_obj].min()))
+    if best > flag:  # no object point read within the flag radius: the exact answer is a plain KNN
+        Pd = [Pw[segs + 1][:, obj].reshape(-1, 3)]
+        r_obj = float(rn[obj].max()) if obj.any() else 0.0
+        for k in segs:
+            a, b = Ts[k], Ts[k + 1]
+            Tp = interp_poses(a, b, motion_steps(a, b, r_obj, cfg.dense_step_m))[1:-1]
+            Pd.append((P[obj] @ np.swapaxes(Tp[:, :3, :3], 1, 2) + Tp[:, None, :3, 3]).reshape(-1, 3))
+        best = scene.min_distance(np.concatenate(Pd))
+    return worst, best

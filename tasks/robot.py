@@ -218,13 +218,18 @@ def arm_chain(T_world_base: np.ndarray, q: np.ndarray,
 
 
 def posture_offsets(robot: RobotConfig, joint_angles) -> tuple[np.ndarray | None, np.ndarray]:
-    """A flow's arm posture ``joint_angles`` (T, J) (None: nominal) as the executor flies it: (the postures, or
-    None where they are all the nominal one, and the EE in the base frame, (4, 4) for the nominal posture,
-    else (T, 4, 4) per waypoint)."""
-    Q = None if joint_angles is None else np.asarray(joint_angles, np.float64)
-    if Q is None or np.all(Q == np.asarray(robot.arm.nominal_joint_angles, np.float64)):
+    """A flow's arm posture ``joint_angles`` (T, J) (None: nominal) as the executor flies it: (the posture (J,),
+    or None where it is the nominal one, and the EE in the base frame (4, 4) at it). ``ValueError`` for a
+    posture that changes along the flow: the planner keeps one per flow, and the executor flies one."""
+    if joint_angles is None:
         return None, T_base_ee_nominal(robot)
-    return Q, np.stack([T_base_ee_at(robot, q) for q in Q])
+    Q = np.atleast_2d(np.asarray(joint_angles, np.float64))
+    if np.ptp(Q, axis=0).max() > 0.0:
+        raise ValueError(f"flow.joint_angles: the arm posture changes along the flow (by up to "
+                         f"{np.ptp(Q, axis=0).max():.3f} rad); the executor flies one posture per flow")
+    if np.all(Q[0] == np.asarray(robot.arm.nominal_joint_angles, np.float64)):
+        return None, T_base_ee_nominal(robot)
+    return Q[0], T_base_ee_at(robot, Q[0])
 
 
 def level_base_poses(Ts_world_ee: np.ndarray, T_base_ee: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -242,11 +242,11 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
     t0 = time.perf_counter()
     robot = load_robot(task.robot)
     postures = arm_postures(robot) if cfg.envelope == "full" and cfg.try_postures else arm_postures(robot)[:1]
-    first = None
+    first, q_start = None, np.asarray(task.gripper.joint_angles, float)
     for k, q in enumerate(postures):
         try:
             if k > 0:
-                _reconfiguration_check(placement, clouds, task, cfg, np.asarray(task.gripper.joint_angles, float), q)
+                _reconfiguration_check(placement, clouds, task, robot, cfg, q_start, q)
             return _plan_at(placement, clouds, task, cfg, q, t0)
         except PlanningFailed as e:
             first = first or e
@@ -255,7 +255,7 @@ def seed_path(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedP
     raise first
 
 
-def _reconfiguration_check(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedPathConfig,
+def _reconfiguration_check(placement: Placement, clouds: Clouds, task: TaskInputs, robot, cfg: SeedPathConfig,
                            q_from: np.ndarray, q_to: np.ndarray, n: int = 6) -> None:
     """Raise ``PlanningFailed`` unless the AM can change its arm from ``q_from`` (the start's joints) to ``q_to``
     (J,) at the start, the EE held still and the base level and moving (the executor's settle): its envelope
@@ -265,7 +265,6 @@ def _reconfiguration_check(placement: Placement, clouds: Clouds, task: TaskInput
                        cfg.collision_voxel_m, cfg.max_collision_points, cfg.support_grow_m, cfg.grid_res_m,
                        extra_flag_m=0.005, region_poses=T_start[None], preview=False, object_model=cfg.object_model,
                        envelope_spacing_m=cfg.envelope_spacing_m, joint_angles=q_to)
-    robot = load_robot(task.robot)
     for s in np.linspace(0.0, 1.0, n)[1:]:
         body = carried_body(placement.P_obj_grip, T_start, placement.T_world_ee, robot, cfg.collision_voxel_m,
                             cfg.max_collision_points, cfg.clearance_m, "full", cfg.envelope_clearance_m,

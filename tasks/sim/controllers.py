@@ -236,20 +236,9 @@ class ReferenceTrajectory:
         for k in np.unique(idx):  # one batched slerp per waypoint segment
             m = idx == k
             self.R_ee[m] = slerp_batch(Ts_world_ee[k][:3, :3], Ts_world_ee[k + 1][:3, :3], s[m])
-        # The arm's posture along the flow: one (4, 4) EE-in-base for the whole flow, or one per waypoint
-        # (T, 4, 4), interpolated as the EE is; the base flies level at its offset.
-        Tb = np.asarray(T_base_ee, float)
-        if Tb.ndim == 3 and np.ptp(Tb, axis=0).max() == 0.0:
-            Tb = Tb[0]
-        if Tb.ndim == 2:
-            Tb_grid = [Tb] * len(self.grid)
-        else:
-            pos = np.stack([np.interp(self.grid, t, Tb[:, k, 3]) for k in range(3)], axis=1)
-            Tb_grid = [make_T(slerp_batch(Tb[k][:3, :3], Tb[k + 1][:3, :3], np.array([w]))[0], p)
-                       for k, w, p in zip(idx, s, pos)]
-        self.T_base_ee_end = Tb_grid[-1]
-        """(4, 4) the arm's posture at the flow's end (held through the hold, release and retreat)."""
-        pb, yaw = zip(*[base_target_from_ee(make_T(R, p), T) for R, p, T in zip(self.R_ee, self.p_ee, Tb_grid)])
+        self.T_base_ee = np.asarray(T_base_ee, float)
+        """(4, 4) the EE in the base frame at the flow's arm posture (held through the hold and the retreat)."""
+        pb, yaw = zip(*[base_target_from_ee(make_T(R, p), self.T_base_ee) for R, p in zip(self.R_ee, self.p_ee)])
         self.p_base = np.asarray(pb)
         self.yaw = np.unwrap(np.asarray(yaw))
         self.yaw_rate = np.convolve(np.gradient(self.yaw, self.grid), np.ones(5) / 5, mode="same")

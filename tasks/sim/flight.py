@@ -177,10 +177,10 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
     n_vid = max(1, int(round(1.0 / (fc.video_fps * dt))))
     from tasks.robot import posture_offsets
 
-    Q_ref, Ts_base_ee = posture_offsets(robot, joint_angles_ref)
-    ref = ReferenceTrajectory(t_ref, Ts_world_ee_ref, Ts_base_ee)
+    q_post, T_base_ee = posture_offsets(robot, joint_angles_ref)
+    ref = ReferenceTrajectory(t_ref, Ts_world_ee_ref, T_base_ee)
     T_ee_start = sim.T_world_ee()
-    p_b_nom, yaw_nom = base_target_from_ee(T_ee_start, Ts_base_ee if Q_ref is None else Ts_base_ee[0])
+    p_b_nom, yaw_nom = base_target_from_ee(T_ee_start, T_base_ee)
     from tasks.sim.controllers import yaw_of
 
     p_b0, yaw0 = T_world_base0[:3, 3].copy(), yaw_of(T_world_base0[:3, :3])
@@ -238,7 +238,7 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
                 s = min_jerk((t - t_phase) / fc.retreat_s)
                 T_ee_d = ref.back_out(s * fc.retreat_m)
                 T_ee_d[2, 3] += fc.release_clearance_m
-                p_d, yaw_d = base_target_from_ee(T_ee_d, ref.T_base_ee_end)
+                p_d, yaw_d = base_target_from_ee(T_ee_d, ref.T_base_ee)
                 v_d = a_d = np.zeros(3)
             # -- base control --
             # Feed-forward of the arm's own gravity moment about the base origin.
@@ -252,8 +252,8 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
             if step % n_arm == 0:
                 q_prev = q_new
                 q_ws = q_cmd
-                if phase == 0 and Q_ref is not None:  # the settle takes the arm to the flow's posture
-                    q_ws = q_cmd0 + min_jerk(t / max(fc.settle_min_s, 1e-6)) * (Q_ref[0] - q_cmd0)
+                if phase == 0 and q_post is not None:  # the settle takes the arm to the flow's posture
+                    q_ws = q_cmd0 + min_jerk(t / max(fc.settle_min_s, 1e-6)) * (q_post - q_cmd0)
                 q_cmd = arm_ik(make_T(R_for_ik.update(R, n_arm * dt), x), q_ws, T_ee_d, robot, sim.cfg)
                 # Servo integrator on the encoder error: removes the gravity sag of the stiff servos.
                 # It freezes with the base's once the object may meet its support (contact would wind it up).

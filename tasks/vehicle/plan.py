@@ -55,14 +55,13 @@ class VehiclePlan:
                  q0=None):
         self.fc = fc
         # A planned posture other than the nominal one is reached in the settle on the joint blend from ``q0``.
-        Q, Ts_base_ee = posture_offsets(robot, joint_angles)
-        self.q_blend = None if Q is None or q0 is None else (np.asarray(q0, float), Q[0])
-        self.ref = ReferenceTrajectory(np.asarray(t, float), np.asarray(Ts_world_ee, float), Ts_base_ee)
+        q_post, T_base_ee = posture_offsets(robot, joint_angles)
+        self.q_blend = None if q_post is None or q0 is None else (np.asarray(q0, float), q_post)
+        self.ref = ReferenceTrajectory(np.asarray(t, float), np.asarray(Ts_world_ee, float), T_base_ee)
         self.T_ee0 = np.asarray(T_world_ee0, float)
         self.p_b0 = np.asarray(T_world_base0, float)[:3, 3].copy()
         self.yaw0 = yaw_of(np.asarray(T_world_base0, float)[:3, :3])
-        self.p_b_nom, self.yaw_nom = base_target_from_ee(self.T_ee0, Ts_base_ee if Ts_base_ee.ndim == 2
-                                                          else Ts_base_ee[0])
+        self.p_b_nom, self.yaw_nom = base_target_from_ee(self.T_ee0, T_base_ee)
         d = self.ref.t1 - self.ref.t0
         self.t_hold = d
         self.t_release = d + fc.hold_s
@@ -96,7 +95,7 @@ class VehiclePlan:
         s = min_jerk((tau - self.t_retreat) / fc.retreat_s)
         T = ref.back_out(s * fc.retreat_m)
         T[:3, 3] += up
-        p_d, yaw_d = base_target_from_ee(T, self.ref.T_base_ee_end)
+        p_d, yaw_d = base_target_from_ee(T, self.ref.T_base_ee)
         return Setpoint(RETREAT if tau < self.t_retreat + fc.retreat_s else AFTER, T, p_d, z, z, yaw_d)
 
     def base_path(self, dt: float = 0.05) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

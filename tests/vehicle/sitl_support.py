@@ -160,28 +160,23 @@ def hand_flow(gt, up: float = 0.12, speed: float = 0.3, n: int = 40):
 
 
 class PlacementDriver:
-    """Flies ``fly_placement``'s sequence (settle, track, hold, release, retreat, wait) over MAVLink, on the
-    vehicle's clock: base setpoints (position, velocity, acceleration, yaw) and the arm's IK joints as
+    """Flies ``fly_placement``'s sequence (settle, track, hold, release, retreat, wait: ``VehiclePlan``) over
+    MAVLink, on the vehicle's clock: base setpoints (position, velocity, acceleration, yaw) and the arm's IK joints as
     DO_SET_ACTUATOR on every second LOCAL_POSITION_NED (25 Hz), IK on the vehicle's estimated pose."""
 
     def __init__(self, gcs: Gcs, sitl, t_ref, Ts_world_ee, fc, settle_s: float = 2.0, send_yaw_rate: bool = True):
-        from tasks.robot import T_base_ee_nominal
-        from tasks.sim.controllers import ReferenceTrajectory, base_target_from_ee, yaw_of
+        from tasks.robot import T_world_ee_from_joints
+        from tasks.vehicle.plan import VehiclePlan
 
         self.gcs, self.sitl, self.fc, self.settle_s, self.send_yaw_rate = gcs, sitl, fc, settle_s, send_yaw_rate
         self.robot = sitl.fc.robot
-        self.T_nom = T_base_ee_nominal(self.robot)
-        self.ref = ReferenceTrajectory(np.asarray(t_ref, float), np.asarray(Ts_world_ee, float), self.T_nom)
         T_b0 = sitl.fc.T_base0
-        from tasks.robot import T_world_ee_from_joints
-
         self.T_ee0 = T_world_ee_from_joints(T_b0, sitl.fc.q0, self.robot)
-        self.p_b0, self.yaw0 = T_b0[:3, 3].copy(), yaw_of(T_b0[:3, :3])
-        self.p_nom, self.yaw_nom = base_target_from_ee(self.T_ee0, self.T_nom)
+        self.plan = VehiclePlan(np.asarray(t_ref, float), np.asarray(Ts_world_ee, float), T_b0, self.T_ee0,
+                                self.robot, fc)
         self.q = np.asarray(sitl.fc.q0, float).copy()
         self.t_off = None
         self.t_release = None
-        self.T_end = None
         self.done = threading.Event()
 
     def _base_pose_est(self, lpn) -> np.ndarray:
@@ -195,33 +190,18 @@ class PlacementDriver:
         return T
 
     def _reference(self, tau: float):
-        from tasks.sim.controllers import base_target_from_ee
+        """``VehiclePlan``'s sequence on the driver's clock ``tau`` (seconds since OFFBOARD): the settle lasts
+        ``settle_s``; the gripper opens as the release begins; done ``after_release_s`` after it."""
+        from tasks.vehicle.plan import RELEASE
 
-        fc, ref, z = self.fc, self.ref, np.zeros(3)
-        if tau < self.settle_s:
-            u = min(max(tau / fc.settle_min_s, 0.0), 1.0)
-            s = u ** 3 * (10 - 15 * u + 6 * u * u)
-            return (self.T_ee0, (1 - s) * self.p_b0 + s * self.p_nom, z, z,
-                    self.yaw0 + s * (self.yaw_nom - self.yaw0), 0.0)
-        tk = tau - self.settle_s + ref.t0
-        if tk < ref.t1:
-            return (*ref.sample(tk), ref.yaw_rate_at(tk))
-        tk -= ref.t1
-        T_ee, p, _, _, yaw = ref.sample(ref.t1)
-        T_ee = T_ee.copy()
-        T_ee[2, 3] += fc.release_clearance_m
-        if tk < fc.hold_s + fc.open_s:
-            if tk >= fc.hold_s and self.t_release is None:
-                self.t_release = tau
-                self.gcs.c.mav.command_long_send(1, 1, M.MAV_CMD_DO_GRIPPER, 0, 1, 0, 0, 0, 0, 0, 0)
-            return T_ee, p + [0.0, 0.0, fc.release_clearance_m], z, z, yaw, 0.0
-        u = min((tk - fc.hold_s - fc.open_s) / fc.retreat_s, 1.0)
-        T_ee = ref.back_out(u ** 3 * (10 - 15 * u + 6 * u * u) * fc.retreat_m)
-        T_ee[2, 3] += fc.release_clearance_m
-        if tk >= fc.hold_s + fc.after_release_s:
+        plan, tp = self.plan, tau - self.settle_s
+        sp = plan.settle(tau) if tp < 0 else plan.sample(tp)
+        if sp.phase >= RELEASE and self.t_release is None:
+            self.t_release = tau
+            self.gcs.c.mav.command_long_send(1, 1, M.MAV_CMD_DO_GRIPPER, 0, 1, 0, 0, 0, 0, 0, 0)
+        if tp >= plan.t_release + self.fc.after_release_s:
             self.done.set()
-        p, yaw = base_target_from_ee(T_ee, self.T_nom)
-        return T_ee, p, z, z, yaw, 0.0
+        return sp.T_world_ee, sp.p_world, sp.v_world, sp.a_world, sp.yaw, sp.yaw_rate
 
     def __call__(self, t: float, lpn):
         from tasks.sim.controllers import arm_ik

@@ -101,3 +101,19 @@ def test_a_flow_planned_at_another_arm_posture_is_flown_at_it():
     assert off[2] - (-T_base_ee_at(reach, None)[2, 3]) > 0.1
     nominal = VehiclePlan(s * 4.0, Ts, TB0, T0, reach, fc, joint_angles=np.tile(q0, (len(s), 1)), q0=q0)
     assert nominal.settle(1.0).q_warm is None  # the nominal posture: the IK from its last command, as before
+
+
+def test_a_posture_changing_along_the_flow_is_refused_with_the_reason():
+    """The planner keeps one posture per flow and the executor flies one: a flow whose joint angles change is
+    refused in one line, not flown at its first row."""
+    import pytest
+
+    from tasks.robot import posture_offsets
+
+    reach = load_robot("tarot650_reach")
+    Q = np.tile(np.array(reach.arm.postures[0]), (5, 1))
+    assert np.allclose(posture_offsets(reach, Q)[0], reach.arm.postures[0])
+    assert posture_offsets(reach, np.tile(reach.arm.nominal_joint_angles, (5, 1)))[0] is None
+    Q[3, 1] += 0.1
+    with pytest.raises(ValueError, match="the arm posture changes along the flow"):
+        posture_offsets(reach, Q)
