@@ -42,12 +42,14 @@ goal_check: {enabled: true, edge_contrast: 0.06, min_changed_share: 0.35, min_ch
 segment:
   plane_dist_m: 0.01
   plane_max_tilt_deg: 20.0
+  plane_parallel_deg: 3.0
   plane_iterations: 300
   plane_refits: 5
   above_plane_m: 0.005
   max_object_height_m: 0.35
   max_object_extent_m: 0.40
   max_planes: 4
+  hole_join_m: 0.02
   min_area_px: 30
   thin_above_m: 0.002
   thin_noise_factor: 4.0

@@ -24,15 +24,15 @@ DEFAULT = register_pipeline(Pipeline("default", (
     # foresight registers and segments each candidate to check it (tasks/foresight.py), so those sections
     # are part of its key.
     Stage("foresight", foresight, inputs=("load_task",), config=("foresight", "register_goal", "segment", "goal_check"),
-          version="4"),
+          version="5"),
     Stage("register_goal", register_goal, inputs=("foresight", "load_task"), config=("register_goal",), version="2"),
-    Stage("segment", segment, inputs=("register_goal", "load_task"), config=("segment",), version="14"),
+    Stage("segment", segment, inputs=("register_goal", "load_task"), config=("segment",), version="15"),
     Stage("estimate_depth", estimate_depth, inputs=("register_goal", "foresight", "load_task"),
           config=("estimate_depth",), version="3"),
     Stage("align_depth", align_depth, inputs=("estimate_depth", "segment", "load_task"), config=("align_depth",),
           version="3"),
     Stage("lift_clouds", lift_clouds, inputs=("align_depth", "segment", "load_task"), config=("lift_clouds",),
-          version="11"),
+          version="12"),
     Stage("footprint", footprint, inputs=("lift_clouds", "load_task"), config=("footprint",), version="14"),
     Stage("place_object", place_object, inputs=("footprint", "lift_clouds", "load_task", "segment"),
           config=("place_object", "grounding"), version="24"),

@@ -123,6 +123,8 @@ class SegmentConfig(Section):
     """RANSAC inlier distance of the object view's support plane (stand or floor), metres."""
     plane_max_tilt_deg: float = Field(20.0, gt=0, le=90)
     """The support plane's normal must lie within this angle of world +z, degrees."""
+    plane_parallel_deg: float = Field(3.0, gt=0, le=90)
+    """Support planes after the first (floor, stand top, ...) must be parallel to it within this angle, degrees."""
     plane_iterations: int = Field(300, ge=10)
     """RANSAC iterations of the support-plane fit."""
     plane_refits: int = Field(5, ge=1)
@@ -135,6 +137,9 @@ class SegmentConfig(Section):
     """A candidate wider than this (3-D bounding-box diagonal in xy) is furniture, not the object, metres."""
     max_planes: int = Field(4, ge=1)
     """Near-horizontal planes tried as the object's support (floor, stand top, ...), found one after another."""
+    hole_join_m: float = Field(0.02, gt=0)
+    """Pieces of the object that holes in its depth cut apart are joined when they stand this close to it in
+    world xy, metres."""
     min_area_px: int = Field(30, ge=1)
     """Connected components smaller than this (pixels) are ignored, in both images."""
     thin_above_m: float = Field(0.002, gt=0)

@@ -19,7 +19,7 @@ towards the occluder, which lifts them, so the footprint's height test can leave
 Each cloud is voxel-downsampled first (bounded cost, even density), then cleaned with Open3D's
 statistical outlier removal; the object clouds also get radius outlier removal and keep only their
 largest DBSCAN cluster (the paper's projection-outlier filtering: flying pixels at depth edges form
-detached fragments, which the largest-cluster rule drops).
+detached fragments, which the largest-cluster rule drops), ``P_obj`` also the clusters standing over it.
 """
 
 from __future__ import annotations
@@ -64,7 +64,8 @@ def _pcd(P: np.ndarray):
 
 def clean_object_cloud(P: np.ndarray, voxel_m: float, cfg: LiftCloudsConfig, readmit: bool = False) -> np.ndarray:
     """Downsample and de-outlier an object cloud (N, 3) world metres; returns (M, 3), possibly empty.
-    ``readmit``: take back the boundary the filters cut (``readmit_factor``; the object view's sensor depth)."""
+    ``readmit`` (the object view's sensor depth): take back the boundary the filters cut (``readmit_factor``),
+    and keep the DBSCAN clusters that stand over the largest one (holes cut the object apart)."""
     if len(P) == 0:
         return np.zeros((0, 3))
     pcd = voxels = _pcd(P).voxel_down_sample(voxel_m)
@@ -82,8 +83,15 @@ def clean_object_cloud(P: np.ndarray, voxel_m: float, cfg: LiftCloudsConfig, rea
     labels = np.asarray(pcd.cluster_dbscan(eps=cfg.dbscan_factor * spacing, min_points=cfg.radius_min_points))
     P_out = np.asarray(pcd.points)
     if (labels >= 0).any():
-        largest = np.bincount(labels[labels >= 0]).argmax()
-        P_out = P_out[labels == largest]
+        sizes = np.bincount(labels[labels >= 0])
+        keep = labels == sizes.argmax()
+        if readmit:
+            # The sensor's holes also cut an object in 3-D (an L-bracket's upright from its plate, a bottle's
+            # cap from its body): a cluster standing over the kept part's footprint is that object's too.
+            for k in np.argsort(sizes)[::-1][1:]:
+                if _share_over(P_out[keep], P_out[labels == k], 2 * voxel_m) >= 0.5:
+                    keep |= labels == k
+        P_out = P_out[keep]
     if readmit and cfg.readmit_factor > 0 and len(P_out):
         # The statistical filter also takes a surface's boundary (half its neighbourhood is missing there):
         # on the realistic seed-0 object views it cut 2-6 mm off a box's far edge. A dropped point within
@@ -93,6 +101,15 @@ def clean_object_cloud(P: np.ndarray, voxel_m: float, cfg: LiftCloudsConfig, rea
         back = (d > 0) & (d <= cfg.readmit_factor * spacing)
         P_out = np.concatenate([P_out, np.asarray(voxels.points)[back]])
     return P_out.copy()
+
+
+def _share_over(P_ref: np.ndarray, P: np.ndarray, cell_m: float) -> float:
+    """Share of the points ``P`` (N, 3) whose world xy falls in a ``cell_m`` grid cell that ``P_ref`` (M, 3)
+    occupies, or one of its 8 neighbours: how much of P stands over or under P_ref."""
+    ref = {tuple(c) for c in np.floor(P_ref[:, :2] / cell_m).astype(np.int64)}
+    ref = {(x + dx, y + dy) for x, y in ref for dx in (-1, 0, 1) for dy in (-1, 0, 1)}
+    cells = np.floor(P[:, :2] / cell_m).astype(np.int64)
+    return float(np.mean([tuple(c) in ref for c in cells])) if len(P) else 0.0
 
 
 def clean_world_cloud(P: np.ndarray, camera_world: np.ndarray, cfg: LiftCloudsConfig) -> tuple[np.ndarray, np.ndarray]:

@@ -1,9 +1,10 @@
 """Object-view mask for ``segment``: what stands on the support in the object view.
 
 A user mask is taken as is; otherwise the object is what stands above a near-horizontal support plane
-(z-up RANSAC on the world-lifted depth, refitted on its inliers), the object-sized connected component
-nearest the image centre for its size with the thin flat parts touching it, refined by colour with
-``cv2.grabCut`` (which may also take the pixels without depth next to it: a real sensor's holes).
+(z-up RANSAC on the world-lifted depth, refitted on its inliers; later planes parallel to the first),
+the object-sized connected component nearest the image centre for its size, joined by its pieces that
+a depth hole cut off and by the thin flat parts touching it, refined by colour with ``cv2.grabCut``
+(which may also take the pixels without depth next to it: a real sensor's holes).
 """
 
 from __future__ import annotations
@@ -19,11 +20,14 @@ from tasks.memo import memo_on_content
 __all__ = ["segment_object_view", "fit_support_plane", "horizontal_planes"]
 
 
-def fit_support_plane(P_world: np.ndarray, cfg: SegmentConfig, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+def fit_support_plane(P_world: np.ndarray, cfg: SegmentConfig, rng: np.random.Generator,
+                      n_ref: np.ndarray | None = None) -> tuple[np.ndarray, float]:
     """RANSAC plane ``n . p = d`` with unit normal n (3,) near world +z; returns (n, d), n pointing up.
 
     Args:
         P_world: (N, 3) world metres.
+        n_ref: (3,) unit normal the plane must be parallel to, within ``cfg.plane_parallel_deg``; None: any
+            normal within ``cfg.plane_max_tilt_deg`` of world +z.
     """
     if len(P_world) < 3:
         raise SegmentationFailed(f"object view has only {len(P_world)} valid depth pixels: no support plane")
@@ -38,6 +42,8 @@ def fit_support_plane(P_world: np.ndarray, cfg: SegmentConfig, rng: np.random.Ge
     n[ok] /= norm[ok, None]
     n *= np.sign(n[:, 2:3] + 1e-12)  # up-pointing
     ok &= n[:, 2] >= cos_tilt  # a z-up world: the stand or floor is near horizontal
+    if n_ref is not None:
+        ok &= n @ n_ref >= np.cos(np.radians(cfg.plane_parallel_deg))
     for i in np.flatnonzero(ok):
         count = int(np.count_nonzero(np.abs(sample @ n[i] - a[i] @ n[i]) < cfg.plane_dist_m))
         if count > best_count:
@@ -57,20 +63,28 @@ def fit_support_plane(P_world: np.ndarray, cfg: SegmentConfig, rng: np.random.Ge
         normal = np.linalg.svd(inl - centre, full_matrices=False)[2][-1]
         normal *= np.sign(normal[2] + 1e-12)
         dist = float(normal @ centre)
+    if n_ref is not None and normal @ n_ref < np.cos(np.radians(cfg.plane_parallel_deg)):
+        # The refits left the parallel band: the inliers lie on a tilted plane that a sample crossed.
+        raise SegmentationFailed("no support plane parallel to the first one in the object view depth")
     return normal, dist
 
 
 def horizontal_planes(P_world: np.ndarray, cfg: SegmentConfig,
                       rng: np.random.Generator) -> list[tuple[np.ndarray, float]]:
     """Up to ``cfg.max_planes`` near-horizontal planes (n, d), found one after another by RANSAC, each
-    holding at least 2% of the points (floor, stand top, a flat object top, ...)."""
+    holding at least 2% of the points (floor, stand top, a flat object top, ...).
+
+    The planes after the first (the most points) are parallel to it: floors, stand tops and object tops
+    are (within a degree, measured), whereas the leftovers of the first planes (a stand's front edge, the
+    scatter of its far end, lines on a wall) fit planes tilted 6-13 deg, on which the stand top then
+    "stands" as an object larger than the real one."""
     planes, rest = [], P_world
     min_inliers = max(50, int(0.02 * len(P_world)))
     for _ in range(cfg.max_planes):
         if len(rest) < min_inliers:
             break
         try:
-            n, d = fit_support_plane(rest, cfg, rng)
+            n, d = fit_support_plane(rest, cfg, rng, planes[0][0] if planes else None)
         except SegmentationFailed:
             break
         on = np.abs(rest @ n - d) < cfg.plane_dist_m
@@ -81,22 +95,23 @@ def horizontal_planes(P_world: np.ndarray, cfg: SegmentConfig,
     return planes
 
 
+def _centre_score(comp: np.ndarray) -> float:
+    """How far the bool mask ``comp`` (H, W) lies from the image centre for its size: its centroid's distance
+    over the square root of its area, both in pixels (smaller is nearer)."""
+    ys, xs = np.nonzero(comp)
+    h, w = comp.shape
+    return float(np.hypot(xs.mean() - w / 2, ys.mean() - h / 2)) / np.sqrt(len(xs))
+
+
 def _nearest_centre_component(mask: np.ndarray, min_area: int) -> np.ndarray | None:
-    """The connected component of ``mask`` (H, W) nearest the image centre for its size (its centroid's
-    distance over the square root of its area, both in pixels), or None. A real sensor's holes can cut a
-    small piece off the object, and that piece may lie nearer the centre than the object's bulk."""
+    """The connected component of ``mask`` (H, W) nearest the image centre for its size (``_centre_score``),
+    or None. A real sensor's holes can cut a small piece off the object, and that piece may lie nearer the
+    centre than the object's bulk."""
     import cv2
 
-    n, labels, stats, cents = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
-    h, w = mask.shape
-    best, best_d = None, np.inf
-    for i in range(1, n):
-        if stats[i, cv2.CC_STAT_AREA] < min_area:
-            continue
-        d = float(np.hypot(cents[i, 0] - w / 2, cents[i, 1] - h / 2)) / np.sqrt(stats[i, cv2.CC_STAT_AREA])
-        if d < best_d:
-            best, best_d = i, d
-    return None if best is None else labels == best
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    comps = [labels == i for i in range(1, n) if stats[i, cv2.CC_STAT_AREA] >= min_area]
+    return min(comps, key=_centre_score) if comps else None
 
 
 def _missing_around(comp: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -172,6 +187,8 @@ def _object_above(plane, P_world, P_cam_z, uv, shape, cfg: SegmentConfig,
     comp = _nearest_centre_component(cand, cfg.min_area_px)
     if comp is None:
         return None
+    if missing is not None:
+        comp = _pieces_across_holes(comp, cand, missing, P_world, uv, cfg)
     above = above & comp[uv[:, 1], uv[:, 0]]
     if not above.any():
         return None
@@ -180,6 +197,50 @@ def _object_above(plane, P_world, P_cam_z, uv, shape, cfg: SegmentConfig,
     if np.linalg.norm(hi - lo) > cfg.max_object_extent_m:
         return None
     return comp
+
+
+def _pieces_across_holes(comp: np.ndarray, cand: np.ndarray, missing: np.ndarray, P_world: np.ndarray,
+                         uv: np.ndarray, cfg: SegmentConfig) -> np.ndarray:
+    """``comp`` (H, W) bool grown by the other pieces of ``cand`` (H, W) bool that pixels without depth
+    (``missing``, within a box as large again as ``comp`` on each side) join to it and that stand within
+    ``cfg.hole_join_m`` of it in world xy.
+
+    A real sensor's holes come in patches that can cut an object in bands (a dark bottle: body, shoulder
+    and cap apart). The pieces of one upright object stand on the same footprint, so they lie side by side
+    in world xy; the wall or a neighbour seen through the same hole does not.
+
+    Args:
+        P_world: (N, 3) world metres of the valid pixels ``uv`` (N, 2) (u, v).
+    """
+    import cv2
+
+    ys, xs = np.nonzero(comp)
+    pad = max(ys.max() - ys.min() + 1, xs.max() - xs.min() + 1, 20)
+    box = np.zeros(comp.shape, bool)
+    box[max(ys.min() - pad, 0):ys.max() + pad + 1, max(xs.min() - pad, 0):xs.max() + pad + 1] = True
+    n, pieces = cv2.connectedComponents(cand.astype(np.uint8), connectivity=8)
+    _, through = cv2.connectedComponents((cand | (missing & box)).astype(np.uint8), connectivity=8)
+    joined = np.unique(pieces[through == through[comp][0]])
+    todo = set(joined[joined > 0].tolist()) - set(np.unique(pieces[comp]).tolist())
+    if not todo:
+        return comp
+    # World-xy cells of hole_join_m: pieces touching the object's cells or their 8 neighbours are joined.
+    # Only the pieces' inner pixels count: at a depth edge a sensor's pixels mix the near and the far depth
+    # ("flying pixels"), which would place a wall behind the object next to it.
+    cell = np.floor(P_world[:, :2] / cfg.hole_join_m).astype(np.int64)
+    key = cell[:, 0] * 1_000_003 + cell[:, 1]
+    inner = cv2.erode(cand.astype(np.uint8), np.ones((5, 5), np.uint8))[uv[:, 1], uv[:, 0]] > 0
+    piece_of = np.where(inner, pieces[uv[:, 1], uv[:, 0]], 0)
+    out = comp.copy()
+    while todo:
+        near = key[inner & out[uv[:, 1], uv[:, 0]]]
+        near = np.unique(np.concatenate([near + dx * 1_000_003 + dy for dx in (-1, 0, 1) for dy in (-1, 0, 1)]))
+        add = {j for j in todo if np.isin(key[piece_of == j], near).any()}
+        if not add:
+            break
+        out |= np.isin(pieces, list(add))
+        todo -= add
+    return out
 
 
 def _with_thin_parts(comp: np.ndarray, plane, P_world: np.ndarray, uv: np.ndarray,
@@ -230,9 +291,10 @@ def segment_object_view(task: TaskInputs, cfg: SegmentConfig) -> tuple[np.ndarra
 
     The support is not always the dominant plane (the floor may fill more of the view than the stand
     top), and an object's own flat top is a plane too. So every near-horizontal plane is tried; each
-    gives the object-sized component above it nearest the image centre, and the largest wins: the
-    stand top yields the whole object, the floor only furniture (rejected by size) and the object's
-    own top only what sits on it (smaller)."""
+    gives the object-sized component above it nearest the image centre, and the one nearest the centre
+    for its size wins: the stand top yields the whole object, the floor only furniture (rejected by
+    size) and the object's own top only what sits on it (smaller, as far off). A user's capture should
+    frame the object near the image centre (or give a mask)."""
     import cv2
 
     view = task.object_view
@@ -250,7 +312,7 @@ def segment_object_view(task: TaskInputs, cfg: SegmentConfig) -> tuple[np.ndarra
     if not comps:
         raise SegmentationFailed(f"nothing object-sized stands more than {cfg.above_plane_m * 100:.1f} cm above "
                                  f"any of the {len(planes)} support planes in the object view")
-    comp, plane = max(comps, key=lambda cp: int(cp[0].sum()))
+    comp, plane = min(comps, key=lambda cp: _centre_score(cp[0]))
     comp = _with_thin_parts(comp, plane, P_world, uv, cfg)
     if cfg.grabcut_iterations == 0:
         return comp, 0.8, "depth-plane"

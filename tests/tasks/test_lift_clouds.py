@@ -361,3 +361,19 @@ def test_the_veil_between_an_object_and_its_background_is_dropped_on_the_far_sid
     # dropped as well (it is outside any object mask; the rule does not know masks).
     assert (out[30:60, 39] == 0).all()
     assert np.array_equal(drop_veil(depth, 100.0, 0.0), depth)  # 0 disables
+
+
+def test_an_upright_cut_off_its_plate_by_a_depth_hole_stays_in_the_object_cloud():
+    """An L-bracket's object cloud with a 1.6 cm band of the upright missing (a sensor hole): the upright
+    stands over the plate's footprint and stays, a detached trail of flying pixels beside the plate goes."""
+    from tasks.lift_clouds import clean_object_cloud
+
+    g = np.arange(0, 0.1, 0.004)
+    plate = np.array([[x, y, 0.0] for x in g for y in np.arange(0, 0.05, 0.004)])
+    upright = np.array([[0.002, y, z] for y in np.arange(0, 0.05, 0.004) for z in np.arange(0.02, 0.1, 0.004)])
+    rng = np.random.default_rng(0)
+    fly = np.c_[rng.uniform(0.0, 0.1, 40), rng.uniform(0.08, 0.11, 40), rng.uniform(0.0, 0.03, 40)]
+    P = np.concatenate([plate, upright, fly])
+    C = clean_object_cloud(P, 0.005, LiftCloudsConfig(), readmit=True)
+    assert C[:, 2].max() > 0.09 and (C[:, 1] < 0.06).all()  # the upright in, the flying pixels out
+    assert clean_object_cloud(P, 0.005, LiftCloudsConfig())[:, 2].max() < 0.01  # largest cluster only: the plate
