@@ -37,7 +37,7 @@ DEFAULT = register_pipeline(Pipeline("default", (
     Stage("place_object", place_object, inputs=("footprint", "lift_clouds", "load_task", "segment"),
           config=("place_object", "grounding"), version="24"),
     Stage("seed_path", seed_path, inputs=("place_object", "lift_clouds", "load_task"), config=("seed_path",),
-          version="15"),
+          version="16"),
     Stage("refine_flow", refine_flow, inputs=("seed_path", "place_object", "lift_clouds", "load_task"),
           config=("refine_flow",), version="15"),
     # The simulator is "reality": it reads the task folder's true world (sim/world.json), never the truth

@@ -16,7 +16,8 @@ Poses are parametrised as position + yaw about world z applied to the gripped or
 The goal itself may move a little: when the AM envelope would hit the scene there, it is turned about
 the support normal (``goal_yaw_search_deg``; the AM's heading follows the object's); and the object is
 slid over its support, at most ``goal_nudge_max_m``, away from a wall or a neighbour nearer than
-``goal_preferred_clearance_m`` (both reported in the SeedPath artifact).
+``goal_preferred_clearance_m``, and until the pre-goal pose above it keeps every carried point's margin
+(both reported in the SeedPath artifact).
 """
 
 from __future__ import annotations
@@ -139,26 +140,37 @@ def turn_about_normal(T: np.ndarray, n: np.ndarray, angle: float) -> np.ndarray:
     return out
 
 
-def nudge_goal(world: FlowWorld, T_goal: np.ndarray, preferred_m: float, max_m: float, iterations: int = 8
-               ) -> np.ndarray:
+def nudge_goal(world: FlowWorld, T_goal: np.ndarray, preferred_m: float, max_m: float,
+               T_pre: np.ndarray | None = None, iterations: int = 8) -> np.ndarray:
     """(3,) shift in the support plane (world metres, at most ``max_m``) that moves the object's points at
-    ``T_goal`` to ``preferred_m`` from the scene (its support patch excluded): each step follows the
-    distance gradients of the points that are nearer, weighted by how much nearer."""
+    ``T_goal`` to ``preferred_m`` from the scene (its support patch excluded) and, at the pre-goal pose
+    ``T_pre`` (4, 4; None: not checked), every carried point to its own margin: each step follows the
+    in-plane distance gradients of the points that are nearer, weighted by how much nearer.
+
+    The pre-goal matters beside a wall: the descent along it needs only ``goal_clearance_m``, but the pose
+    the transfer ends at needs the transfer's margins, and a goal 1-2 cm nearer the wall than those leave
+    (an object stood against a shelf's back panel, fingers behind it) had no path at all."""
     n = world.normal
     obj = world.body.kind == 0
+    poses = [(T_goal, obj, np.full(int(obj.sum()), preferred_m))]
+    if T_pre is not None:
+        poses.append((T_pre, np.ones(len(obj), bool), world.body.margins))
     shift = np.zeros(3)
     for _ in range(iterations if max_m > 0 else 0):
-        T = T_goal.copy()
-        T[:3, 3] += shift
-        d, G = world.scene.distances_gradients(world.body.world(T)[obj], upto=preferred_m)
-        short = np.isfinite(d) & (d < preferred_m - 1e-4)
-        if not short.any():
+        g, step = np.zeros(3), 0.0
+        for T0, sel, want in poses:
+            T = T0.copy()
+            T[:3, 3] += shift
+            d, G = world.scene.distances_gradients(world.body.world(T)[sel], upto=float(want.max()))
+            short = np.isfinite(d) & (d < want - 1e-4)
+            G = G[short] - np.outer(G[short] @ n, n)  # in the support plane only
+            lack = (want - d)[short]
+            g += (G * lack[:, None]).sum(axis=0)
+            if short.any():
+                step = max(step, float((lack * np.linalg.norm(G, axis=1)).max()))
+        if np.linalg.norm(g) < 1e-9 or step < 1e-5:
             break
-        g = (G[short] * (preferred_m - d[short])[:, None]).sum(axis=0)
-        g -= (g @ n) * n
-        if np.linalg.norm(g) < 1e-9:
-            break
-        new = shift + g / np.linalg.norm(g) * float((preferred_m - d[short]).max())
+        new = shift + g / np.linalg.norm(g) * step
         if np.linalg.norm(new) > max_m:
             new *= max_m / np.linalg.norm(new)
         if np.allclose(new, shift, atol=1e-5):
@@ -302,9 +314,14 @@ def _plan_at(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedPa
         R_pre = (Rz(yaw_between(T_turned[:3, :3], T_start[:3, :3])) @ T_start[:3, :3]
                  if cfg.state_space == "xyz_yaw" else T_turned[:3, :3])
         nudge = nudge_goal(world, T_turned, cfg.goal_preferred_clearance_m, cfg.goal_nudge_max_m)
-        # The slid goal first; if the slide itself is what blocks it (the AM swung into a wall), as placed.
+        # The slid goal first; if the slide itself is what blocks it (the AM swung into a wall), as placed;
+        # then slid until the full pre-goal pose clears (only then: a board above the level also pushes).
         # Under a board (a shelf level) the full descent may not fit: a lower pre-goal pose before a turn.
-        for shift in ((nudge, np.zeros(3)) if nudge.any() else (nudge,)):
+        shifts = [nudge, np.zeros(3)] if nudge.any() else [nudge]
+        shifts.append(lambda: nudge_goal(world, T_turned, cfg.goal_preferred_clearance_m, cfg.goal_nudge_max_m,
+                                         make_T(R_pre, T_turned[:3, 3] + cfg.descent_height_m * n)))
+        for shift in shifts:
+            shift = shift() if callable(shift) else shift
             T_goal_k = T_turned.copy()
             T_goal_k[:3, 3] += shift
             full = None  # the reason given is the full descent's

@@ -95,14 +95,14 @@ def shelf_case(n_obj: int = 2048):
     return make_case(boxes, (0.0, -0.35, 1.30), (0.0, 0.20, 0.80), n_obj)
 
 
-def inner_shelf_case(n_obj: int = 2048, robot: str = "tarot650_reach", size=(0.08, 0.08, 0.08)):
+def inner_shelf_case(n_obj: int = 2048, robot: str = "tarot650_reach", size=(0.08, 0.08, 0.08), goal_y: float = 0.18):
     """Goal on the middle level of a 3-level shelf (boards 0.30 m apart, 0.35 m deep, open towards -y),
-    0.18 m inside it; the AM starts 0.5 m in front of the unit, above the goal level, headed into it."""
+    ``goal_y`` inside it; the AM starts 0.5 m in front of the unit, above the goal level, headed into it."""
     W, D, t = 0.8, 0.35, 0.02
     boxes = [((-W / 2, 0.0, z - t), (W / 2, D, z)) for z in (0.40, 0.70, 1.00)]
     boxes += [((-W / 2, D, 0.0), (W / 2, D + 0.01, 1.05)),  # back panel
               ((-W / 2 - t, 0.0, 0.0), (-W / 2, D, 1.05)), ((W / 2, 0.0, 0.0), (W / 2 + t, D, 1.05))]  # sides
-    return make_case(boxes, (0.0, -0.5, 1.2), (0.0, 0.18, 0.70), n_obj, size=size, robot=robot,
+    return make_case(boxes, (0.0, -0.5, 1.2), (0.0, goal_y, 0.70), n_obj, size=size, robot=robot,
                      heading_rad=np.pi / 2)
 
 

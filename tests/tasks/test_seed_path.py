@@ -365,3 +365,19 @@ def test_the_refinement_keeps_the_heading_a_heavy_arm_far_ahead_cannot_swing():
         swing[w] = float(np.ptp(yaw))
     print(f"heading swing: {swing[None]:.2f} deg (base lever), {swing[0.1]:.2f} deg (0.1 m/rad)")
     assert swing[None] < 0.5 < 2.0 < swing[0.1]
+
+
+def test_a_goal_against_a_shelfs_back_panel_slides_out_until_the_pre_goal_clears_it():
+    """The object stood 1.8 cm in front of the back panel of an inner level: the descent would do (the
+    object needs 0.5 cm), but at the pre-goal pose the reach robot's carried envelope needs its transfer
+    margins, which the panel cuts. The goal slides out along the level, at most goal_nudge_max_m; with
+    no slide allowed there is no plan (the object alone at the goal was already clear of the panel)."""
+    from tasks.bench.perf_flow import inner_shelf_case
+
+    pl, cl, task = inner_shelf_case(512, goal_y=0.35 - 0.04 - 0.018)
+    cfg = SeedPathConfig(try_postures=False, goal_yaw_search_deg=())
+    sp = seed_path(pl, cl, task, cfg)
+    assert sp.goal_shift[1] < -0.005 and np.linalg.norm(sp.goal_shift) <= 0.015 + 1e-9
+    assert abs(sp.goal_shift[2]) < 1e-9
+    with pytest.raises(PlanningFailed, match="goal in collision"):
+        seed_path(pl, cl, task, cfg.model_copy(update={"goal_nudge_max_m": 0.0}))
