@@ -143,8 +143,7 @@ execute:
     release_open_m: 0.03
     release_clearance_m: 0.003
     retreat_m: 0.15
-    retreat_s: 1.2
-    after_release_s: 2.0
+    after_release_s: 2.5
     max_tilt_rad: 1.0
     max_error_m: 1.0
     video: full  # full (MP4 + keyframes) | keyframes | none; aeroplace sweep renders keyframes unless told

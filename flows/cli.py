@@ -177,7 +177,13 @@ def _load_run(run_dir: Path) -> tuple[dict, dict]:
     if not result_path.is_file():
         raise UsageError(f"{result_path}: missing (not a run folder)")
     config_path = run_dir / "config.json"
-    config = json.loads(config_path.read_text()) if config_path.is_file() else _pipeline_config(None)
+    if not config_path.is_file():
+        return json.loads(result_path.read_text()), _pipeline_config(None)
+    from tasks.config import validate_config
+
+    # A run stored by an older release may hold a setting since removed: named here, before any stage runs.
+    config = json.loads(config_path.read_text())
+    validate_config(config, str(config_path))
     return json.loads(result_path.read_text()), config
 
 

@@ -39,10 +39,10 @@ DEFAULT = register_pipeline(Pipeline("default", (
     Stage("seed_path", seed_path, inputs=("place_object", "lift_clouds", "load_task"), config=("seed_path",),
           version="16"),
     Stage("refine_flow", refine_flow, inputs=("seed_path", "place_object", "lift_clouds", "load_task"),
-          config=("refine_flow",), version="15"),
+          config=("refine_flow",), version="16"),
     # The simulator is "reality": it reads the task folder's true world (sim/world.json), never the truth
     # the scorers read, so it takes the folder itself as an input. The clouds and the goal image go into the
     # flight record only.
     Stage("execute", execute, inputs=("refine_flow", "load_task", SOURCE, "lift_clouds", "foresight"),
-          config=("execute",), version="8"),
+          config=("execute",), version="9"),
 )))

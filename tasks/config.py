@@ -18,7 +18,7 @@ from tasks.config_io import CONFIG_DIR, Section, deep_merge, read_yaml
 from tasks.errors import ConfigError
 from tasks.vehicle.config import VehicleConfig
 
-__all__ = ["CONFIG_DIR", "PipelineConfig", "load_config", "deep_merge", "read_yaml"]
+__all__ = ["CONFIG_DIR", "PipelineConfig", "load_config", "validate_config", "deep_merge", "read_yaml"]
 
 
 
@@ -342,7 +342,8 @@ class PipelineConfig(Section):
     gate. No stage reads it, so it is in no cache key."""
 
 
-def _validate(data: dict, source: str) -> PipelineConfig:
+def validate_config(data: dict, source: str) -> PipelineConfig:
+    """``data`` as a ``PipelineConfig``; ``ConfigError`` naming ``source`` and the first bad field otherwise."""
     try:
         return PipelineConfig.model_validate(data)
     except ValidationError as e:
@@ -355,11 +356,11 @@ def load_config(user_file: Path | None = None, config_dir: Path = CONFIG_DIR) ->
     """Defaults from ``config_dir/pipeline.yaml``, with ``user_file`` (partial) merged over them."""
     default_path = Path(config_dir) / "pipeline.yaml"
     data = read_yaml(default_path)
-    _validate(data, str(default_path))
+    validate_config(data, str(default_path))
     if user_file is not None:
         user = read_yaml(Path(user_file))
         if not isinstance(user, dict):
             raise ConfigError(f"{user_file}: expected a mapping at the top level")
-        _validate(deep_merge(data, user), str(user_file))
+        validate_config(deep_merge(data, user), str(user_file))
         data = deep_merge(data, user)
-    return _validate(data, str(user_file or default_path))
+    return validate_config(data, str(user_file or default_path))

@@ -12,8 +12,9 @@ once per shape, a conic kept per sparsity):
   to their margin within ``activation_m`` of it, linearised ``d + grad d . J (y - y_bar) + s >= margin``
   (distance and gradient from the nearest scene point, tasks.collision.SceneIndex, exact up to each
   point's margin + activation);
-- equalities: start (and start escape) and goal fixed; descent waypoints on the line along the
-  support normal above the goal with the goal's yaw;
+- equalities: start (and start escape) fixed, and the descent as the seed has it (the straight set-down
+  from the pre-goal pose, checked by seed_path): left free along the normal, the smoothing cost pulled it
+  flat, the object slid in diagonally, 5 mm under the goal, and dragged over its shelf board;
 - a box trust region around the current iterate, grown / shrunk on the ratio of the true merit
   decrease to the QP's predicted one (a rejected step shrinks it below the step taken).
 
@@ -157,10 +158,10 @@ _QP_PLUGINS = {
 
 
 class _QPShape:
-    """The fixed parts of the SCP's QP for one shape (T waypoints, n_desc descent waypoints, smoothness weights):
-    the Hessian and the descent rows' pattern, built once per shape and process (``_qp_shape``)."""
+    """The fixed part of the SCP's QP for one shape (T waypoints, smoothness weights): the Hessian, built once
+    per shape and process (``_qp_shape``)."""
 
-    def __init__(self, T: int, n_desc: int, w_accel: float, w_jerk: float):
+    def __init__(self, T: int, w_accel: float, w_jerk: float):
         self.nx = 4 * T
         # Smoothness over the unit-time path (accel D2 / h^2, jerk D3 / h^3, integrated with step h), divided by
         # T^3 so the Hessian stays O(1) whatever T is; ``penalty`` is relative to it.
@@ -170,11 +171,6 @@ class _QPShape:
         self.Hs = np.kron(Hs, np.eye(4))
         self.hr, self.hc = (a.tolist() for a in np.nonzero(self.Hs))
         self.hv = self.Hs[np.nonzero(self.Hs)]
-        # Descent-line rows: two in-plane directions of the support normal per free descent waypoint (the goal is
-        # fixed), on the waypoint's 3 position coordinates.
-        self.dk = np.arange(T - n_desc, T - 1)
-        self.d_rows = np.repeat(np.arange(2 * len(self.dk)), 3)
-        self.d_cols = (4 * np.repeat(self.dk, 2)[:, None] + np.arange(3)).ravel()
 
 
 _QP_SHAPES: dict[tuple, _QPShape] = {}
@@ -182,8 +178,8 @@ _CACHE_LOCK = threading.Lock()
 _SOLVERS: dict[tuple, object] = {}  # casadi conic per (solver, QP sparsity): reused while the active rows repeat
 
 
-def _qp_shape(T: int, n_desc: int, w_accel: float, w_jerk: float) -> _QPShape:
-    key = (T, n_desc, float(w_accel), float(w_jerk))
+def _qp_shape(T: int, w_accel: float, w_jerk: float) -> _QPShape:
+    key = (T, float(w_accel), float(w_jerk))
     with _CACHE_LOCK:
         if key not in _QP_SHAPES:
             _QP_SHAPES[key] = _QPShape(*key)
@@ -195,7 +191,7 @@ def _conic(solver: str, T: int, row_k: np.ndarray, qp: _QPShape, H, A):
     between calls (every call passes all the data and x0). At most 64 are kept."""
     import casadi as ca
 
-    key = (solver, T, len(qp.dk), row_k.tobytes())
+    key = (solver, T, row_k.tobytes())
     with _CACHE_LOCK:  # stages may run in threads of one process
         S = _SOLVERS.get(key)
         if S is None:
@@ -216,7 +212,7 @@ class _Problem:
         self.Q = rotations_about_z(-yaw) @ Ts0[:, :3, :3]
         self.y0 = np.c_[Ts0[:, :3, 3], self.w * yaw]
         T = self.T
-        self.qp = _qp_shape(T, n_desc, cfg.w_accel, cfg.w_jerk)
+        self.qp = _qp_shape(T, cfg.w_accel, cfg.w_jerk)
         self.nx, self.Hs = self.qp.nx, self.qp.Hs
         # Which waypoints are checked, and with which object margin (smaller on the descent).
         self.checked = np.ones(T, bool)
@@ -226,18 +222,10 @@ class _Problem:
         self.marg = np.tile(body.margins, (T, 1))
         # Set-down: the object and the fingers holding it may come close to the support (as in seed_path).
         self.marg[self.desc[:, None], np.flatnonzero(body.kind <= 1)[None]] = cfg.goal_clearance_m
-        # Fixed coordinates: start, escape, goal fully; descent yaw.
+        # Fixed: start and escape, and the descent onto the goal (module docstring).
         self.fixed = np.zeros((T, 4), bool)
         self.fixed[: max(n_esc, 1)] = True
-        self.fixed[-1] = True
-        self.fixed[self.desc, 3] = True
-        # Descent-line rows: two in-plane directions of the support normal, per free descent waypoint.
-        nrm = world.normal
-        ref = np.array([1.0, 0, 0]) if abs(nrm[0]) < 0.9 else np.array([0, 1.0, 0])
-        e1 = np.cross(nrm, ref)
-        e1 /= np.linalg.norm(e1)
-        self.E = np.stack([e1, np.cross(nrm, e1)])
-        self.p_goal = self.y0[-1, :3]
+        self.fixed[self.desc] = True
         self._memo: dict[bytes, tuple] = {}
         self._upto = self.marg + cfg.activation_m  # (T, M), the same array every query
 
@@ -299,18 +287,15 @@ class _Problem:
         # d/dyaw_scaled of the distance: the gradient along z x (point - waypoint), per yaw_weight metre.
         dyaw = (g[:, 1] * arm[:, 0] - g[:, 0] * arm[:, 1]) / w
         c = np.c_[g, dyaw]  # (na, 4)
-        nd = 2 * len(qp.dk)
-        rows = np.r_[np.repeat(np.arange(na), 5), na + qp.d_rows]
-        cols = np.r_[np.c_[4 * kk[:, None] + np.arange(4), nx + np.arange(na)].ravel(), qp.d_cols]
-        vals = np.r_[np.c_[c, np.ones(na)].ravel(), np.tile(self.E.reshape(-1), len(qp.dk))]
+        rows = np.repeat(np.arange(na), 5)
+        cols = np.c_[4 * kk[:, None] + np.arange(4), nx + np.arange(na)].ravel()
+        vals = np.c_[c, np.ones(na)].ravel()
         nz = nx + na
-        A = ca.DM.triplet(rows.tolist(), cols.tolist(), ca.DM(vals), na + nd, nz)
+        A = ca.DM.triplet(rows.tolist(), cols.tolist(), ca.DM(vals), na, nz)
         H = ca.DM.triplet(qp.hr, qp.hc, ca.DM(qp.hv), nz, nz)
         lba_r = self.marg[kk, jj] - d[kk, jj] + np.einsum("ai,ai->a", c, y[kk])
         hinge_at_y = float(np.maximum(0.0, -slack[kk, jj]).sum())
-        desc_rhs = np.tile(self.E @ self.p_goal, len(qp.dk))
-        lba = np.r_[lba_r, desc_rhs]
-        uba = np.r_[np.full(na, np.inf), desc_rhs]
+        lba, uba = lba_r, np.full(na, np.inf)
         lo, hi = y - trust, y + trust
         lo[self.fixed], hi[self.fixed] = self.y0[self.fixed], self.y0[self.fixed]
         lbx = np.r_[lo.reshape(-1), np.zeros(na)]

@@ -117,6 +117,8 @@ class ControlParams(Section):
     """Angular-rate gains about body x, y, z, N m s/rad."""
     ik_base_tau_s: float | None = Field(None, ge=0)
     """Low-pass of the base attitude the arm IK works from, s."""
+    ik_rest_weight: float | None = Field(None, ge=0)
+    """Pull of the arm IK towards the flow's arm posture, m/rad."""
 
 
 class RobotConfig(Section):

@@ -41,7 +41,11 @@ gripper:
   finger_length_m: 0.06
 limits:
   max_speed_mps: 0.4
-  max_accel_mps2: 0.6
+  # Half tarot650's: the base leans into each acceleration (tilt ~ a / g) and the 0.8 m arm swings its forearm
+  # and gripper with it, 4.9 cm at 0.6 m/s^2 against a 3 cm envelope margin (the arm IK follows the tilt only
+  # slowly, control.ik_base_tau_s). Shelf sweep, seed 0 (50 tasks): at 0.6 the forearm or the object still met
+  # a board in 5 of 19 inner-level flights; at 0.3 in none (19 of 19 placed).
+  max_accel_mps2: 0.3
   max_yaw_rate_radps: 1.0
 control:
   # The loaded AM's pitch inertia about the base is 0.19 kg m^2 (0.49 with 0.45 kg held at the gripper),
@@ -54,6 +58,7 @@ control:
   kR: [70.0, 70.0, 5.0]
   kW: [11.0, 11.0, 2.8]
   ik_base_tau_s: 0.5
+  ik_rest_weight: 0.1
 vehicle:
   actuator_set: 0
   arm_actuators:

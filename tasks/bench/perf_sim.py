@@ -31,7 +31,7 @@ def real_time_factor(hover_s: float = 4.0, video: bool = False, robot_name: str 
     T_ee = T_world_ee_from_joints(T_base, q0, robot)
     model = mujoco.MjModel.from_xml_string(compose_world(tiny_world_xml(table_top_z=None), robot, AMModelConfig(),
                                                          T_base))
-    fc = FlightConfig(video=video, settle_min_s=1.0, after_release_s=0.5, retreat_s=0.4, open_s=0.1, hold_s=0.2)
+    fc = FlightConfig(video=video, settle_min_s=1.0, after_release_s=0.5, open_s=0.1, hold_s=0.2)
     renderer = chase_renderer(model, fc.video_size) if video else None
     try:
         sim = AMSim(model, robot, ControllerConfig(), RealismConfig())

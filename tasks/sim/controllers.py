@@ -67,6 +67,11 @@ class ControllerConfig(Section):
     """Integral gain on the arm's joint error (servo sag from gravity), 1/s."""
     ik_limit_margin_rad: float = Field(0.02, ge=0)
     """IK solutions stay this far inside the joint limits, radians."""
+    ik_rest_weight: float = Field(0.0, ge=0)
+    """Weight of the pull of the IK towards the flow's arm posture, m/rad; 0: none. A fully stretched arm (the
+    reach robot's nominal posture) is singular along its own axis: taking up 2 cm of base error there needs a
+    0.5 rad elbow bend that lifts the elbow 8 cm, into the board above a shelf level. Pulled towards its
+    posture, the arm leaves most of such an along-axis error to the base and still takes out the rest."""
     ik_base_tau_s: float = Field(0.0, ge=0)
     """Time constant of the low-pass of the base attitude the arm IK works from, s; 0: the estimate itself.
     An arm that chases the base's fast attitude error pushes back on the base: with the 0.8 m reach arm its
@@ -179,23 +184,30 @@ class SE3Controller:
 
 
 def arm_ik(T_world_base: np.ndarray, q0: np.ndarray, T_world_ee_d: np.ndarray, robot, cfg: ControllerConfig,
-           iters: int | None = None) -> np.ndarray:
+           iters: int | None = None, q_rest: np.ndarray | None = None) -> np.ndarray:
     """Joint angles (J,) that bring the EE to ``T_world_ee_d`` (4, 4) from the base pose, warm-started at ``q0``.
 
     Damped least squares on the stacked [position; w * rotation-vector] error with the geometric
     Jacobian (hinge i: [a_i x (p_ee - o_i); a_i]); iterates are clipped inside the joint limits, so
     an unreachable part of the target (the arm's lateral direction) is left as a least-squares residual.
+    With ``q_rest`` (J,) and ``cfg.ik_rest_weight`` mu > 0 each step also pulls towards ``q_rest``:
+    ``(J^T J + (lambda^2 + mu^2) I) dq = J^T e + mu^2 (q_rest - q)``.
     """
     lims = (np.array([j.limits_rad for j in robot.arm.joints])
             + np.array([cfg.ik_limit_margin_rad, -cfg.ik_limit_margin_rad]))
     q = np.clip(np.asarray(q0, float).copy(), lims[:, 0], lims[:, 1])
     w = cfg.ik_rot_weight
     lam2 = cfg.ik_damping ** 2
+    mu2 = cfg.ik_rest_weight ** 2
+    rest = None if q_rest is None or mu2 == 0 else np.asarray(q_rest, float)
     for _ in range(iters or cfg.ik_iters):
         T, axes, origins = arm_chain(T_world_base, q, robot)
         e = np.r_[T_world_ee_d[:3, 3] - T[:3, 3], w * rot_log(T_world_ee_d[:3, :3] @ T[:3, :3].T)]
         Jm = np.stack([np.r_[np.cross(a, T[:3, 3] - o), w * a] for a, o in zip(axes, origins)], axis=1)
-        dq = Jm.T @ np.linalg.solve(Jm @ Jm.T + lam2 * np.eye(6), e)
+        if rest is None:
+            dq = Jm.T @ np.linalg.solve(Jm @ Jm.T + lam2 * np.eye(6), e)
+        else:
+            dq = np.linalg.solve(Jm.T @ Jm + (lam2 + mu2) * np.eye(len(q)), Jm.T @ e + mu2 * (rest - q))
         q = np.clip(q + dq, lims[:, 0], lims[:, 1])
     return q
 

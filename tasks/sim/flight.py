@@ -51,10 +51,9 @@ class FlightConfig(Section):
     release_clearance_m: float = Field(0.003, ge=0)
     """During the hold the EE aims this far above the trajectory's end (no pressing on the support), metres."""
     retreat_m: float = Field(0.15, ge=0)
-    """Retreat of the EE after the release, metres: back along the flow's path (``ReferenceTrajectory.back_out``)."""
-    retreat_s: float = Field(1.2, gt=0)
-    """Duration of the retreat, seconds."""
-    after_release_s: float = Field(2.0, gt=0)
+    """Retreat of the EE after the release, metres: back along the flow's path (``ReferenceTrajectory.back_out``),
+    timed within the robot's limits (``retreat_reference``: about 1.5 s for 0.15 m with a corner)."""
+    after_release_s: float = Field(2.5, gt=0)
     """Simulated time after the release; the object's rest is judged then, seconds."""
     max_tilt_rad: float = Field(1.0, gt=0)
     """Base tilt beyond this aborts the flight: controller_diverged."""
@@ -153,6 +152,35 @@ def min_jerk(s: float) -> float:
     return s * s * s * (10 - 15 * s + 6 * s * s)
 
 
+def tilt_for(a: np.ndarray, yaw: float, g: float = 9.81) -> np.ndarray:
+    """(3, 3) the level-flight attitude of heading ``yaw`` tilted so its thrust axis gives the world
+    acceleration ``a`` (3,) against gravity ``g``."""
+    b3 = np.asarray(a, float) + np.array([0.0, 0.0, g])
+    b3 /= np.linalg.norm(b3)
+    b2 = np.cross(b3, [np.cos(yaw), np.sin(yaw), 0.0])
+    b2 /= np.linalg.norm(b2)
+    return np.stack([np.cross(b2, b3), b2, b3], axis=1)
+
+
+def retreat_reference(ref: ReferenceTrajectory, fc: FlightConfig, limits, step_m: float = 0.005) -> ReferenceTrajectory:
+    """The retreat after the release as a reference of its own (time from its start): the EE ``retreat_m``
+    back along the flow's path (``ref.back_out``), ``release_clearance_m`` up, timed within the robot's
+    ``limits`` like the flow (``time_stamps``: rest to rest, slow at the corner where the way up out of the
+    descent turns back along the entry), with the base's velocity and acceleration feed-forward.
+
+    Timed by one min-jerk blend over the path's length, with no feed-forward, the reference turned that corner
+    at full speed, the base lagged and overshot it, and the reach arm's forearm met the board above: with this
+    and the IK's tilt feed-forward 3 of the 6 placement failures of a 50-task shelf sweep (seed 0) went."""
+    from tasks.time_param import time_stamps
+
+    d = np.linspace(0.0, fc.retreat_m, max(2, int(np.ceil(fc.retreat_m / step_m)) + 1))
+    Ts = np.stack([ref.back_out(x) for x in d])
+    Ts[:, 2, 3] += fc.release_clearance_m
+    yaw = np.unwrap([base_target_from_ee(T, ref.T_base_ee)[1] for T in Ts])
+    t = time_stamps(Ts[:, :3, 3], yaw, limits.max_speed_mps, limits.max_accel_mps2, limits.max_yaw_rate_radps)
+    return ReferenceTrajectory(t, Ts, ref.T_base_ee)
+
+
 def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_world_base0: np.ndarray,
                   q0: np.ndarray, fc: FlightConfig, renderer=None, joint_angles_ref: np.ndarray | None = None
                   ) -> Telemetry:
@@ -178,6 +206,7 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
     from tasks.robot import posture_offsets
 
     q_post, T_base_ee = posture_offsets(robot, joint_angles_ref)
+    q_rest = np.asarray(robot.arm.nominal_joint_angles, float) if q_post is None else q_post
     ref = ReferenceTrajectory(t_ref, Ts_world_ee_ref, T_base_ee)
     T_ee_start = sim.T_world_ee()
     p_b_nom, yaw_nom = base_target_from_ee(T_ee_start, T_base_ee)
@@ -234,12 +263,11 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
                     sim.open_for_release(fc.release_open_m)
             elif phase == 3 and t - t_phase >= fc.open_s:
                 phase, t_phase = 4, t
+                back = retreat_reference(ref, fc, robot.limits)
             if phase == 4:
-                s = min_jerk((t - t_phase) / fc.retreat_s)
-                T_ee_d = ref.back_out(s * fc.retreat_m)
-                T_ee_d[2, 3] += fc.release_clearance_m
-                p_d, yaw_d = base_target_from_ee(T_ee_d, ref.T_base_ee)
-                v_d = a_d = np.zeros(3)
+                # With the base's feed-forward along the retreat: without it the base lags the EE target by
+                # centimetres and the IK makes that up by folding the arm, its forearm up into the board above.
+                T_ee_d, p_d, v_d, a_d, yaw_d = back.sample(t - t_phase)
             # -- base control --
             # Feed-forward of the arm's own gravity moment about the base origin.
             M_ff = sim.arm_gravity_moment(R)
@@ -254,7 +282,13 @@ def fly_placement(sim: AMSim, t_ref: np.ndarray, Ts_world_ee_ref: np.ndarray, T_
                 q_ws = q_cmd
                 if phase == 0 and q_post is not None:  # the settle takes the arm to the flow's posture
                     q_ws = q_cmd0 + min_jerk(t / max(fc.settle_min_s, 1e-6)) * (q_post - q_cmd0)
-                q_cmd = arm_ik(make_T(R_for_ik.update(R, n_arm * dt), x), q_ws, T_ee_d, robot, sim.cfg)
+                # The IK works from the tilt the reference's acceleration calls for (the base leans into each
+                # acceleration: 0.6 m/s^2 swings a 0.8 m arm's gripper 5 cm) times the low-passed rest.
+                R_ff = tilt_for(a_d, yaw_d, sim.ctrl.g)
+                R_ik = R_ff @ R_for_ik.update(R_ff.T @ R, n_arm * dt)
+                # Pulled towards the flow's posture from the track on (in the settle the arm is on its way there,
+                # and pulled it let the held object drift 1.5 cm into a wall beside the start).
+                q_cmd = arm_ik(make_T(R_ik, x), q_ws, T_ee_d, robot, sim.cfg, q_rest=q_rest if phase else None)
                 # Servo integrator on the encoder error: removes the gravity sag of the stiff servos.
                 # It freezes with the base's once the object may meet its support (contact would wind it up).
                 if phase < 2:

@@ -99,7 +99,7 @@ def fly_plan(client: VehicleClient, plan: VehiclePlan, q0, robot, cfg: VehicleCo
         # The IK aims from where the base will be when the servo reaches the command (the SITL, like a
         # servo, ramps to it over one arm period), not where the last report put it.
         q_cmd = arm_ik(predicted_base(st, t + 1.0 / cfg.arm_hz), q_cmd if sp.q_warm is None else sp.q_warm,
-                       sp.T_world_ee, robot, ctrl)
+                       sp.T_world_ee, robot, ctrl, q_rest=plan.q_rest)
         client.command_nowait(M.MAV_CMD_DO_SET_ACTUATOR, actuator_params_from_joints(q_cmd, robot))
         if recorder is not None:  # the vehicle reports no servo angles: the command is what is known
             recorder.joints(t, q_cmd.tolist(), q_cmd.tolist(), gripper="open" if released else "closed")

@@ -15,7 +15,7 @@ import numpy as np
 
 from tasks.robot import posture_offsets
 from tasks.sim.controllers import ReferenceTrajectory, base_target_from_ee, yaw_of
-from tasks.sim.flight import FlightConfig, min_jerk
+from tasks.sim.flight import FlightConfig, min_jerk, retreat_reference
 
 __all__ = ["Setpoint", "VehiclePlan"]
 
@@ -57,6 +57,8 @@ class VehiclePlan:
         # A planned posture other than the nominal one is reached in the settle on the joint blend from ``q0``.
         q_post, T_base_ee = posture_offsets(robot, joint_angles)
         self.q_blend = None if q_post is None or q0 is None else (np.asarray(q0, float), q_post)
+        self.q_rest = np.asarray(robot.arm.nominal_joint_angles, float) if q_post is None else q_post
+        """(J,) the flow's arm posture, which the arm IK is pulled towards (``ControllerConfig.ik_rest_weight``)."""
         self.ref = ReferenceTrajectory(np.asarray(t, float), np.asarray(Ts_world_ee, float), T_base_ee)
         self.T_ee0 = np.asarray(T_world_ee0, float)
         self.p_b0 = np.asarray(T_world_base0, float)[:3, 3].copy()
@@ -67,7 +69,9 @@ class VehiclePlan:
         self.t_release = d + fc.hold_s
         """``tau`` of the gripper's release."""
         self.t_retreat = self.t_release + fc.open_s
-        self.t_end = self.t_release + max(fc.after_release_s, fc.open_s + fc.retreat_s)
+        self.back = retreat_reference(self.ref, fc, robot.limits)
+        """The retreat, time from ``t_retreat`` (the executor's)."""
+        self.t_end = self.t_release + max(fc.after_release_s, fc.open_s + self.back.t1)
         """``tau`` at which the sequence is over: ``after_release_s`` after the release, as the executor's."""
 
     def settle(self, elapsed: float) -> Setpoint:
@@ -92,11 +96,8 @@ class VehiclePlan:
         T[:3, 3] += up
         if tau < self.t_retreat:
             return Setpoint(HOLD if tau < self.t_release else RELEASE, T, p + up, z, z, yaw)
-        s = min_jerk((tau - self.t_retreat) / fc.retreat_s)
-        T = ref.back_out(s * fc.retreat_m)
-        T[:3, 3] += up
-        p_d, yaw_d = base_target_from_ee(T, self.ref.T_base_ee)
-        return Setpoint(RETREAT if tau < self.t_retreat + fc.retreat_s else AFTER, T, p_d, z, z, yaw_d)
+        T, p_d, v_d, a_d, yaw_d = self.back.sample(tau - self.t_retreat)
+        return Setpoint(RETREAT if tau < self.t_retreat + self.back.t1 else AFTER, T, p_d, v_d, a_d, yaw_d)
 
     def base_path(self, dt: float = 0.05) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(times (K,), base positions (K, 3), headings (K,)) of the whole sequence, settle included (its

@@ -118,6 +118,14 @@ def test_rerun_recomputes_stage_and_downstream_only(task_copy, tmp_path, prefect
     assert main(["rerun", str(run_dir), "--stage", "register_goal"]) == 0
     assert _stages(run_dir) == {"load_task": "cached", "foresight": "cached", "register_goal": "completed"}
     assert main(["rerun", str(run_dir), "--stage", "nonsense"]) == 2
+    # A run stored with a setting since removed is refused up front, the file and the field named.
+    cfg = json.loads((run_dir / "config.json").read_text())
+    cfg["execute"]["flight"]["retreat_s"] = 1.2
+    (run_dir / "config.json").write_text(json.dumps(cfg))
+    capsys.readouterr()
+    assert main(["rerun", str(run_dir), "--stage", "foresight"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "config.json" in err and "execute.flight.retreat_s" in err and len(err.splitlines()) == 1
 
 
 def test_until_stops_after_stage(task_copy, tmp_path, prefect_harness, capsys):

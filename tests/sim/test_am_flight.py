@@ -15,7 +15,7 @@ from tasks.sim.verdict import Goal, judge_placement
 
 ROBOT = load_robot("tarot650")
 Q0 = np.array(ROBOT.arm.nominal_joint_angles)
-FC = FlightConfig(video=False, settle_min_s=1.0, after_release_s=0.5, retreat_s=0.4, open_s=0.1, hold_s=0.2)
+FC = FlightConfig(video=False, settle_min_s=1.0, after_release_s=0.5, open_s=0.1, hold_s=0.2)
 
 
 def _fly(model, t, Ts, Tb, realism=RealismConfig(), fc=FC):
@@ -90,7 +90,7 @@ def _release(height):
     T1 = T_ee.copy()
     T1[2, 3] -= (T_box[2, 3] - table) - height  # bring the box bottom to `height` above the table
     t, Ts = line(T_ee, T1, 2.0)
-    tel = _fly(m, t, Ts, Tb, fc=FC.model_copy(update={"after_release_s": 2.0, "retreat_s": 1.0, "open_s": 0.3}))
+    tel = _fly(m, t, Ts, Tb, fc=FC.model_copy(update={"after_release_s": 2.0, "open_s": 0.3}))
     goal = Goal(np.array([[1, 0, 0, T1[0, 3]], [0, 1, 0, T1[1, 3]], [0, 0, 1, table], [0, 0, 0, 1.0]]),
                 np.array([0, 0, 0.04]))
 

@@ -69,7 +69,7 @@ def test_heavy_box_keeps_its_offset_through_manoeuvre_and_set_down():
     Ts = np.concatenate([P1, P2[1:], P3[1:]])
     m = _world(Tb, T_box)
     sim = AMSim(m, ROBOT, ControllerConfig(), RealismConfig())  # noise, rotor lag, wind
-    fc = FlightConfig(video=False, settle_min_s=1.0, after_release_s=1.5, retreat_s=0.8)
+    fc = FlightConfig(video=False, settle_min_s=1.0, after_release_s=1.5)
     tel = fly_placement(sim, t, Ts, Tb, q0, fc)
     A = tel.arrays()
     held = A["phase"] <= 2
@@ -92,7 +92,7 @@ def test_release_opens_only_a_little():
     T1[2, 3] -= (T_box[2, 3] - TABLE) - 0.003
     t, Ts = line(T_ee, T1, 2.0)
     sim = AMSim(_world(Tb, T_box), ROBOT, ControllerConfig(), RealismConfig(enabled=False))
-    fc = FlightConfig(video=False, settle_min_s=1.0, after_release_s=1.0, retreat_s=0.6, open_s=0.3)
+    fc = FlightConfig(video=False, settle_min_s=1.0, after_release_s=1.0, open_s=0.3)
     tel = fly_placement(sim, t, Ts, Tb, Q0, fc)
     A = tel.arrays()
     held = A["gripper_opening"][A["phase"] == 2][-1]
@@ -114,6 +114,6 @@ def test_weld_option_holds_the_object_where_it_starts():
     sim = AMSim(m, ROBOT, ControllerConfig(), RealismConfig(enabled=False), grip="weld")
     T1 = T_ee.copy()
     T1[:2, 3] += [0.2, 0.1]
-    fc = FlightConfig(video=False, settle_min_s=1.0, hold_s=0.1, open_s=0.1, after_release_s=0.2, retreat_s=0.2)
+    fc = FlightConfig(video=False, settle_min_s=1.0, hold_s=0.1, open_s=0.1, after_release_s=0.2)
     tel = fly_placement(sim, *line(T_ee, T1, 1.5), Tb, q0, fc)
     assert tel.max_slip_m < 0.002, tel.max_slip_m

@@ -11,7 +11,7 @@ from tasks.robot import T_world_ee_from_joints, load_robot
 from tasks.sim.controllers import AttitudeLowPass, ControllerConfig, tuned_for
 from tasks.sim.flight import AMSim, FlightConfig, RealismConfig, fly_placement
 
-FC = FlightConfig(video=False, settle_min_s=0.5, settle_max_s=0.5, after_release_s=0.05, retreat_s=0.1,
+FC = FlightConfig(video=False, settle_min_s=0.5, settle_max_s=0.5, after_release_s=0.05,
                   open_s=0.05, hold_s=0.05)
 
 
@@ -97,6 +97,39 @@ def test_retreat_backs_out_along_the_way_in():
     assert np.allclose(ref.back_out(0.03)[:3, 3], [0.3, 0.0, 0.23], atol=1e-6)
     assert np.allclose(ref.back_out(0.15)[:3, 3], [0.2, 0.0, 0.25], atol=1e-6)  # out of the level, not up
     assert np.allclose(ref.back_out(0.45)[:3, 3], [0.0, 0.0, 0.35], atol=1e-6)  # past the start: up
+
+
+def test_the_retreat_is_timed_within_the_robots_limits_and_slows_at_the_corner():
+    """The retreat of that shelf entry: timed like a flow (rest to rest, within the speed and acceleration
+    limits), nearly stopped where the way up turns back out of the level (a single min-jerk over the path's
+    length took that corner at full speed, and the base overshot it upwards into the board above), with the
+    base's velocity feed-forward along it."""
+    from tasks.sim.controllers import ReferenceTrajectory
+    from tasks.sim.flight import retreat_reference
+
+    P = np.array([[0.0, 0.0, 0.25], [0.3, 0.0, 0.25], [0.3, 0.0, 0.20]])
+    Ts = np.repeat(np.eye(4)[None], 3, axis=0)
+    Ts[:, :3, 3] = P
+    ref = ReferenceTrajectory(np.array([0.0, 3.0, 4.0]), Ts, np.eye(4))
+    fc, lim = FlightConfig(), load_robot("tarot650_reach").limits
+    back = retreat_reference(ref, fc, lim)
+    up = np.array([0.0, 0.0, fc.release_clearance_m])
+    assert np.allclose(back.sample(0.0)[0][:3, 3], P[-1] + up, atol=1e-9)
+    assert np.allclose(back.sample(back.t1)[0][:3, 3], ref.back_out(fc.retreat_m)[:3, 3] + up, atol=1e-9)
+    v = np.linalg.norm(np.diff(back.p_ee, axis=0), axis=1) / np.diff(back.grid)
+    assert v.max() <= lim.max_speed_mps * 1.01 and v.max() > 0.1
+    corner = np.argmin(np.linalg.norm(back.p_ee[:-1] - (P[1] + up), axis=1))
+    assert v[corner] < 0.35 * v.max()  # sqrt(a / curvature): 27 %; the min-jerk blend crossed it at 90 %
+    assert np.linalg.norm(back.v_base, axis=1).max() > 0.1  # the base is told how fast to go, not only where
+
+
+def test_tilt_for_leans_the_thrust_axis_into_the_acceleration():
+    from tasks.sim.flight import tilt_for
+
+    R = tilt_for(np.zeros(3), 0.7)
+    assert np.allclose(R, rotation_about_axis(np.array([0.0, 0.0, 1.0]), 0.7), atol=1e-12)
+    R = tilt_for(np.array([9.81 * np.tan(0.1), 0.0, 0.0]), 0.0)
+    assert np.isclose(np.arctan2(R[0, 2], R[2, 2]), 0.1) and np.isclose(R[1, 2], 0.0)
 
 
 @pytest.mark.parametrize("posture", [0, None])

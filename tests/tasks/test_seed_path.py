@@ -286,6 +286,12 @@ def test_reach_robot_enters_an_inner_shelf_level_with_its_rotors_outside():
         assert rotors[..., 1].max() + robot.base.rotor_radius_m < 0.0
         assert pb[:, 1].max() + robot.base.body_radius_m < 0.0
     assert np.linalg.norm(rf.Ts_world_obj[-1][:3, 3] - pl.T_world_obj_goal[:3, 3]) < 0.02
+    # The refined flow sets the object down as the seed does, from the pre-goal pose straight down onto the goal
+    # (smoothed, the descent went flat: the object slid in diagonally and under the goal, over its board).
+    d = rf.Ts_world_obj[-rf.n_descent:, :3, 3]
+    h = d[:, 2] - d[-1, 2]
+    assert h[0] >= h_pre - 1e-6 and np.all(np.diff(h) < 0)
+    assert np.allclose(d[:, :2], d[-1, :2], atol=1e-6)
 
 
 def test_reach_robot_flies_a_raised_posture_over_a_counter_in_front_of_the_shelf():

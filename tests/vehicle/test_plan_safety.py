@@ -38,10 +38,10 @@ def test_plan_phases_follow_the_flow_then_hold_release_and_retreat():
     assert plan.sample(4.0 + 0.1).phase == HOLD and plan.sample(plan.t_release + 0.01).phase == RELEASE
     end_hold = plan.sample(plan.t_release)
     assert np.isclose(end_hold.T_world_ee[2, 3], Ts[-1, 2, 3] + fc.release_clearance_m)
-    r = plan.sample(plan.t_retreat + fc.retreat_s / 2)
+    r = plan.sample(plan.t_retreat + plan.back.t1 / 2)
     assert r.phase == RETREAT and Ts[-1, 2, 3] < r.T_world_ee[2, 3] < Ts[-1, 2, 3] + fc.retreat_m + 0.01
     assert plan.sample(plan.t_end - 0.01).phase == AFTER
-    assert np.isclose(plan.t_end - plan.t_release, max(fc.after_release_s, fc.open_s + fc.retreat_s))
+    assert np.isclose(plan.t_end - plan.t_release, max(fc.after_release_s, fc.open_s + plan.back.t1))
 
 
 def test_flow_checks_pass_a_gentle_flow_and_name_each_violation():
@@ -95,7 +95,7 @@ def test_a_flow_planned_at_another_arm_posture_is_flown_at_it():
     assert np.allclose(plan.settle(0.0).p_world, TB0[:3, 3]) and np.allclose(plan.settle(0.0).q_warm, q0)
     end = plan.settle(fc.settle_min_s)
     assert np.allclose(end.q_warm, q) and np.allclose(end.p_world - T0[:3, 3], off, atol=1e-9)
-    for tau in (0.0, 2.0, plan.t_retreat + fc.retreat_s / 2):
+    for tau in (0.0, 2.0, plan.t_retreat + plan.back.t1 / 2):
         sp = plan.sample(tau)
         assert sp.q_warm is None and np.allclose(sp.p_world - sp.T_world_ee[:3, 3], off, atol=1e-6)
     assert off[2] - (-T_base_ee_at(reach, None)[2, 3]) > 0.1
