@@ -123,6 +123,40 @@ def test_the_retreat_is_timed_within_the_robots_limits_and_slows_at_the_corner()
     assert np.linalg.norm(back.v_base, axis=1).max() > 0.1  # the base is told how fast to go, not only where
 
 
+def test_the_reach_arms_ik_leaves_an_along_axis_error_to_the_base_and_takes_out_a_vertical_one():
+    """The reach robot's nominal arm is stretched, singular along its axis: a target 2 cm nearer the base asks
+    for a fold whose elbow rises centimetres (into the board above a shelf level). Pulled towards the posture
+    (``ik_rest_weight``) the arm stays near it there, yet still follows a target 2 cm lower."""
+    from tasks.sim.controllers import arm_ik, arm_chain
+
+    robot = load_robot("tarot650_reach")
+    cfg = tuned_for(robot, ControllerConfig())
+    assert cfg.ik_rest_weight > 0
+    q0 = np.array(robot.arm.nominal_joint_angles)
+    Tb = level_base([0.0, 0.0, 1.0], 0.0)
+    T0 = T_world_ee_from_joints(Tb, q0, robot)
+
+    def elbow_z(q):
+        return arm_chain(Tb, q, robot)[2][1][2]  # the elbow hinge's height
+
+    nearer = T0.copy()
+    nearer[0, 3] -= 0.02  # along the arm's axis, towards the base
+    q_free = q0
+    for _ in range(25):  # 0.5 s of arm updates, each warm-started on the last
+        q_free = arm_ik(Tb, q_free, nearer, robot, cfg.model_copy(update={"ik_rest_weight": 0.0}))
+    q_rest = q0
+    for _ in range(25):
+        q_rest = arm_ik(Tb, q_rest, nearer, robot, cfg, q_rest=q0)
+    assert abs(elbow_z(q_free) - elbow_z(q0)) > 0.03  # the fold
+    assert abs(elbow_z(q_rest) - elbow_z(q0)) < 0.01
+    lower = T0.copy()
+    lower[2, 3] -= 0.02
+    q = q0
+    for _ in range(25):
+        q = arm_ik(Tb, q, lower, robot, cfg, q_rest=q0)
+    assert np.linalg.norm(T_world_ee_from_joints(Tb, q, robot)[:3, 3] - lower[:3, 3]) < 0.005
+
+
 def test_tilt_for_leans_the_thrust_axis_into_the_acceleration():
     from tasks.sim.flight import tilt_for
 
