@@ -43,8 +43,8 @@ limits:
   max_speed_mps: 0.4
   # Half tarot650's: the base leans into each acceleration (tilt ~ a / g) and the 0.8 m arm swings its forearm
   # and gripper with it, 4.9 cm at 0.6 m/s^2 against a 3 cm envelope margin (the arm IK follows the tilt only
-  # slowly, control.ik_base_tau_s). Shelf sweep, seed 0 (50 tasks): at 0.6 the forearm or the object still met
-  # a board in 5 of 19 inner-level flights; at 0.3 in none (19 of 19 placed).
+  # slowly, control.ik_base_tau_s). Shelf sweep, seed 0 (50 tasks): of 8 inner-level flights that met a board,
+  # 5 still did at 0.6 with the IK's tilt feed-forward and posture pull, none at 0.3 (the sweep: 19 of 19 placed).
   max_accel_mps2: 0.3
   max_yaw_rate_radps: 1.0
 control:
