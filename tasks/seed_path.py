@@ -318,8 +318,9 @@ def _plan_at(placement: Placement, clouds: Clouds, task: TaskInputs, cfg: SeedPa
         # then slid until the full pre-goal pose clears (only then: a board above the level also pushes).
         # Under a board (a shelf level) the full descent may not fit: a lower pre-goal pose before a turn.
         shifts = [nudge, np.zeros(3)] if nudge.any() else [nudge]
-        shifts.append(lambda: nudge_goal(world, T_turned, cfg.goal_preferred_clearance_m, cfg.goal_nudge_max_m,
-                                         make_T(R_pre, T_turned[:3, 3] + cfg.descent_height_m * n)))
+        shifts.append(lambda T=T_turned, R=R_pre: nudge_goal(world, T, cfg.goal_preferred_clearance_m,
+                                                             cfg.goal_nudge_max_m,
+                                                             make_T(R, T[:3, 3] + cfg.descent_height_m * n)))
         for shift in shifts:
             shift = shift() if callable(shift) else shift
             T_goal_k = T_turned.copy()

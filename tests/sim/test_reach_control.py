@@ -127,7 +127,7 @@ def test_the_reach_arms_ik_leaves_an_along_axis_error_to_the_base_and_takes_out_
     """The reach robot's nominal arm is stretched, singular along its axis: a target 2 cm nearer the base asks
     for a fold whose elbow rises centimetres (into the board above a shelf level). Pulled towards the posture
     (``ik_rest_weight``) the arm stays near it there, yet still follows a target 2 cm lower."""
-    from tasks.sim.controllers import arm_ik, arm_chain
+    from tasks.sim.controllers import arm_chain, arm_ik
 
     robot = load_robot("tarot650_reach")
     cfg = tuned_for(robot, ControllerConfig())
