@@ -30,6 +30,7 @@ __all__ = [
     "rotation_angle",
     "plane_basis",
     "slerp_batch",
+    "near_in_xy",
     "depth_at_points",
 ]
 
@@ -278,3 +279,15 @@ def slerp_batch(Ra: np.ndarray, Rb: np.ndarray, s: np.ndarray) -> np.ndarray:
     return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
                      np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
                      np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)
+
+
+def near_in_xy(P_ref: np.ndarray, P: np.ndarray, cell_m: float) -> np.ndarray:
+    """(N,) bool: which points ``P`` (N, 3) fall, in world xy, in a ``cell_m`` grid cell that a point of ``P_ref``
+    (M, 3) occupies or in one of its 8 neighbours (they stand over, under or beside ``P_ref``)."""
+    def key(c):
+        return c[..., 0] * 1_000_003 + c[..., 1]
+
+    ref = np.floor(np.asarray(P_ref, float)[:, :2] / cell_m).astype(np.int64)
+    offsets = np.array([(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)], np.int64)
+    near = np.unique(key(ref[:, None, :] + offsets[None]))
+    return np.isin(key(np.floor(np.asarray(P, float)[:, :2] / cell_m).astype(np.int64)), near)

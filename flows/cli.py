@@ -176,15 +176,15 @@ def _load_run(run_dir: Path) -> tuple[dict, dict]:
     result_path = run_dir / "result.json"
     if not result_path.is_file():
         raise UsageError(f"{result_path}: missing (not a run folder)")
-    config_path = run_dir / "config.json"
+    result, config_path = json.loads(result_path.read_text()), run_dir / "config.json"
     if not config_path.is_file():
-        return json.loads(result_path.read_text()), _pipeline_config(None)
+        return result, _pipeline_config(None)
     from tasks.config import validate_config
 
     # A run stored by an older release may hold a setting since removed: named here, before any stage runs.
     config = json.loads(config_path.read_text())
     validate_config(config, str(config_path))
-    return json.loads(result_path.read_text()), config
+    return result, config
 
 
 def cmd_rerun(args) -> int:
@@ -205,15 +205,9 @@ def cmd_execute(args) -> int:
 
     prev, config = _load_run(args.run_dir)
     if args.config is not None:
-        from pydantic import ValidationError
+        from tasks.config import deep_merge, read_yaml, validate_config
 
-        from tasks.config import PipelineConfig, deep_merge, read_yaml
-
-        try:
-            config = PipelineConfig.model_validate(deep_merge(config, read_yaml(args.config))).model_dump(mode="json")
-        except ValidationError as e:
-            err = e.errors()[0]
-            raise UsageError(f"{args.config}: field '{'.'.join(map(str, err['loc']))}': {err['msg']}") from None
+        config = validate_config(deep_merge(config, read_yaml(args.config)), str(args.config)).model_dump(mode="json")
     if args.target != "sim":
         from flows.vehicle_cmd import cmd_execute_mavlink
         from tasks.vehicle.link import connection_args

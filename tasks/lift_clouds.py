@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from artifacts.geometry import depth_at_points, points_from_depth, transform_points
+from artifacts.geometry import depth_at_points, near_in_xy, points_from_depth, transform_points
 from artifacts.grounding import AlignedDepth, Clouds, Masks
 from artifacts.inputs import TaskInputs
 from tasks.config_grounding import LiftCloudsConfig
@@ -89,7 +89,7 @@ def clean_object_cloud(P: np.ndarray, voxel_m: float, cfg: LiftCloudsConfig, rea
             # The sensor's holes also cut an object in 3-D (an L-bracket's upright from its plate, a bottle's
             # cap from its body): a cluster standing over the kept part's footprint is that object's too.
             for k in np.argsort(sizes)[::-1][1:]:
-                if _share_over(P_out[keep], P_out[labels == k], 2 * voxel_m) >= 0.5:
+                if near_in_xy(P_out[keep], P_out[labels == k], 2 * voxel_m).mean() >= 0.5:
                     keep |= labels == k
         P_out = P_out[keep]
     if readmit and cfg.readmit_factor > 0 and len(P_out):
@@ -101,15 +101,6 @@ def clean_object_cloud(P: np.ndarray, voxel_m: float, cfg: LiftCloudsConfig, rea
         back = (d > 0) & (d <= cfg.readmit_factor * spacing)
         P_out = np.concatenate([P_out, np.asarray(voxels.points)[back]])
     return P_out.copy()
-
-
-def _share_over(P_ref: np.ndarray, P: np.ndarray, cell_m: float) -> float:
-    """Share of the points ``P`` (N, 3) whose world xy falls in a ``cell_m`` grid cell that ``P_ref`` (M, 3)
-    occupies, or one of its 8 neighbours: how much of P stands over or under P_ref."""
-    ref = {tuple(c) for c in np.floor(P_ref[:, :2] / cell_m).astype(np.int64)}
-    ref = {(x + dx, y + dy) for x, y in ref for dx in (-1, 0, 1) for dy in (-1, 0, 1)}
-    cells = np.floor(P[:, :2] / cell_m).astype(np.int64)
-    return float(np.mean([tuple(c) in ref for c in cells])) if len(P) else 0.0
 
 
 def clean_world_cloud(P: np.ndarray, camera_world: np.ndarray, cfg: LiftCloudsConfig) -> tuple[np.ndarray, np.ndarray]:

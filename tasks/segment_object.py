@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from artifacts.geometry import points_from_depth, transform_points
+from artifacts.geometry import near_in_xy, points_from_depth, transform_points
 from artifacts.inputs import TaskInputs
 from tasks.config import SegmentConfig
 from tasks.errors import SegmentationFailed
@@ -227,15 +227,12 @@ def _pieces_across_holes(comp: np.ndarray, cand: np.ndarray, missing: np.ndarray
     # World-xy cells of hole_join_m: pieces touching the object's cells or their 8 neighbours are joined.
     # Only the pieces' inner pixels count: at a depth edge a sensor's pixels mix the near and the far depth
     # ("flying pixels"), which would place a wall behind the object next to it.
-    cell = np.floor(P_world[:, :2] / cfg.hole_join_m).astype(np.int64)
-    key = cell[:, 0] * 1_000_003 + cell[:, 1]
     inner = cv2.erode(cand.astype(np.uint8), np.ones((5, 5), np.uint8))[uv[:, 1], uv[:, 0]] > 0
     piece_of = np.where(inner, pieces[uv[:, 1], uv[:, 0]], 0)
     out = comp.copy()
     while todo:
-        near = key[inner & out[uv[:, 1], uv[:, 0]]]
-        near = np.unique(np.concatenate([near + dx * 1_000_003 + dy for dx in (-1, 0, 1) for dy in (-1, 0, 1)]))
-        add = {j for j in todo if np.isin(key[piece_of == j], near).any()}
+        P_out = P_world[inner & out[uv[:, 1], uv[:, 0]]]
+        add = {j for j in todo if near_in_xy(P_out, P_world[piece_of == j], cfg.hole_join_m).any()}
         if not add:
             break
         out |= np.isin(pieces, list(add))

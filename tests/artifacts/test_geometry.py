@@ -9,6 +9,7 @@ from artifacts.geometry import (
     inv_T,
     make_T,
     matrix_from_quat_wxyz,
+    near_in_xy,
     ned_from_enu,
     pixels_from_points,
     plane_basis,
@@ -114,3 +115,12 @@ def test_plane_basis_is_orthonormal_and_right_handed():
         e1, e2 = plane_basis(n)
         np.testing.assert_allclose([e1 @ e1, e2 @ e2, e1 @ e2, e1 @ n, e2 @ n], [1, 1, 0, 0, 0], atol=1e-12)
         np.testing.assert_allclose(np.cross(e1, e2), n, atol=1e-12)
+
+
+def test_near_in_xy_takes_the_cells_of_the_reference_and_their_neighbours_at_any_height():
+    P_ref = np.array([[0.005, 0.005, 0.0], [-0.015, 0.005, 0.0]])  # cells (0, 0) and (-2, 0) of 1 cm
+    P = np.array([[0.015, 0.015, 0.5],   # cell (1, 1): a neighbour, 50 cm above
+                  [0.025, 0.005, 0.0],   # cell (2, 0): two cells off
+                  [-0.025, -0.005, -1.0],  # cell (-3, -1): a neighbour of (-2, 0)
+                  [-0.005, 0.035, 0.0]])  # cell (-1, 3)
+    assert near_in_xy(P_ref, P, 0.01).tolist() == [True, False, True, False]

@@ -118,6 +118,13 @@ def test_rerun_recomputes_stage_and_downstream_only(task_copy, tmp_path, prefect
     assert main(["rerun", str(run_dir), "--stage", "register_goal"]) == 0
     assert _stages(run_dir) == {"load_task": "cached", "foresight": "cached", "register_goal": "completed"}
     assert main(["rerun", str(run_dir), "--stage", "nonsense"]) == 2
+    # A bad --config for `execute` is refused before anything runs, the file and the field named.
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("execute:\n  flight:\n    hold_s: -1\n")
+    capsys.readouterr()
+    assert main(["execute", str(run_dir), "--config", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "bad.yaml" in err and "execute.flight.hold_s" in err and len(err.splitlines()) == 1
     # A run stored with a setting since removed is refused up front, the file and the field named.
     cfg = json.loads((run_dir / "config.json").read_text())
     cfg["execute"]["flight"]["retreat_s"] = 1.2
